@@ -1,0 +1,166 @@
+"""Command line: ``clutchjax params`` and ``clutchjax simulate``.
+
+Bad input of any kind ends with exit status 2 and one line on stderr, without traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit status 2)."""
+
+    def error(self, message):
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _positive_float(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r} is not a number") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"{name} = {text} must be a finite number > 0")
+        return value
+
+    return parse
+
+
+def _build_parser():
+    from .params import ENGINE_MODELS
+    from .pressure import STRATEGIES
+
+    parser = _Parser(prog="clutchjax", description="Differentiable dry friction clutch engagement model (JAX).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("params", help="print the default parameters (TOML, or JSON with --format json)")
+    p.add_argument("--format", choices=("toml", "json"), default="toml")
+    p.add_argument("--params", metavar="FILE", help="print this parameter file merged over the defaults instead")
+
+    s = sub.add_parser("simulate", help="simulate one engagement and print its metrics")
+    s.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid", help="pressure loading strategy (paper Eq. 20)")
+    s.add_argument("--speed-rpm", type=_positive_float("--speed-rpm"), default=None, help="input speed [r/min] (default: the parameter set's, 6000)")
+    s.add_argument("--params", metavar="FILE", help="parameter file (.toml or .json) over the defaults")
+    s.add_argument("--engine", choices=ENGINE_MODELS, default=None, help="engine model (default: the parameter set's, governed)")
+    s.add_argument("--dt", type=_positive_float("--dt"), default=None, metavar="SECONDS", help="driveline time step [s] (default 1e-4)")
+    s.add_argument("--t-end", type=_positive_float("--t-end"), default=None, metavar="SECONDS", help="simulated duration [s] (default 3)")
+    s.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    return parser
+
+
+def _cmd_params(args):
+    from .files import load_params, params_to_json, params_to_toml
+    from .params import default_params
+
+    params = load_params(args.params) if args.params else default_params()
+    print(params_to_json(params) if args.format == "json" else params_to_toml(params), end="" if args.format == "toml" else "\n")
+    return 0
+
+
+_TABLE = [
+    ("engagement_time_s", "engagement (lock-up) time", "s", "{:.4f}"),
+    ("response_time_s", "response time (driven disc at 10 % speed)", "s", "{:.4f}"),
+    ("initial_torque_Nm", "initial clutch torque", "N·m", "{:.2f}"),
+    ("peak_torque_Nm", "peak transmitted torque", "N·m", "{:.2f}"),
+    ("peak_torque_time_s", "  at", "s", "{:.4f}"),
+    ("friction_work_J", "friction work W_f", "J", "{:.1f}"),
+    ("peak_jerk_rad_s3", "peak jerk (sensor-filtered)", "rad/s³", "{:.4g}"),
+    ("peak_jerk_time_s", "  at", "s", "{:.4f}"),
+    ("final_fan_speed_rad_s", "final fan speed", "rad/s", "{:.3f}"),
+    ("min_engine_speed_rad_s", "lowest engine speed", "rad/s", "{:.3f}"),
+    ("energy_residual_J", "energy balance residual", "J", "{:.3g}"),
+]
+
+
+def _cmd_simulate(args):
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from .config import SimConfig, check_step
+    from .files import load_params
+    from .params import ParameterError, default_params, validate
+    from .pressure import strategy
+    from .simulate import Result, _rollout
+
+    params = load_params(args.params) if args.params else default_params()
+    engine = params.engine
+    if args.speed_rpm is not None:
+        if args.speed_rpm > 20000:
+            raise ParameterError(f"--speed-rpm = {args.speed_rpm:g} is outside the valid range (0, 20000] r/min")
+        engine = dataclasses.replace(engine, speed_rpm=args.speed_rpm)
+    if args.engine is not None:
+        engine = dataclasses.replace(engine, model=args.engine)
+    params = validate(dataclasses.replace(params, engine=engine))
+    overrides = {k: v for k, v in (("dt_s", args.dt), ("t_end_s", args.t_end)) if v is not None}
+    if args.dt is not None:
+        check_step(params, args.dt)  # the physical reason first, before the derived settings
+        overrides["save_dt_s"] = max(SimConfig.save_dt_s, args.dt)
+    config = SimConfig(**overrides)
+    check_step(params, config)
+    profile = strategy(args.strategy)
+
+    t0 = time.perf_counter()
+    compiled = _rollout.lower(params, profile, config=config).compile()
+    t1 = time.perf_counter()
+    result: Result = jax.block_until_ready(compiled(params, profile))
+    t2 = time.perf_counter()
+    metrics = result.metrics_dict()
+    if not metrics["finite"]:
+        raise ParameterError("the simulation produced non-finite values; check the parameters and the time step")
+    out = {
+        "strategy": args.strategy,
+        "speed_rpm": float(params.engine.speed_rpm),
+        "engine_model": params.engine.model,
+        "dt_s": config.dt_s,
+        "t_end_s": config.t_end_s,
+        **metrics,
+        "compile_time_s": t1 - t0,
+        "run_time_s": t2 - t1,
+    }
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"clutchjax simulate: strategy {args.strategy}, {out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
+          f"dt {config.dt_s:g} s, {config.t_end_s:g} s")
+    print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")
+    for key, label, unit, fmt in _TABLE:
+        value = out[key]
+        shown = "n/a" if value is None else fmt.format(value)
+        print(f"  {label:<44} {shown:>14} {unit}")
+    print(f"  {'compile / run time':<44} {out['compile_time_s']:>6.2f} / {out['run_time_s']:.2f} s")
+    return 0
+
+
+def main(argv=None) -> int:
+    from .params import ParameterError
+
+    try:
+        args = _build_parser().parse_args(argv)
+        if args.command == "params":
+            return _cmd_params(args)
+        return _cmd_simulate(args)
+    except (_UsageError, ParameterError) as e:
+        print(f"clutchjax: error: {e}".replace("\n", " ") if not str(e).startswith("clutchjax") else str(e).replace("\n", " "),
+              file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"clutchjax: error: {e}".replace("\n", " "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("clutchjax: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

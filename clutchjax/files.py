@@ -1,0 +1,155 @@
+"""Parameter files (TOML and JSON) and atomic writes.
+
+A parameter file has one table per subsystem (``[engine]``, ``[shafts]``, ``[clutch]``,
+``[fan]``) with the field names of :mod:`clutchjax.params`. A file may set only some
+fields; the others keep their defaults. Unknown tables or keys, wrong types and invalid
+values are errors that name the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import tempfile
+import tomllib
+from pathlib import Path
+
+from .params import SUBSYSTEMS, ParameterError, Params, default_params, validate
+
+__all__ = ["params_to_dict", "params_from_dict", "load_params", "save_params", "dumps_toml", "atomic_write_text"]
+
+
+def params_to_dict(params: Params) -> dict:
+    """Nested plain-Python dict ``{subsystem: {field: value}}`` (floats and strings)."""
+    out = {}
+    for name in SUBSYSTEMS:
+        sub = getattr(params, name)
+        out[name] = {
+            f.name: (getattr(sub, f.name) if f.metadata.get("static") else float(getattr(sub, f.name)))
+            for f in dataclasses.fields(sub)
+        }
+    return out
+
+
+def params_from_dict(data: dict, base: Params | None = None, *, source: str = "parameters") -> Params:
+    """Build and validate a :class:`Params` from a nested dict, starting from ``base``
+    (default: the built-in set). Raises :class:`ParameterError` on unknown keys, wrong types
+    or invalid values."""
+    base = base or default_params()
+    if not isinstance(data, dict):
+        raise ParameterError(f"{source}: expected a table of subsystems ({', '.join(SUBSYSTEMS)}), got {type(data).__name__}")
+    unknown = sorted(set(data) - set(SUBSYSTEMS))
+    if unknown:
+        raise ParameterError(f"{source}: unknown table [{unknown[0]}]; valid tables: {', '.join(SUBSYSTEMS)}")
+    subs = {}
+    for name, cls in SUBSYSTEMS.items():
+        sub = getattr(base, name)
+        table = data.get(name, {})
+        if not isinstance(table, dict):
+            raise ParameterError(f"{source}: [{name}] must be a table of fields, got {type(table).__name__}")
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        updates = {}
+        for key, value in table.items():
+            if key not in fields:
+                raise ParameterError(f"{source}: unknown key {name}.{key}; valid keys: {', '.join(fields)}")
+            if fields[key].metadata.get("static"):
+                if not isinstance(value, str):
+                    raise ParameterError(f"{source}: {name}.{key} = {value!r} must be a string, one of {', '.join(fields[key].metadata['choices'])}")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{source}: {name}.{key} = {value!r} must be a number")
+            else:
+                value = float(value)
+            updates[key] = value
+        subs[name] = dataclasses.replace(sub, **updates)
+    return validate(Params(**subs))
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, str):
+        return json.dumps(v)
+    if math.isnan(v) or math.isinf(v):
+        raise ParameterError(f"cannot write non-finite value {v} to TOML")
+    return repr(float(v))
+
+
+def dumps_toml(data: dict, comments: dict | None = None) -> str:
+    """Serialise a two-level dict of numbers and strings as TOML (tomllib reads it back).
+    ``comments`` maps ``"table.key"`` to a trailing comment."""
+    comments = comments or {}
+    lines = []
+    for table, values in data.items():
+        lines.append(f"[{table}]")
+        for key, value in values.items():
+            note = comments.get(f"{table}.{key}")
+            lines.append(f"{key} = {_toml_value(value)}" + (f"  # {note}" if note else ""))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _comments(params: Params) -> dict:
+    out = {}
+    for name in SUBSYSTEMS:
+        for f in dataclasses.fields(getattr(params, name)):
+            unit = f.metadata["unit"]
+            out[f"{name}.{f.name}"] = (f"[{unit}] " if unit else "") + f"{f.metadata['doc']}; source: {f.metadata['source']}"
+    return out
+
+
+def params_to_toml(params: Params) -> str:
+    """TOML text of a parameter set, each value commented with unit, meaning and source."""
+    return dumps_toml(params_to_dict(params), _comments(params))
+
+
+def params_to_json(params: Params) -> str:
+    return json.dumps(params_to_dict(params), indent=2)
+
+
+def load_params(path: str | os.PathLike) -> Params:
+    """Read a parameter file (``.toml`` or ``.json``) over the defaults and validate it."""
+    path = Path(path)
+    if not path.is_file():
+        raise ParameterError(f"parameter file {str(path)!r} does not exist or is not a file")
+    text = path.read_text(encoding="utf-8")
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+        elif path.suffix.lower() == ".toml":
+            data = tomllib.loads(text)
+        else:
+            raise ParameterError(f"parameter file {str(path)!r}: unknown extension {path.suffix!r}; use .toml or .json")
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ParameterError(f"parameter file {str(path)!r} is malformed: {e}".replace("\n", " ")) from None
+    return params_from_dict(data, source=str(path))
+
+
+def save_params(params: Params, path: str | os.PathLike) -> Path:
+    """Write a parameter set as TOML or JSON (by extension), atomically."""
+    path = Path(path)
+    validate(params)
+    if path.suffix.lower() == ".json":
+        text = params_to_json(params)
+    elif path.suffix.lower() == ".toml":
+        text = params_to_toml(params)
+    else:
+        raise ParameterError(f"parameter file {str(path)!r}: unknown extension {path.suffix!r}; use .toml or .json")
+    return atomic_write_text(path, text)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename,
+    so a reader never sees a half-written file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

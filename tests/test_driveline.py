@@ -1,0 +1,176 @@
+"""Driveline physics: closed form, energy balance, convergence to the hard switch, lock-up."""
+
+import dataclasses
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import clutchjax as cj
+
+
+def _replace(params, sub, **kw):
+    return dataclasses.replace(params, **{sub: dataclasses.replace(getattr(params, sub), **kw)})
+
+
+def _rigid_case(params):
+    """Ideal source, near-rigid shafts, constant friction (flat Stribeck, constant P), no
+    load, no absolute damping: the classic two-inertia engagement."""
+    p = _replace(params, "engine", model="ideal", damping_N_m_s=0.0)
+    p = _replace(p, "shafts", input_stiffness_N_m_rad=1e8, input_damping_N_m_s=1300.0, output_stiffness_N_m_rad=1e8, output_damping_N_m_s=1200.0)
+    p = _replace(p, "clutch", mu_static=0.3, mu_coulomb=0.3, damping_driving_N_m_s=0.0, damping_driven_N_m_s=0.0)
+    return _replace(p, "fan", load_scale_N_m=0.0, load_offset_N_m=0.0, damping_N_m_s=0.0)
+
+
+def test_closed_form_two_rigid_inertias(params):
+    p = _rigid_case(params)
+    pressure = 5e5
+    profile = cj.FunctionProfile(lambda t: pressure + 0.0 * t)
+    r = cj.simulate(p, profile, cj.SimConfig(dt_s=4e-6, t_end_s=1.0, save_dt_s=1e-3))
+    torque = float(cj.sliding_torque_Nm(p.clutch, pressure, 0.0))
+    inertia = float(p.clutch.inertia_driven_kg_m2 + p.fan.inertia_kg_m2)
+    w_in = cj.rpm_to_rad_s(6000.0)
+    t_lock = inertia * w_in / torque  # ω_c2 = T t / J reaches ω_in
+    w_f = 0.5 * inertia * w_in**2  # T·ω_in·t* − ½Jω_in²
+    m = r.metrics
+    assert bool(m.locked)
+    assert float(m.engagement_time_s) == pytest.approx(t_lock, rel=2e-5)
+    assert float(m.friction_work_J) == pytest.approx(w_f, rel=2e-5)
+    assert float(m.peak_torque_Nm) == pytest.approx(torque, rel=1e-3)
+    # rigid acceleration while slipping
+    h = r.history
+    i = np.searchsorted(np.asarray(h.time_s), 0.5)
+    assert float(h.speed_fan_rad_s[i]) == pytest.approx(torque * float(h.time_s[i]) / inertia, rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def sigmoid_run(params):
+    return cj.simulate(params, "sigmoid", cj.SimConfig(save_dt_s=1e-4))
+
+
+@pytest.mark.parametrize("model", ["governed", "ideal"])
+@pytest.mark.parametrize("name", ["sigmoid", "linear"])
+def test_energy_balance(params, model, name):
+    """engine work = ΔKE + ΔPE + damping losses + fan load work + W_f, every term from
+    its own accumulator; the kinetic and spring energies from the end states."""
+    p = _replace(params, "engine", model=model)
+    m = cj.simulate(p, name, cj.SimConfig(t_end_s=2.0)).metrics
+    terms = [m.kinetic_energy_change_J, m.spring_energy_change_J, m.damping_loss_J, m.load_work_J, m.friction_work_J]
+    assert all(float(x) > 0 for x in terms[2:])
+    balance = float(m.engine_work_J) - sum(float(x) for x in terms)
+    # the scheme conserves the discrete energy up to O(dt) boundary terms of the springs
+    assert abs(balance) < 1e-7 * float(m.engine_work_J)
+    assert float(m.energy_residual_J) == pytest.approx(balance, abs=1e-6)
+    # the fan's kinetic energy at 6000 r/min is part of the balance
+    assert float(m.kinetic_energy_change_J) > 0.5 * 0.61 * cj.rpm_to_rad_s(6000.0) ** 2
+
+
+def test_lockup_with_fan_at_input_speed(params, sigmoid_run):
+    m = sigmoid_run.metrics
+    w_in = cj.rpm_to_rad_s(6000.0)
+    assert bool(m.locked) and bool(m.finite)
+    assert float(m.final_fan_speed_rad_s) == pytest.approx(w_in, rel=1e-4)
+    assert float(m.min_engine_speed_rad_s) > 0.99 * w_in  # the governor holds the input speed
+    assert 0.3 < float(m.engagement_time_s) < 3.0
+
+
+def test_no_chattering_after_lockup(sigmoid_run):
+    h = sigmoid_run.history
+    t = np.asarray(h.time_s)
+    t_lock = float(sigmoid_run.metrics.engagement_time_s)
+    after = t > t_lock + 0.01
+    slip = np.asarray(h.speed_driving_rad_s - h.speed_driven_rad_s)[after]
+    assert np.max(np.abs(slip)) < 1e-5  # stays stuck
+    tf = np.asarray(h.friction_torque_Nm)[after]
+    d = np.diff(tf)
+    sign_changes = np.mean(np.sign(d[1:]) != np.sign(d[:-1]))
+    # a chattering law flips every step; the physical shaft ringing here is slower than 1/20 steps
+    assert sign_changes < 0.05
+    # while locked the transmitted torque settles to the fan load at the final speed
+    assert tf[-1] == pytest.approx(526.45, rel=0.01)
+
+
+@pytest.fixture(scope="module")
+def hard_reference(params):
+    p = _replace(params, "clutch", lock_tolerance_rad_s=1e-4)
+    return p, cj.simulate_hard_switch(p, "sigmoid", cj.SimConfig(dt_s=5e-5, t_end_s=1.3))
+
+
+@pytest.mark.parametrize("dt,eps,tol", [(1e-4, 1e-3, 1e-4), (2.5e-5, 1e-3, 3e-5), (2.5e-5, 1e-4, 3e-5)])
+def test_smoothed_converges_to_hard_switch(hard_reference, dt, eps, tol):
+    p, ref = hard_reference
+    m = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=dt, t_end_s=1.3, lockup_smoothing=eps)).metrics
+    for key in ("engagement_time_s", "friction_work_J", "peak_torque_Nm"):
+        err = abs(float(getattr(m, key)) - ref[key]) / abs(ref[key])
+        assert err < tol, f"{key}: smoothed {float(getattr(m, key))} vs hard {ref[key]} (rel {err:.2e})"
+
+
+def test_wide_smoothing_lets_the_clutch_creep(hard_reference):
+    """With a wide corner (ε = 1e-2) the friction torque stays just below the capacity
+    when the torque needed to stay locked is close to it: the slip creeps above Δω and
+    lock-up is late. The error falls by orders of magnitude with ε (default 1e-3)."""
+    p, ref = hard_reference
+    err = {}
+    for eps in (1e-2, 1e-3):
+        m = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=1e-4, t_end_s=1.3, lockup_smoothing=eps)).metrics
+        err[eps] = abs(float(m.engagement_time_s) - ref["engagement_time_s"]) / ref["engagement_time_s"]
+        assert abs(float(m.friction_work_J) - ref["friction_work_J"]) < 1e-4 * ref["friction_work_J"]
+    assert err[1e-2] > 1e-2 and err[1e-3] < 1e-4
+
+
+def test_hard_reference_locks_and_matches_constraint_torque(hard_reference, params):
+    p, ref = hard_reference
+    assert ref["locked"]
+    r = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=5e-5, t_end_s=1.3, save_dt_s=5e-5))
+    t_lock = ref["engagement_time_s"]
+    sel = ref["time_s"] > t_lock + 0.02
+    ours = np.interp(ref["time_s"][sel], np.asarray(r.history.time_s), np.asarray(r.history.friction_torque_Nm))
+    assert np.max(np.abs(ours - ref["friction_torque_Nm"][sel])) < 0.01 * np.max(np.abs(ref["friction_torque_Nm"][sel]))
+
+
+def test_raw_jerk_grows_like_one_over_dt_but_sensor_jerk_converges(params):
+    steps = (1e-4, 5e-5, 2.5e-5, 1.25e-5)
+    runs = [cj.simulate(params, "sigmoid", cj.SimConfig(dt_s=dt, t_end_s=1.3)).metrics for dt in steps]
+    raw = [float(m.peak_raw_jerk_rad_s3) for m in runs]
+    filt = [float(m.peak_jerk_rad_s3) for m in runs]
+    # the paper's d²ω/dt² of a hard switch: a spike that grows as the step shrinks (its
+    # height also depends on where lock-up falls inside the step, hence no clean slope)
+    assert raw[-1] > 4 * raw[0] and all(b > a for a, b in zip(raw, raw[1:]))
+    # the sensor-filtered jerk (τ = 1 ms) converges
+    assert max(filt) - min(filt) < 1e-3 * filt[-1]
+    # and its peak is where the acceleration jumps: at lock-up
+    assert float(runs[-1].peak_jerk_time_s) == pytest.approx(float(runs[-1].engagement_time_s), abs=3e-3)
+
+
+def test_natural_periods_two_inertias(params):
+    p = _replace(params, "engine", model="ideal")
+    per = cj.natural_periods_s(p)
+    # locked, ideal source: c1+c2 between a fixed engine (k_ec) and the fan (k_cv)
+    k1, k2 = 3.5e4, 5.0e4
+    i_c, i_v = 0.09, 0.61
+    kmat = np.array([[k1 + k2, -k2], [-k2, k2]])
+    lam = np.linalg.eigvals(np.diag([1 / i_c, 1 / i_v]) @ kmat)
+    assert sorted(per["locked"]) == pytest.approx(sorted(2 * math.pi / np.sqrt(lam)), rel=1e-12)
+    gov = cj.natural_periods_s(params)
+    # governed: free-free, rigid mode removed; output shaft mode sqrt(k(1/I_c2 + 1/I_v))
+    assert 2 * math.pi / math.sqrt(k2 * (1 / 0.04 + 1 / 0.61)) == pytest.approx(min(gov["slipping"]), rel=1e-9)
+
+
+def test_time_step_check(params):
+    shortest = min(sum(cj.natural_periods_s(params).values(), []))
+    with pytest.raises(cj.ParameterError, match="does not resolve the shortest shaft period"):
+        cj.simulate(params, "sigmoid", cj.SimConfig(dt_s=shortest / 5, t_end_s=0.01, save_dt_s=0.01, jerk_filter_s=0.01))
+    with pytest.warns(cj.StepWarning, match="steps per shortest shaft period"):
+        cj.check_step(params, shortest / 20)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert cj.check_step(params, cj.SimConfig()) > 30  # the default step resolves the modes
+
+
+def test_decimated_history_shape(params):
+    r = cj.simulate(params, "linear", cj.SimConfig(t_end_s=0.2055, save_dt_s=1e-2))
+    n = len(np.asarray(r.history.time_s))
+    assert n == 21  # t = 0 plus 20 saved blocks; the 5.5 ms tail is stepped but not saved
+    assert float(r.history.time_s[-1]) == pytest.approx(0.2)
+    assert float(r.history.pressure_Pa[0]) == 0.0

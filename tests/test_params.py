@@ -1,0 +1,171 @@
+"""Every validation rule of the parameter set, and parameter files round-tripping."""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+import clutchjax as cj
+from clutchjax.params import SUBSYSTEMS
+
+
+def _replace(params, sub, **kw):
+    return dataclasses.replace(params, **{sub: dataclasses.replace(getattr(params, sub), **kw)})
+
+
+def _numeric_fields():
+    for name, cls in SUBSYSTEMS.items():
+        for f in dataclasses.fields(cls):
+            if not f.metadata.get("static"):
+                yield name, f
+
+
+def test_default_set_is_valid_and_documented(params):
+    assert cj.validate(params) is params
+    for name, f in _numeric_fields():
+        meta = f.metadata
+        assert meta["unit"] and meta["doc"] and meta["source"], f"{name}.{f.name} lacks unit/doc/source"
+        assert meta["source"].split(" ")[0] in ("paper", "engineering", "provisional"), f"{name}.{f.name}: {meta['source']}"
+    table = cj.parameter_table()
+    assert table.count("\n") == sum(1 for _ in _numeric_fields()) + 1 + 1  # header + rule + engine model row
+
+
+@pytest.mark.parametrize("name,field", [(n, f) for n, f in _numeric_fields()], ids=lambda x: getattr(x, "name", x))
+def test_every_field_rejects_out_of_range_and_non_finite(params, name, field):
+    meta = field.metadata
+    bad = [math.nan, math.inf, meta["lo"] - 1.0 if meta["lo_open"] is False else meta["lo"], meta["hi"] * 10 + 1]
+    for value in bad:
+        p = _replace(params, name, **{field.name: value})
+        with pytest.raises(cj.ParameterError) as err:
+            cj.validate(p)
+        msg = str(err.value)
+        # names the field, shows the value and the valid range
+        assert f"{name}.{field.name}" in msg
+        assert ("range" in msg) and (f"{meta['lo']:g}" in msg)
+
+
+@pytest.mark.parametrize(
+    "sub,field,value",
+    [
+        ("engine", "inertia_kg_m2", 0.0),
+        ("clutch", "inertia_driving_kg_m2", -1.0),
+        ("clutch", "inertia_driven_kg_m2", 0.0),
+        ("fan", "inertia_kg_m2", 0.0),
+        ("shafts", "input_stiffness_N_m_rad", 0.0),
+        ("shafts", "output_stiffness_N_m_rad", -5.0),
+        ("shafts", "input_damping_N_m_s", -0.1),
+        ("engine", "damping_N_m_s", -1e-3),
+        ("clutch", "n_pairs", 0.5),
+        ("clutch", "radius_inner_m", 0.0),
+    ],
+)
+def test_named_physical_rules(params, sub, field, value):
+    with pytest.raises(cj.ParameterError, match=f"{sub}.{field} = {value:g}"):
+        cj.validate(_replace(params, sub, **{field: value}))
+
+
+def test_zero_damping_is_allowed(params):
+    cj.validate(_replace(params, "shafts", input_damping_N_m_s=0.0, output_damping_N_m_s=0.0))
+
+
+def test_radii_must_be_ordered(params):
+    with pytest.raises(cj.ParameterError, match="radius_outer_m = 0.05 must be greater than clutch.radius_inner_m = 0.06"):
+        cj.validate(_replace(params, "clutch", radius_outer_m=0.05))
+    with pytest.raises(cj.ParameterError, match="must be greater"):
+        cj.validate(_replace(params, "clutch", radius_outer_m=0.06))
+
+
+def test_engine_model_must_be_known(params):
+    with pytest.raises(cj.ParameterError, match="engine.model = 'turbo'.*governed, ideal"):
+        cj.validate(_replace(params, "engine", model="turbo"))
+
+
+def test_batched_leaves_are_checked_elementwise(params):
+    cj.validate(_replace(params, "engine", speed_rpm=np.array([1000.0, 6000.0])))
+    with pytest.raises(cj.ParameterError, match="engine.speed_rpm = -1"):
+        cj.validate(_replace(params, "engine", speed_rpm=np.array([1000.0, -1.0])))
+
+
+def test_not_a_params_object():
+    with pytest.raises(cj.ParameterError, match="clutchjax.Params"):
+        cj.validate({"engine": {}})
+
+
+@pytest.mark.parametrize("ext", ["toml", "json"])
+def test_file_round_trip(tmp_path, params, ext):
+    p = _replace(params, "clutch", mu_static=0.3123456789, radius_outer_m=0.11)
+    p = _replace(p, "engine", model="ideal")
+    path = cj.save_params(p, tmp_path / f"p.{ext}")
+    q = cj.load_params(path)
+    assert cj.params_to_dict(q) == cj.params_to_dict(p)
+
+
+def test_partial_file_keeps_defaults(tmp_path, params):
+    path = tmp_path / "p.toml"
+    path.write_text("[clutch]\nn_pairs = 4\n")
+    q = cj.load_params(path)
+    assert float(q.clutch.n_pairs) == 4.0
+    assert float(q.fan.inertia_kg_m2) == float(params.fan.inertia_kg_m2)
+
+
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[clutch]\nbogus = 1\n", "unknown key clutch.bogus"),
+        ("[gearbox]\nratio = 2\n", r"unknown table \[gearbox\]"),
+        ('[clutch]\nn_pairs = "two"\n', "clutch.n_pairs = 'two' must be a number"),
+        ("[clutch]\nn_pairs = true\n", "must be a number"),
+        ("[clutch]\nn_pairs = nan\n", "clutch.n_pairs = nan is not finite"),
+        ("[clutch]\nradius_inner_m = 0.2\n", "must be greater"),
+        ("[engine]\nmodel = 3\n", "must be a string"),
+        ("clutch = 3\n", r"\[clutch\] must be a table"),
+        ("[clutch\n", "malformed"),
+    ],
+)
+def test_bad_files(tmp_path, text, match):
+    path = tmp_path / "p.toml"
+    path.write_text(text)
+    with pytest.raises(cj.ParameterError, match=match):
+        cj.load_params(path)
+
+
+def test_bad_json_and_paths(tmp_path):
+    path = tmp_path / "p.json"
+    path.write_text("{not json")
+    with pytest.raises(cj.ParameterError, match="malformed"):
+        cj.load_params(path)
+    path.write_text(json.dumps([1, 2]))
+    with pytest.raises(cj.ParameterError, match="expected a table"):
+        cj.load_params(path)
+    with pytest.raises(cj.ParameterError, match="does not exist"):
+        cj.load_params(tmp_path / "missing.toml")
+    (tmp_path / "p.yaml").write_text("a: 1")
+    with pytest.raises(cj.ParameterError, match="unknown extension"):
+        cj.load_params(tmp_path / "p.yaml")
+
+
+def test_atomic_save_leaves_no_temporary(tmp_path, params):
+    cj.save_params(params, tmp_path / "p.toml")
+    assert [p.name for p in tmp_path.iterdir()] == ["p.toml"]
+
+
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        (dict(dt_s=0.0), "config.dt_s = 0"),
+        (dict(dt_s=-1e-4), "config.dt_s"),
+        (dict(t_end_s=math.nan), "config.t_end_s = nan"),
+        (dict(t_end_s=1e-5), "t_end_s = 1e-05 must be at least"),
+        (dict(save_dt_s=1e-5), "save_dt_s = 1e-05 must be at least"),
+        (dict(lockup_smoothing=0.0), "config.lockup_smoothing = 0"),
+        (dict(lockup_smoothing=0.9), "lockup_smoothing = 0.9"),
+        (dict(jerk_filter_s=1e-4), "jerk_filter_s = 0.0001 must be at least"),
+        (dict(response_speed_fraction=1.5), "response_speed_fraction"),
+        (dict(dt_s=True), "must be a finite number"),
+    ],
+)
+def test_config_rules(kw, match):
+    with pytest.raises(cj.ParameterError, match=match):
+        cj.SimConfig(**kw)
