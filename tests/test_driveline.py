@@ -174,3 +174,14 @@ def test_decimated_history_shape(params):
     assert n == 21  # t = 0 plus 20 saved blocks; the 5.5 ms tail is stepped but not saved
     assert float(r.history.time_s[-1]) == pytest.approx(0.2)
     assert float(r.history.pressure_Pa[0]) == 0.0
+
+
+@pytest.mark.slow
+def test_convergence_at_fine_step(params):
+    """Finer than the default suite: dt = 1e-5 s against the reference at 1e-5 s."""
+    p = _replace(params, "clutch", lock_tolerance_rad_s=1e-5)
+    cfg = cj.SimConfig(dt_s=1e-5, t_end_s=1.3, lockup_smoothing=1e-4)
+    ref = cj.simulate_hard_switch(p, "linear", cfg)
+    m = cj.simulate(p, "linear", cfg).metrics
+    for key in ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3"):
+        assert abs(float(getattr(m, key)) - ref[key]) < 2e-5 * abs(ref[key]), key

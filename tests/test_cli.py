@@ -1,0 +1,101 @@
+"""The command line: output formats and every error path (exit status 2, one line)."""
+
+import json
+import subprocess
+import sys
+import tomllib
+
+import pytest
+
+from clutchjax import cli
+
+
+def run(capsys, *argv):
+    rc = cli.main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_params_toml_and_json_round_trip(capsys, tmp_path):
+    import clutchjax as cj
+
+    rc, out, _ = run(capsys, "params")
+    assert rc == 0
+    data = tomllib.loads(out)
+    assert data == cj.params_to_dict(cj.default_params())
+    assert "source: paper" in out  # provenance travels with the file
+    rc, out, _ = run(capsys, "params", "--format", "json")
+    assert rc == 0 and json.loads(out) == data
+    path = tmp_path / "p.toml"
+    path.write_text("[fan]\ninertia_kg_m2 = 0.7\n")
+    rc, out, _ = run(capsys, "params", "--params", str(path))
+    assert rc == 0 and tomllib.loads(out)["fan"]["inertia_kg_m2"] == 0.7
+
+
+def test_simulate_json_keys_and_lockup(capsys):
+    rc, out, err = run(capsys, "simulate", "--strategy", "sigmoid", "--speed-rpm", "6000", "--json", "--t-end", "1.5")
+    assert rc == 0, err
+    d = json.loads(out)
+    for key in ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3", "locked", "compile_time_s", "run_time_s"):
+        assert key in d
+    assert d["locked"] is True
+    assert d["final_fan_speed_rad_s"] == pytest.approx(6000 * 3.141592653589793 / 30, rel=1e-4)
+
+
+def test_simulate_table_and_options(capsys, tmp_path):
+    path = tmp_path / "p.json"
+    path.write_text('{"clutch": {"n_pairs": 3}}')
+    rc, out, _ = run(capsys, "simulate", "--strategy", "linear", "--speed-rpm", "3000", "--params", str(path),
+                     "--engine", "ideal", "--dt", "5e-5", "--t-end", "1.0")
+    assert rc == 0
+    assert "engagement (lock-up) time" in out and "3000 r/min" in out and "engine ideal" in out
+
+
+@pytest.mark.parametrize(
+    "argv,match",
+    [
+        (["simulate", "--strategy", "cubic"], "invalid choice: 'cubic'"),
+        (["simulate", "--speed-rpm", "-100"], "--speed-rpm = -100 must be a finite number > 0"),
+        (["simulate", "--speed-rpm", "0"], "--speed-rpm = 0 must be"),
+        (["simulate", "--speed-rpm", "fast"], "is not a number"),
+        (["simulate", "--speed-rpm", "nan"], "must be a finite number"),
+        (["simulate", "--speed-rpm", "50000"], "--speed-rpm = 50000 is outside the valid range"),
+        (["simulate", "--dt", "0.01"], "does not resolve the shortest shaft period"),
+        (["simulate", "--dt", "-1"], "--dt = -1 must be"),
+        (["simulate", "--t-end", "0"], "--t-end = 0 must be"),
+        (["simulate", "--engine", "diesel"], "invalid choice: 'diesel'"),
+        (["simulate", "--params", "/no/such/file.toml"], "does not exist"),
+        (["params", "--format", "yaml"], "invalid choice: 'yaml'"),
+        (["launch"], "invalid choice: 'launch'"),
+        ([], "required: command"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(capsys, argv, match):
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2
+    assert err.count("\n") == 1 and match in err
+    assert out == ""
+
+
+@pytest.mark.parametrize(
+    "content,suffix,match",
+    [
+        ("[clutch\n", ".toml", "malformed"),
+        ("{", ".json", "malformed"),
+        ("[clutch]\nwidth = 1\n", ".toml", "unknown key clutch.width"),
+        ("[shafts]\ninput_stiffness_N_m_rad = -1.0\n", ".toml", "shafts.input_stiffness_N_m_rad = -1 is outside"),
+        ("[clutch]\nradius_outer_m = 0.01\n", ".toml", "must be greater than clutch.radius_inner_m"),
+        ("a = 1", ".ini", "unknown extension"),
+    ],
+)
+def test_bad_parameter_files(capsys, tmp_path, content, suffix, match):
+    path = tmp_path / f"p{suffix}"
+    path.write_text(content)
+    rc, out, err = run(capsys, "simulate", "--params", str(path))
+    assert rc == 2 and err.count("\n") == 1 and match in err
+
+
+def test_entry_point_has_no_traceback():
+    proc = subprocess.run([sys.executable, "-m", "clutchjax.cli", "simulate", "--speed-rpm", "-5"], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
