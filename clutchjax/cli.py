@@ -55,6 +55,7 @@ def _build_parser():
     s.add_argument("--engine", choices=ENGINE_MODELS, default=None, help="engine model (default: the parameter set's, governed)")
     s.add_argument("--dt", type=_positive_float("--dt"), default=None, metavar="SECONDS", help="driveline time step [s] (default 1e-4)")
     s.add_argument("--t-end", type=_positive_float("--t-end"), default=None, metavar="SECONDS", help="simulated duration [s] (default 3)")
+    s.add_argument("--no-thermal", action="store_true", help="skip the friction disc's temperature field (driveline only)")
     s.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     return parser
 
@@ -82,12 +83,25 @@ _TABLE = [
     ("energy_residual_J", "energy balance residual", "J", "{:.3g}"),
 ]
 
+_THERMAL_TABLE = [
+    ("peak_temperature_C", "peak temperature", "°C", "{:.3f}"),
+    ("peak_temperature_time_s", "  at", "s", "{:.4f}"),
+    ("max_axial_delta_C", "largest axial temperature difference", "°C", "{:.3f}"),
+    ("max_axial_delta_time_s", "  at", "s", "{:.4f}"),
+    ("max_radial_delta_C", "largest radial temperature difference", "°C", "{:.3f}"),
+    ("max_radial_delta_time_s", "  at", "s", "{:.4f}"),
+    ("uniformity_radial_max", "radial uniformity coefficient U_T, max", "-", "{:.4f}"),
+    ("uniformity_axial_max", "axial uniformity coefficient U_T, max", "-", "{:.4f}"),
+    ("final_peak_temperature_C", "peak temperature at the end", "°C", "{:.3f}"),
+    ("thermal_node_updates", "thermal node updates", "-", "{:.4g}"),
+]
+
 
 def _cmd_simulate(args):
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from .config import SimConfig, check_step
+    from .config import SimConfig, check_step, thermal_plan
     from .files import load_params
     from .params import ParameterError, default_params, validate
     from .pressure import strategy
@@ -103,15 +117,17 @@ def _cmd_simulate(args):
         engine = dataclasses.replace(engine, model=args.engine)
     params = validate(dataclasses.replace(params, engine=engine))
     overrides = {k: v for k, v in (("dt_s", args.dt), ("t_end_s", args.t_end)) if v is not None}
+    overrides["thermal"] = not args.no_thermal
     if args.dt is not None:
         check_step(params, args.dt)  # the physical reason first, before the derived settings
         overrides["save_dt_s"] = max(SimConfig.save_dt_s, args.dt)
     config = SimConfig(**overrides)
     check_step(params, config)
     profile = strategy(args.strategy)
+    plan = thermal_plan(params, config) if config.thermal else None
 
     t0 = time.perf_counter()
-    compiled = _rollout.lower(params, profile, config=config).compile()
+    compiled = _rollout.lower(params, profile, config=config, plan=plan).compile()
     t1 = time.perf_counter()
     result: Result = jax.block_until_ready(compiled(params, profile))
     t2 = time.perf_counter()
@@ -131,10 +147,12 @@ def _cmd_simulate(args):
     if args.json:
         print(json.dumps(out))
         return 0
+    grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {plan.dt_s:g} s" if config.thermal else ", no thermal field"
     print(f"clutchjax simulate: strategy {args.strategy}, {out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
-          f"dt {config.dt_s:g} s, {config.t_end_s:g} s")
+          f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}")
     print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")
-    for key, label, unit, fmt in _TABLE:
+    rows = _TABLE + (_THERMAL_TABLE if config.thermal else [])
+    for key, label, unit, fmt in rows:
         value = out[key]
         shown = "n/a" if value is None else fmt.format(value)
         print(f"  {label:<44} {shown:>14} {unit}")

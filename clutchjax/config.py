@@ -34,6 +34,20 @@ class SimConfig:
             measured (two cascaded first-order lags); see :mod:`clutchjax.metrics`.
         response_speed_fraction: the response time is when the driven disc first reaches
             this fraction of the input speed.
+        thermal: solve the friction disc's temperature field in the same scan.
+        n_radial, n_axial: thermal grid nodes along r and z (paper: 401 × 61; at least 3).
+        thermal_dt_s: thermal step [s]; ``None`` picks the largest stable step that is a
+            whole multiple (or fraction) of ``dt_s``. An unstable value is an error.
+        snapshot_times_s: times at which the whole field is saved [s] (the first saved
+            point at or after each; the paper shows 0.1, 0.4, 0.6, 1.0, 2.0, 3.0 s).
+        peak_sharpness_per_K: sharpness β [1/K] of the smooth maximum
+            (1/β)·log Σ exp(β·T) over the face nodes and thermal steps that gives the
+            differentiable ``peak_temperature_smooth_C``; it exceeds the true peak by at
+            most log(count)/β and converges to it as β grows.
+        axial_line_r_fraction: the axial line (the paper's node (398, :)) is at the radial
+            node nearest r1 + fraction·(r2 − r1); default 398/400.
+        radial_line_z_fraction: the radial line (the paper's node (:, 60)) is at the axial
+            node nearest fraction·H_f; default 1, the friction face.
     """
 
     dt_s: float = 1e-4
@@ -42,6 +56,14 @@ class SimConfig:
     lockup_smoothing: float = 1e-3
     jerk_filter_s: float = 1e-3
     response_speed_fraction: float = 0.1
+    thermal: bool = True
+    n_radial: int = 401
+    n_axial: int = 61
+    thermal_dt_s: float | None = None
+    snapshot_times_s: tuple = (0.1, 0.4, 0.6, 1.0, 2.0, 3.0)
+    peak_sharpness_per_K: float = 10.0
+    axial_line_r_fraction: float = 398 / 400
+    radial_line_z_fraction: float = 1.0
 
     def __post_init__(self):
         checks = [
@@ -52,6 +74,23 @@ class SimConfig:
             ("jerk_filter_s", self.jerk_filter_s, 0.0, 1.0, "s"),
             ("response_speed_fraction", self.response_speed_fraction, 0.0, 1.0, "-"),
         ]
+        checks += [
+            ("peak_sharpness_per_K", self.peak_sharpness_per_K, 0.0, 1e6, "1/K"),
+            ("axial_line_r_fraction", self.axial_line_r_fraction, -1e-12, 1.0, "-"),
+            ("radial_line_z_fraction", self.radial_line_z_fraction, -1e-12, 1.0, "-"),
+        ]
+        if self.thermal_dt_s is not None:
+            checks.append(("thermal_dt_s", self.thermal_dt_s, 0.0, 1.0, "s"))
+        for name, lo in (("n_radial", 3), ("n_axial", 3)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= 20001:
+                raise ParameterError(f"config.{name} = {value!r} must be an integer in [{lo}, 20001] (grid nodes)")
+        if not isinstance(self.thermal, bool):
+            raise ParameterError(f"config.thermal = {self.thermal!r} must be True or False")
+        if not isinstance(self.snapshot_times_s, tuple) or any(
+            isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t < 0 for t in self.snapshot_times_s
+        ):
+            raise ParameterError(f"config.snapshot_times_s = {self.snapshot_times_s!r} must be a tuple of times >= 0 s")
         for name, value, lo, hi, unit in checks:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ParameterError(f"config.{name} = {value!r} must be a finite number in ({lo:g}, {hi:g}] {unit}")
@@ -131,3 +170,57 @@ def check_step(params: Params, config: SimConfig | float) -> float:
             stacklevel=3,
         )
     return ratio
+
+
+@dataclasses.dataclass(frozen=True)
+class ThermalPlan:
+    """How the thermal solver is sub-cycled against the driveline (static).
+
+    ``every`` driveline steps make one macro step, in which ``substeps`` thermal steps of
+    ``dt_s`` each advance the field with the mean friction power of those driveline steps
+    (so the heat entering the disc is exactly the friction work times the partition)."""
+
+    every: int
+    substeps: int
+    dt_s: float
+    stable_dt_s: float
+
+
+def thermal_plan(params: Params, config: SimConfig) -> ThermalPlan:
+    """Choose the thermal sub-cycling for ``config`` (or check the user's ``thermal_dt_s``).
+
+    Raises:
+        ParameterError: when ``config.thermal_dt_s`` exceeds the stable step (Eq. 18), or is
+            neither a whole multiple nor a whole fraction of ``dt_s``.
+    """
+    from .thermal import stable_step_s
+
+    if not config.thermal:
+        return ThermalPlan(1, 0, config.dt_s, math.inf)
+    try:
+        stable = stable_step_s(params, config.n_radial, config.n_axial)
+    except TypeError:
+        raise ParameterError("thermal_plan needs scalar parameters (plan a batch from its worst case)") from None
+    dt = config.dt_s
+    if config.thermal_dt_s is None:
+        if stable >= dt:
+            every = max(k for k in range(1, config.save_every + 1) if config.save_every % k == 0 and k * dt <= stable)
+            return ThermalPlan(every, 1, every * dt, stable)
+        sub = math.ceil(dt / stable)
+        return ThermalPlan(1, sub, dt / sub, stable)
+    tdt = config.thermal_dt_s
+    if tdt > stable * (1 + 1e-12):
+        raise ParameterError(
+            f"config.thermal_dt_s = {tdt:g} s exceeds the stable explicit step {stable:.4g} s on the "
+            f"{config.n_radial} x {config.n_axial} grid (Eq. 18); valid: thermal_dt_s <= {stable:.4g} s"
+        )
+    ratio = tdt / dt
+    if abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1:
+        every = int(round(ratio))
+        if config.save_every % every:
+            raise ParameterError(f"config.thermal_dt_s = {tdt:g} s must divide the save interval {config.save_every * dt:g} s")
+        return ThermalPlan(every, 1, tdt, stable)
+    inv = dt / tdt
+    if abs(inv - round(inv)) < 1e-9:
+        return ThermalPlan(1, int(round(inv)), tdt, stable)
+    raise ParameterError(f"config.thermal_dt_s = {tdt:g} s must be a whole multiple or a whole fraction of dt_s = {dt:g} s")

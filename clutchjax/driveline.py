@@ -100,7 +100,7 @@ def spring_energy_J(params, y):
     return 0.5 * (s.input_stiffness_N_m_rad * y[..., PHI_EC] ** 2 + s.output_stiffness_N_m_rad * y[..., PHI_CV] ** 2)
 
 
-def step(params, config, y, acc, t, pressure):
+def step(params, config, y, acc, t, pressure, mu_scale=1.0):
     """Advance the driveline by ``config.dt_s`` from time ``t`` [s].
 
     Args:
@@ -110,6 +110,8 @@ def step(params, config, y, acc, t, pressure):
         acc: accumulated metrics, indexed by :data:`ACC`.
         t: time at the start of the step [s].
         pressure: engagement pressure over this step [Pa] (already clipped).
+        mu_scale: factor on the friction coefficient (the μ(T) fade of the two-way
+            thermal coupling; 1 otherwise).
 
     Returns:
         ``(y_new, acc_new, info)``; ``info`` holds the step's friction torque [N·m], the
@@ -144,7 +146,7 @@ def step(params, config, y, acc, t, pressure):
     slip = w_1 - w_2
     slip_free = slip + dt * (a_1 - a_2)
     t_stick = slip_free / (dt * inv_sum)
-    t_cap = sliding_torque_Nm(c, pressure, slip)
+    t_cap = mu_scale * sliding_torque_Nm(c, pressure, slip)
     t_f = smooth_clip(t_stick, t_cap, config.lockup_smoothing * t_cap + _WIDTH_FLOOR_NM)
 
     w_e_n = w_e + dt * a_e

@@ -26,10 +26,15 @@ def params_to_dict(params: Params) -> dict:
     out = {}
     for name in SUBSYSTEMS:
         sub = getattr(params, name)
-        out[name] = {
-            f.name: (getattr(sub, f.name) if f.metadata.get("static") else float(getattr(sub, f.name)))
-            for f in dataclasses.fields(sub)
-        }
+        out[name] = {}
+        for f in dataclasses.fields(sub):
+            v = getattr(sub, f.name)
+            if f.metadata.get("static"):
+                out[name][f.name] = v
+            elif f.metadata.get("table"):
+                out[name][f.name] = [float(x) for x in v]
+            else:
+                out[name][f.name] = float(v)
     return out
 
 
@@ -57,6 +62,10 @@ def params_from_dict(data: dict, base: Params | None = None, *, source: str = "p
             if fields[key].metadata.get("static"):
                 if not isinstance(value, str):
                     raise ParameterError(f"{source}: {name}.{key} = {value!r} must be a string, one of {', '.join(fields[key].metadata['choices'])}")
+            elif fields[key].metadata.get("table"):
+                if not isinstance(value, list) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+                    raise ParameterError(f"{source}: {name}.{key} = {value!r} must be a list of numbers")
+                value = tuple(float(v) for v in value)
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(f"{source}: {name}.{key} = {value!r} must be a number")
             else:
@@ -69,6 +78,8 @@ def params_from_dict(data: dict, base: Params | None = None, *, source: str = "p
 def _toml_value(v) -> str:
     if isinstance(v, str):
         return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if math.isnan(v) or math.isinf(v):
         raise ParameterError(f"cannot write non-finite value {v} to TOML")
     return repr(float(v))

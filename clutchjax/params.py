@@ -27,6 +27,7 @@ __all__ = [
     "Shafts",
     "Clutch",
     "Fan",
+    "Thermal",
     "Params",
     "ParameterError",
     "default_params",
@@ -65,6 +66,14 @@ def _field(default, unit, lo, hi, doc, source, *, lo_open=True, hi_open=False):
 def _static(default, choices, doc, source):
     return dataclasses.field(
         default=default, metadata=dict(static=True, choices=choices, doc=doc, source=source, unit="")
+    )
+
+
+def _table(default, unit, lo, hi, doc, source, *, increasing=False):
+    """A short table of values (a tuple of floats, differentiable leaves)."""
+    return dataclasses.field(
+        default=default,
+        metadata=dict(unit=unit, lo=lo, hi=hi, lo_open=True, hi_open=False, doc=doc, source=source, table=True, increasing=increasing),
     )
 
 
@@ -144,16 +153,42 @@ class Fan:
 
 
 @_pytree
+class Thermal:
+    """The friction disc's transient temperature field, paper Eq. 9–15.
+
+    The modelled body is one friction disc, r1 ≤ r ≤ r2 (the clutch radii), 0 ≤ z ≤ H_f,
+    heated on both faces; a fraction ``heat_partition`` of each interface's frictional heat
+    enters the disc (the rest goes to the mating plate). The paper puts all of it into the
+    disc (``heat_partition = 1``); MODEL.md §9 explains why about one half is physical.
+    """
+
+    thickness_m: Any = _field(0.01, "m", 0.0, 0.5, "H_f, friction disc thickness", f"{ESTIMATE}: aviation multi-plate friction disc")
+    density_kg_m3: Any = _field(6000.0, "kg/m³", 0.0, 3e4, "ρ, disc density", f"{ESTIMATE}: copper-based sintered friction material, 5000–7000")
+    specific_heat_J_kg_K: Any = _field(480.0, "J/(kg·K)", 0.0, 1e4, "c, disc specific heat", f"{ESTIMATE}: copper-based sintered material, 380–520")
+    conductivity_W_m_K: Any = _field(35.0, "W/(m·K)", 0.0, 2000.0, "λ, disc thermal conductivity", f"{ESTIMATE}: copper-based sintered material, 20–60")
+    heat_partition: Any = _field(0.5, "-", 0.0, 1.0, "η, fraction of each interface's heat that enters the disc", f"{ESTIMATE}: equal sharing with the mating steel plate (MODEL.md §9); the paper uses 1")
+    initial_temperature_C: Any = _field(30.0, "°C", -100.0, 500.0, "T_0, initial disc temperature", f"{PAPER} (Sec. 3.2: about 30 °C)", lo_open=False)
+    ambient_temperature_C: Any = _field(30.0, "°C", -100.0, 500.0, "air temperature for convection at r1 and r2", f"{PAPER} (Sec. 2.5.3: environment = initial temperature)", lo_open=False)
+    air_conductivity_W_m_K: Any = _field(0.0263, "W/(m·K)", 0.0, 1.0, "λ_air in Eq. 13 (0 switches convection off)", f"{ESTIMATE}: air at 300 K", lo_open=False)
+    air_viscosity_m2_s: Any = _field(1.59e-5, "m²/s", 0.0, 1e-2, "η_air, kinematic viscosity of air in Eq. 14", f"{ESTIMATE}: air at 300 K")
+    fade_temperatures_C: Any = _table((0.0, 250.0, 300.0, 400.0), "°C", -100.0, 2000.0, "temperatures of the μ(T) fade table (two-way coupling only)", f"{ESTIMATE}: fade above the 250–300 °C threshold the paper cites", increasing=True)
+    fade_factors: Any = _table((1.0, 1.0, 0.85, 0.6), "-", 0.0, 2.0, "friction multipliers at fade_temperatures_C (two-way coupling only)", ESTIMATE)
+    disc_speed: str = _static("driven", ("driven", "driving"), "which clutch speed the heated disc turns at (for convection, Eq. 14)", f"{ESTIMATE}: the friction discs are the driven discs")
+    coupling: str = _static("one-way", ("one-way", "two-way"), "two-way: friction coefficient scaled by the μ(T) table at the torque-weighted face temperature", "off by default: the paper's case")
+
+
+@_pytree
 class Params:
-    """The whole parameter set: one pytree of the four subsystems."""
+    """The whole parameter set: one pytree of the five subsystems."""
 
     engine: Engine = dataclasses.field(default_factory=Engine)
     shafts: Shafts = dataclasses.field(default_factory=Shafts)
     clutch: Clutch = dataclasses.field(default_factory=Clutch)
     fan: Fan = dataclasses.field(default_factory=Fan)
+    thermal: Thermal = dataclasses.field(default_factory=Thermal)
 
 
-SUBSYSTEMS = {"engine": Engine, "shafts": Shafts, "clutch": Clutch, "fan": Fan}
+SUBSYSTEMS = {"engine": Engine, "shafts": Shafts, "clutch": Clutch, "fan": Fan, "thermal": Thermal}
 
 
 def default_params() -> Params:
@@ -207,6 +242,11 @@ def validate(params: Params) -> Params:
             arr = _concrete(value)
             if arr is None:
                 continue
+            if meta.get("table"):
+                if arr.ndim < 1 or arr.shape[-1] < 2:
+                    raise ParameterError(f"{name}.{f.name} must list at least 2 values, got {value!r}")
+                if meta["increasing"] and np.any(np.diff(arr, axis=-1) <= 0):
+                    raise ParameterError(f"{name}.{f.name} = {list(np.ravel(arr))} must be strictly increasing")
             for v in np.atleast_1d(arr).ravel():
                 if not np.isfinite(v):
                     raise ParameterError(f"{name}.{f.name} = {v} is not finite; valid range {_range_text(meta)} {meta['unit']}")
@@ -218,6 +258,15 @@ def validate(params: Params) -> Params:
         raise ParameterError(
             f"clutch.radius_outer_m = {np.max(r2):g} must be greater than clutch.radius_inner_m = {np.max(r1):g} (valid: r2 > r1)"
         )
+    th = params.thermal
+    temps, factors = _concrete(th.fade_temperatures_C), _concrete(th.fade_factors)
+    if temps is not None and factors is not None and temps.shape[-1] != factors.shape[-1]:
+        raise ParameterError(
+            f"thermal.fade_factors has {factors.shape[-1]} values but thermal.fade_temperatures_C has {temps.shape[-1]}; they must match"
+        )
+    h, r1, r2 = _concrete(th.thickness_m), r1, r2
+    if h is not None and r1 is not None and r2 is not None and np.any(h > (r2 - r1) * 10):
+        raise ParameterError(f"thermal.thickness_m = {np.max(h):g} is more than 10 × the friction ring width r2 − r1; not a disc")
     return params
 
 
@@ -231,6 +280,11 @@ def parameter_table(params: Params | None = None) -> str:
             meta = f.metadata
             value = getattr(sub, f.name)
             rng = " / ".join(meta["choices"]) if meta.get("static") else _range_text(meta)
-            shown = value if meta.get("static") else f"{float(value):g}"
+            if meta.get("static"):
+                shown = value
+            elif meta.get("table"):
+                shown = ", ".join(f"{float(v):g}" for v in value)
+            else:
+                shown = f"{float(value):g}"
             rows.append(f"| `{name}.{f.name}` | {shown} | {meta['unit']} | {rng} | {meta['doc']} | {meta['source']} |")
     return "\n".join(rows)

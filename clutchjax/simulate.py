@@ -17,13 +17,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import driveline as dl
-from .config import SimConfig, check_step
+from . import thermal
+from .config import SimConfig, check_step, thermal_plan
 from .fan import fan_load_Nm
+from .metrics import N_TACC, TACC, line_delta, line_indices, uniformity
 from .friction import sliding_torque_Nm
 from .params import Params, rpm_to_rad_s, validate
 from .pressure import as_profile, pressure_Pa
+from .thermal import convection_coefficient, heat_content_J, make_grid
 
-__all__ = ["simulate", "Metrics", "History", "Result", "HISTORY_FIELDS"]
+__all__ = ["simulate", "Metrics", "History", "Result", "ThermalMetrics", "ThermalHistory", "ThermalResult", "HISTORY_FIELDS"]
 
 
 def _pytree(cls):
@@ -118,16 +121,20 @@ class History:
 
 @_pytree
 class Result:
-    """What :func:`simulate` returns: ``metrics`` and decimated ``history``."""
+    """What :func:`simulate` returns: driveline ``metrics``, decimated ``history`` and,
+    when the thermal field is solved, ``thermal`` (a :class:`ThermalResult`, else None)."""
 
     metrics: Metrics
     history: History
+    thermal: Any = None
 
     def metrics_dict(self) -> dict:
-        """Metrics as plain Python values (floats, bools; NaN becomes None)."""
+        """Driveline and thermal metrics as plain Python values (floats, bools; NaN becomes
+        None)."""
         out = {}
-        for f in dataclasses.fields(Metrics):
-            v = np.asarray(getattr(self.metrics, f.name))
+        sources = [(self.metrics, Metrics)] + ([(self.thermal.metrics, ThermalMetrics)] if self.thermal is not None else [])
+        for obj, f in ((o, f) for o, cls in sources for f in dataclasses.fields(cls)):
+            v = np.asarray(getattr(obj, f.name))
             if v.ndim:
                 out[f.name] = [None if (x.dtype.kind == "f" and not math.isfinite(x)) else x.item() for x in v.ravel()]
             elif v.dtype == bool:
@@ -148,52 +155,217 @@ def _record(params, y, acc):
     ])
 
 
-@functools.partial(jax.jit, static_argnames=("config",))
-def _rollout(params, profile, config):
+@_pytree
+class ThermalMetrics:
+    """Thermal metrics of the friction disc (paper Sec. 3.2, Eq. 19). Temperatures in °C.
+
+    Attributes:
+        peak_temperature_C, peak_temperature_time_s: hottest node over the run, and when.
+        peak_temperature_smooth_C: the smooth maximum over face nodes and thermal steps
+            (sharpness ``config.peak_sharpness_per_K``), for gradients; ≥ the true peak.
+        max_axial_delta_C, max_axial_delta_time_s: largest max − min along the axial line.
+        max_radial_delta_C, max_radial_delta_time_s: the same along the radial line.
+        uniformity_radial_max(_time_s), uniformity_axial_max(_time_s): largest U_T (Eq. 19,
+            °C, n − 1) along the radial and the axial line.
+        final_peak_temperature_C: hottest node at t_end.
+        heat_in_J: heat that entered the disc through both faces; convective_loss_J: heat
+            lost from r1 and r2; heat_content_change_J: ρc∫(T − T0)dV at t_end;
+            thermal_energy_residual_J: heat_in − loss − content change (round-off).
+        axial_line_r_m, radial_line_z_m: where the lines are.
+        thermal_dt_s, thermal_steps, thermal_node_updates: the thermal step, the number of
+            thermal steps, and nodes × steps.
+    """
+
+    peak_temperature_C: Any
+    peak_temperature_time_s: Any
+    peak_temperature_smooth_C: Any
+    max_axial_delta_C: Any
+    max_axial_delta_time_s: Any
+    max_radial_delta_C: Any
+    max_radial_delta_time_s: Any
+    uniformity_radial_max: Any
+    uniformity_radial_max_time_s: Any
+    uniformity_axial_max: Any
+    uniformity_axial_max_time_s: Any
+    final_peak_temperature_C: Any
+    heat_in_J: Any
+    convective_loss_J: Any
+    heat_content_change_J: Any
+    thermal_energy_residual_J: Any
+    axial_line_r_m: Any
+    radial_line_z_m: Any
+    thermal_dt_s: Any
+    thermal_steps: Any
+    thermal_node_updates: Any
+
+
+@_pytree
+class ThermalHistory:
+    """Decimated thermal histories at the saved times (``Result.history.time_s``).
+
+    ``peak_temperature_C``, ``max_axial_delta_C``, ``max_radial_delta_C``,
+    ``uniformity_radial``, ``uniformity_axial``: (n_saved,); ``radial_line_C``:
+    (n_saved, n_radial) along the radial line; ``axial_line_C``: (n_saved, n_axial)."""
+
+    peak_temperature_C: Any
+    max_axial_delta_C: Any
+    max_radial_delta_C: Any
+    uniformity_radial: Any
+    uniformity_axial: Any
+    radial_line_C: Any
+    axial_line_C: Any
+
+
+@_pytree
+class ThermalResult:
+    """The thermal part of a :class:`Result`: metrics, decimated histories, field
+    snapshots ``field_C`` (n_snapshots, n_radial, n_axial) at ``snapshot_times_s``, and the
+    grid coordinates ``r_m`` (n_radial,), ``z_m`` (n_axial,)."""
+
+    metrics: ThermalMetrics
+    history: ThermalHistory
+    snapshot_times_s: Any
+    field_C: Any
+    r_m: Any
+    z_m: Any
+
+
+def _thermal_record(field, j_line, k_line):
+    axial, radial = field[j_line, :], field[:, k_line]
+    return jnp.concatenate([
+        jnp.stack([jnp.max(field), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial)]),
+        radial, axial,
+    ])
+
+
+def _snapshot_blocks(config, n_blocks):
+    """For each outer block, the snapshot slot it fills (−1: none); and the slot times."""
+    block_dt = config.save_every * config.dt_s
+    slots = np.full(n_blocks, -1, dtype=np.int32)
+    times = []
+    for i, t in enumerate(sorted(config.snapshot_times_s)):
+        b = max(1, int(math.ceil(t / block_dt - 1e-9)))
+        if b > n_blocks:
+            break
+        slots[b - 1] = len(times)
+        times.append(b * block_dt)
+    return slots, times
+
+
+@functools.partial(jax.jit, static_argnames=("config", "plan"))
+def _rollout(params, profile, config, plan=None):
     # Follow the dtype of the parameters (float64 under x64 for Python floats).
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(params))
+    thermal_on = plan is not None and plan.substeps > 0
+    every = plan.every if thermal_on else 1
+    c, th = params.clutch, params.thermal
     y0 = dl.initial_state(params, dtype)
     acc0 = dl.initial_accumulators(y0.dtype)
     dt = config.dt_s
-    p_max = params.clutch.pressure_max_Pa
-    n_block, n_blocks = config.save_every, config.n_steps // config.save_every
-    n_tail = config.n_steps - n_blocks * n_block
+    p_max = c.pressure_max_Pa
+    n_block = config.save_every
+    n_blocks = config.n_steps // n_block
+    n_tail = (config.n_steps - n_blocks * n_block) // every
+    acc0 = acc0.at[dl.A["pressure_Pa"]].set(pressure_Pa(profile, 0.0 * dt, p_max))
 
-    def one(carry, n):
-        y, acc = carry
+    if thermal_on:
+        grid = make_grid(c, th, config.n_radial, config.n_axial)
+        j_line, k_line = line_indices(config)
+        t0 = jnp.asarray(th.initial_temperature_C, dtype)
+        field0 = jnp.full((config.n_radial, config.n_axial), t0, dtype)
+        tacc0 = jnp.zeros(N_TACC, dtype).at[TACC.index("peak_temperature_C")].set(t0)
+        tacc0 = tacc0.at[TACC.index("smooth_shift_C")].set(t0).at[TACC.index("smooth_sum")].set(0.0)
+        slots, snap_times = _snapshot_blocks(config, n_blocks)
+        snaps0 = jnp.zeros((len(snap_times), config.n_radial, config.n_axial), dtype)
+        beta = config.peak_sharpness_per_K
+        heat_share = th.heat_partition / c.n_pairs  # of the clutch's friction power, per disc face
+        if th.coupling == "two-way":
+            temps, factors = jnp.asarray(th.fade_temperatures_C, dtype), jnp.asarray(th.fade_factors, dtype)
+    else:
+        field0 = tacc0 = snaps0 = jnp.zeros((0,), dtype)
+        slots = np.full(n_blocks, -1, dtype=np.int32)
+
+    def driveline_step(carry, n, mu_scale):
+        y, acc, energy = carry
         t = n * dt
         pressure = pressure_Pa(profile, t + 0.5 * dt, p_max)
-        y, acc, _ = dl.step(params, config, y, acc, t, pressure)
-        return (y, acc), None
+        y, acc, info = dl.step(params, config, y, acc, t, pressure, mu_scale)
+        return (y, acc, energy + dt * info["friction_power_W"]), None
 
-    def block(carry, b):
-        steps = b * n_block + jnp.arange(n_block, dtype=y0.dtype)
-        carry, _ = jax.lax.scan(one, carry, steps)
-        return carry, _record(params, *carry)
+    def thermal_update(field, tacc, power_W, w_disc, t_end):
+        h_in = convection_coefficient(th, w_disc, c.radius_inner_m)
+        h_out = convection_coefficient(th, w_disc, c.radius_outer_m)
+        q_face = heat_share * power_W
+        heat = loss = 0.0
+        for _ in range(plan.substeps):
+            field, q_in, q_out = thermal.step(grid, field, plan.dt_s, q_face, h_in, h_out, c.radius_inner_m, c.radius_outer_m, th.ambient_temperature_C)
+            heat, loss = heat + q_in * plan.dt_s, loss + q_out * plan.dt_s
+        rec = _thermal_record(field, j_line, k_line)
+        g = lambda k: tacc[TACC.index(k)]  # noqa: E731
+        out = []
+        for value, key in zip(rec[:5], ("peak_temperature_C", "max_axial_delta_C", "max_radial_delta_C", "uniformity_radial_max", "uniformity_axial_max")):
+            better = value > g(key)
+            out += [jnp.where(better, value, g(key)), jnp.where(better, t_end, g(key.removesuffix("_C") + "_time_s"))]
+        faces = jnp.concatenate([field[:, 0], field[:, -1]])
+        shift = jnp.maximum(g("smooth_shift_C"), jnp.max(faces))
+        total = g("smooth_sum") * jnp.exp(beta * (g("smooth_shift_C") - shift)) + jnp.sum(jnp.exp(beta * (faces - shift)))
+        out += [shift, total, g("heat_in_J") + heat, g("convective_loss_J") + loss]
+        return field, jnp.stack(out)
 
-    acc0 = acc0.at[dl.A["pressure_Pa"]].set(pressure_Pa(profile, 0.0 * dt, p_max))
-    carry, rows = jax.lax.scan(block, (y0, acc0), jnp.arange(n_blocks, dtype=y0.dtype))
+    def macro(carry, n0):
+        y, acc, field, tacc = carry
+        if thermal_on and th.coupling == "two-way":
+            face_mean = jnp.sum(grid.face_weight * field[:, -1])
+            mu_scale = jnp.interp(face_mean, temps, factors)
+        else:
+            mu_scale = 1.0
+        steps = n0 + jnp.arange(every, dtype=y0.dtype)
+        (y, acc, energy), _ = jax.lax.scan(lambda cr, n: driveline_step(cr, n, mu_scale), (y, acc, jnp.zeros((), dtype)), steps)
+        if thermal_on:
+            w_disc = y[dl.W_C2] if th.disc_speed == "driven" else y[dl.W_C1]
+            field, tacc = thermal_update(field, tacc, energy / (every * dt), w_disc, (n0 + every) * dt)
+        return (y, acc, field, tacc), None
+
+    def block(carry, xs):
+        b, slot = xs
+        state, snaps = carry
+        starts = b * n_block + every * jnp.arange(n_block // every, dtype=y0.dtype)
+        state, _ = jax.lax.scan(macro, state, starts)
+        y, acc, field, tacc = state
+        rec = _record(params, y, acc)
+        if thermal_on:
+            rec = jnp.concatenate([rec, _thermal_record(field, j_line, k_line)])
+            if snaps.shape[0]:
+                snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
+        return (state, snaps), rec
+
+    state0 = (y0, acc0, field0, tacc0)
+    (state, snaps), rows = jax.lax.scan(block, (state0, snaps0), (jnp.arange(n_blocks, dtype=y0.dtype), jnp.asarray(slots)))
     if n_tail:
-        carry, _ = jax.lax.scan(one, carry, n_blocks * n_block + jnp.arange(n_tail, dtype=y0.dtype))
-    rows = jnp.concatenate([_record(params, y0, acc0)[None], rows], axis=0)
+        state, _ = jax.lax.scan(macro, state, n_blocks * n_block + every * jnp.arange(n_tail, dtype=y0.dtype))
+    y, acc, field, tacc = state
+    row0 = _record(params, y0, acc0)
+    if thermal_on:
+        row0 = jnp.concatenate([row0, _thermal_record(field0, j_line, k_line)])
+    rows = jnp.concatenate([row0[None], rows], axis=0)
     times = jnp.arange(n_blocks + 1, dtype=y0.dtype) * (n_block * dt)
-    y, acc = carry
 
     w_in = rpm_to_rad_s(params.engine.speed_rpm)
     d_ke = dl.kinetic_energy_J(params, y) - dl.kinetic_energy_J(params, y0)
     d_pe = dl.spring_energy_J(params, y) - dl.spring_energy_J(params, y0)
     g = lambda k: acc[dl.A[k]]  # noqa: E731
+    n_dl = len(HISTORY_FIELDS) - 1
     metrics = Metrics(
         engagement_time_s=g("engagement_time_s"),
         response_time_s=g("response_time_s"),
-        initial_torque_Nm=sliding_torque_Nm(params.clutch, pressure_Pa(profile, 0.0 * dt, p_max), w_in),
+        initial_torque_Nm=sliding_torque_Nm(c, pressure_Pa(profile, 0.0 * dt, p_max), w_in),
         peak_torque_Nm=g("peak_torque_Nm"),
         peak_torque_time_s=g("peak_torque_time_s"),
         friction_work_J=g("friction_work_J"),
         peak_jerk_rad_s3=g("peak_jerk_rad_s3"),
         peak_jerk_time_s=g("peak_jerk_time_s"),
         peak_raw_jerk_rad_s3=g("peak_raw_jerk_rad_s3"),
-        locked=jnp.abs(y[dl.W_C1] - y[dl.W_C2]) < params.clutch.lock_tolerance_rad_s,
+        locked=jnp.abs(y[dl.W_C1] - y[dl.W_C2]) < c.lock_tolerance_rad_s,
         final_slip_rad_s=y[dl.W_C1] - y[dl.W_C2],
         final_fan_speed_rad_s=y[dl.W_V],
         final_engine_speed_rad_s=y[dl.W_E],
@@ -204,10 +376,42 @@ def _rollout(params, profile, config):
         kinetic_energy_change_J=d_ke,
         spring_energy_change_J=d_pe,
         energy_residual_J=g("engine_work_J") - (d_ke + d_pe + g("damping_loss_J") + g("load_work_J") + g("friction_work_J")),
-        finite=jnp.all(jnp.isfinite(y)) & jnp.all(jnp.isfinite(rows)),
+        finite=jnp.all(jnp.isfinite(y)) & jnp.all(jnp.isfinite(rows)) & jnp.all(jnp.isfinite(field)),
     )
-    history = History(times, *(rows[:, i] for i in range(rows.shape[1])))
-    return Result(metrics, history)
+    history = History(times, *(rows[:, i] for i in range(n_dl)))
+    thermal_result = None
+    if thermal_on:
+        tg = lambda k: tacc[TACC.index(k)]  # noqa: E731
+        trows = rows[:, n_dl:]
+        nr, nz = config.n_radial, config.n_axial
+        content = heat_content_J(grid, field, th.initial_temperature_C)
+        n_thermal = (n_blocks * (n_block // every) + n_tail) * plan.substeps
+        tm = ThermalMetrics(
+            peak_temperature_C=tg("peak_temperature_C"),
+            peak_temperature_time_s=tg("peak_temperature_time_s"),
+            peak_temperature_smooth_C=tg("smooth_shift_C") + jnp.log(tg("smooth_sum")) / beta,
+            max_axial_delta_C=tg("max_axial_delta_C"),
+            max_axial_delta_time_s=tg("max_axial_delta_time_s"),
+            max_radial_delta_C=tg("max_radial_delta_C"),
+            max_radial_delta_time_s=tg("max_radial_delta_time_s"),
+            uniformity_radial_max=tg("uniformity_radial_max"),
+            uniformity_radial_max_time_s=tg("uniformity_radial_max_time_s"),
+            uniformity_axial_max=tg("uniformity_axial_max"),
+            uniformity_axial_max_time_s=tg("uniformity_axial_max_time_s"),
+            final_peak_temperature_C=jnp.max(field),
+            heat_in_J=tg("heat_in_J"),
+            convective_loss_J=tg("convective_loss_J"),
+            heat_content_change_J=content,
+            thermal_energy_residual_J=tg("heat_in_J") - tg("convective_loss_J") - content,
+            axial_line_r_m=grid.r_m[j_line],
+            radial_line_z_m=grid.z_m[k_line],
+            thermal_dt_s=jnp.asarray(plan.dt_s, dtype),
+            thermal_steps=jnp.asarray(n_thermal),
+            thermal_node_updates=jnp.asarray(n_thermal * nr * nz, jnp.float64 if dtype == jnp.float64 else jnp.float32),
+        )
+        th_hist = ThermalHistory(trows[:, 0], trows[:, 1], trows[:, 2], trows[:, 3], trows[:, 4], trows[:, 5:5 + nr], trows[:, 5 + nr:])
+        thermal_result = ThermalResult(tm, th_hist, jnp.asarray(snap_times, dtype), snaps, grid.r_m, grid.z_m)
+    return Result(metrics, history, thermal_result)
 
 
 def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig | None = None) -> Result:
@@ -219,14 +423,16 @@ def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig 
             :func:`~clutchjax.params.validate` yourself before transforming.
         profile: a pressure profile pytree (:mod:`clutchjax.pressure`), a strategy name or
             a callable ``t_s -> P_Pa``; clipped to ``[0, P_max]``.
-        config: a static :class:`~clutchjax.config.SimConfig` (default step 1e-4 s, 3 s).
+        config: a static :class:`~clutchjax.config.SimConfig` (default step 1e-4 s, 3 s,
+            thermal field on the paper's 401 × 61 grid; ``thermal=False`` skips it).
 
     Returns:
-        :class:`Result` with ``metrics`` and decimated ``history``. The dtype follows
+        :class:`Result` with ``metrics``, decimated ``history`` and ``thermal``. The dtype follows
         JAX's default float (enable ``jax_enable_x64`` for float64, as the CLI does).
     """
     params = Params() if params is None else params
     config = SimConfig() if config is None else config
     validate(params)
     check_step(params, config)
-    return _rollout(params, as_profile(profile), config)
+    plan = thermal_plan(params, config) if config.thermal else None
+    return _rollout(params, as_profile(profile), config, plan)

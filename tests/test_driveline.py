@@ -27,7 +27,7 @@ def test_closed_form_two_rigid_inertias(params):
     p = _rigid_case(params)
     pressure = 5e5
     profile = cj.FunctionProfile(lambda t: pressure + 0.0 * t)
-    r = cj.simulate(p, profile, cj.SimConfig(dt_s=4e-6, t_end_s=1.0, save_dt_s=1e-3))
+    r = cj.simulate(p, profile, cj.SimConfig(thermal=False, dt_s=4e-6, t_end_s=1.0, save_dt_s=1e-3))
     torque = float(cj.sliding_torque_Nm(p.clutch, pressure, 0.0))
     inertia = float(p.clutch.inertia_driven_kg_m2 + p.fan.inertia_kg_m2)
     w_in = cj.rpm_to_rad_s(6000.0)
@@ -46,7 +46,7 @@ def test_closed_form_two_rigid_inertias(params):
 
 @pytest.fixture(scope="module")
 def sigmoid_run(params):
-    return cj.simulate(params, "sigmoid", cj.SimConfig(save_dt_s=1e-4))
+    return cj.simulate(params, "sigmoid", cj.SimConfig(thermal=False, save_dt_s=1e-4))
 
 
 @pytest.mark.parametrize("model", ["governed", "ideal"])
@@ -55,7 +55,7 @@ def test_energy_balance(params, model, name):
     """engine work = ΔKE + ΔPE + damping losses + fan load work + W_f, every term from
     its own accumulator; the kinetic and spring energies from the end states."""
     p = _replace(params, "engine", model=model)
-    m = cj.simulate(p, name, cj.SimConfig(t_end_s=2.0)).metrics
+    m = cj.simulate(p, name, cj.SimConfig(thermal=False, t_end_s=2.0)).metrics
     terms = [m.kinetic_energy_change_J, m.spring_energy_change_J, m.damping_loss_J, m.load_work_J, m.friction_work_J]
     assert all(float(x) > 0 for x in terms[2:])
     balance = float(m.engine_work_J) - sum(float(x) for x in terms)
@@ -94,13 +94,13 @@ def test_no_chattering_after_lockup(sigmoid_run):
 @pytest.fixture(scope="module")
 def hard_reference(params):
     p = _replace(params, "clutch", lock_tolerance_rad_s=1e-4)
-    return p, cj.simulate_hard_switch(p, "sigmoid", cj.SimConfig(dt_s=5e-5, t_end_s=1.3))
+    return p, cj.simulate_hard_switch(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=5e-5, t_end_s=1.3))
 
 
 @pytest.mark.parametrize("dt,eps,tol", [(1e-4, 1e-3, 1e-4), (2.5e-5, 1e-3, 3e-5), (2.5e-5, 1e-4, 3e-5)])
 def test_smoothed_converges_to_hard_switch(hard_reference, dt, eps, tol):
     p, ref = hard_reference
-    m = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=dt, t_end_s=1.3, lockup_smoothing=eps)).metrics
+    m = cj.simulate(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=dt, t_end_s=1.3, lockup_smoothing=eps)).metrics
     for key in ("engagement_time_s", "friction_work_J", "peak_torque_Nm"):
         err = abs(float(getattr(m, key)) - ref[key]) / abs(ref[key])
         assert err < tol, f"{key}: smoothed {float(getattr(m, key))} vs hard {ref[key]} (rel {err:.2e})"
@@ -113,7 +113,7 @@ def test_wide_smoothing_lets_the_clutch_creep(hard_reference):
     p, ref = hard_reference
     err = {}
     for eps in (1e-2, 1e-3):
-        m = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=1e-4, t_end_s=1.3, lockup_smoothing=eps)).metrics
+        m = cj.simulate(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=1e-4, t_end_s=1.3, lockup_smoothing=eps)).metrics
         err[eps] = abs(float(m.engagement_time_s) - ref["engagement_time_s"]) / ref["engagement_time_s"]
         assert abs(float(m.friction_work_J) - ref["friction_work_J"]) < 1e-4 * ref["friction_work_J"]
     assert err[1e-2] > 1e-2 and err[1e-3] < 1e-4
@@ -122,7 +122,7 @@ def test_wide_smoothing_lets_the_clutch_creep(hard_reference):
 def test_hard_reference_locks_and_matches_constraint_torque(hard_reference, params):
     p, ref = hard_reference
     assert ref["locked"]
-    r = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=5e-5, t_end_s=1.3, save_dt_s=5e-5))
+    r = cj.simulate(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=5e-5, t_end_s=1.3, save_dt_s=5e-5))
     t_lock = ref["engagement_time_s"]
     sel = ref["time_s"] > t_lock + 0.02
     ours = np.interp(ref["time_s"][sel], np.asarray(r.history.time_s), np.asarray(r.history.friction_torque_Nm))
@@ -131,7 +131,7 @@ def test_hard_reference_locks_and_matches_constraint_torque(hard_reference, para
 
 def test_raw_jerk_grows_like_one_over_dt_but_sensor_jerk_converges(params):
     steps = (1e-4, 5e-5, 2.5e-5, 1.25e-5)
-    runs = [cj.simulate(params, "sigmoid", cj.SimConfig(dt_s=dt, t_end_s=1.3)).metrics for dt in steps]
+    runs = [cj.simulate(params, "sigmoid", cj.SimConfig(thermal=False, dt_s=dt, t_end_s=1.3)).metrics for dt in steps]
     raw = [float(m.peak_raw_jerk_rad_s3) for m in runs]
     filt = [float(m.peak_jerk_rad_s3) for m in runs]
     # the paper's d²ω/dt² of a hard switch: a spike that grows as the step shrinks (its
@@ -160,16 +160,16 @@ def test_natural_periods_two_inertias(params):
 def test_time_step_check(params):
     shortest = min(sum(cj.natural_periods_s(params).values(), []))
     with pytest.raises(cj.ParameterError, match="does not resolve the shortest shaft period"):
-        cj.simulate(params, "sigmoid", cj.SimConfig(dt_s=shortest / 5, t_end_s=0.01, save_dt_s=0.01, jerk_filter_s=0.01))
+        cj.simulate(params, "sigmoid", cj.SimConfig(thermal=False, dt_s=shortest / 5, t_end_s=0.01, save_dt_s=0.01, jerk_filter_s=0.01))
     with pytest.warns(cj.StepWarning, match="steps per shortest shaft period"):
         cj.check_step(params, shortest / 20)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert cj.check_step(params, cj.SimConfig()) > 30  # the default step resolves the modes
+        assert cj.check_step(params, cj.SimConfig(thermal=False)) > 30  # the default step resolves the modes
 
 
 def test_decimated_history_shape(params):
-    r = cj.simulate(params, "linear", cj.SimConfig(t_end_s=0.2055, save_dt_s=1e-2))
+    r = cj.simulate(params, "linear", cj.SimConfig(thermal=False, t_end_s=0.2055, save_dt_s=1e-2))
     n = len(np.asarray(r.history.time_s))
     assert n == 21  # t = 0 plus 20 saved blocks; the 5.5 ms tail is stepped but not saved
     assert float(r.history.time_s[-1]) == pytest.approx(0.2)
@@ -180,7 +180,7 @@ def test_decimated_history_shape(params):
 def test_convergence_at_fine_step(params):
     """Finer than the default suite: dt = 1e-5 s against the reference at 1e-5 s."""
     p = _replace(params, "clutch", lock_tolerance_rad_s=1e-5)
-    cfg = cj.SimConfig(dt_s=1e-5, t_end_s=1.3, lockup_smoothing=1e-4)
+    cfg = cj.SimConfig(thermal=False, dt_s=1e-5, t_end_s=1.3, lockup_smoothing=1e-4)
     ref = cj.simulate_hard_switch(p, "linear", cfg)
     m = cj.simulate(p, "linear", cfg).metrics
     for key in ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3"):

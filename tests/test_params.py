@@ -15,21 +15,26 @@ def _replace(params, sub, **kw):
     return dataclasses.replace(params, **{sub: dataclasses.replace(getattr(params, sub), **kw)})
 
 
-def _numeric_fields():
+def _numeric_fields(tables=False):
     for name, cls in SUBSYSTEMS.items():
         for f in dataclasses.fields(cls):
-            if not f.metadata.get("static"):
+            if not f.metadata.get("static") and bool(f.metadata.get("table")) == tables:
                 yield name, f
+
+
+def _static_fields():
+    return [(n, f) for n, cls in SUBSYSTEMS.items() for f in dataclasses.fields(cls) if f.metadata.get("static")]
 
 
 def test_default_set_is_valid_and_documented(params):
     assert cj.validate(params) is params
-    for name, f in _numeric_fields():
+    for name, f in list(_numeric_fields()) + list(_numeric_fields(tables=True)):
         meta = f.metadata
         assert meta["unit"] and meta["doc"] and meta["source"], f"{name}.{f.name} lacks unit/doc/source"
         assert meta["source"].split(" ")[0] in ("paper", "engineering", "provisional"), f"{name}.{f.name}: {meta['source']}"
     table = cj.parameter_table()
-    assert table.count("\n") == sum(1 for _ in _numeric_fields()) + 1 + 1  # header + rule + engine model row
+    n_rows = len(list(_numeric_fields())) + len(list(_numeric_fields(tables=True))) + len(_static_fields())
+    assert table.count("\n") == n_rows + 1  # + header and rule, less the last newline
 
 
 @pytest.mark.parametrize("name,field", [(n, f) for n, f in _numeric_fields()], ids=lambda x: getattr(x, "name", x))
@@ -66,6 +71,34 @@ def test_named_physical_rules(params, sub, field, value):
         cj.validate(_replace(params, sub, **{field: value}))
 
 
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("fade_temperatures_C", (0.0, 300.0, 250.0, 400.0), "must be strictly increasing"),
+        ("fade_temperatures_C", (0.0, float("nan"), 300.0, 400.0), "is not finite"),
+        ("fade_factors", (1.0, 1.0, -0.5, 0.6), "thermal.fade_factors = -0.5 is outside"),
+        ("fade_factors", (1.0, 0.9, 0.8), "has 3 values but thermal.fade_temperatures_C has 4"),
+        ("fade_factors", (1.0,), "at least 2 values"),
+    ],
+)
+def test_fade_table_rules(params, field, value, match):
+    with pytest.raises(cj.ParameterError, match=match):
+        cj.validate(_replace(params, "thermal", **{field: value}))
+
+
+@pytest.mark.parametrize("field,value", [("disc_speed", "fan"), ("coupling", "both")])
+def test_thermal_choices(params, field, value):
+    with pytest.raises(cj.ParameterError, match=f"thermal.{field} = '{value}' is not valid"):
+        cj.validate(_replace(params, "thermal", **{field: value}))
+
+
+def test_disc_thickness_must_make_sense(params):
+    with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0.45 is more than 10"):
+        cj.validate(_replace(params, "thermal", thickness_m=0.45))
+    with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0 is outside"):
+        cj.validate(_replace(params, "thermal", thickness_m=0.0))
+
+
 def test_zero_damping_is_allowed(params):
     cj.validate(_replace(params, "shafts", input_damping_N_m_s=0.0, output_damping_N_m_s=0.0))
 
@@ -97,6 +130,7 @@ def test_not_a_params_object():
 def test_file_round_trip(tmp_path, params, ext):
     p = _replace(params, "clutch", mu_static=0.3123456789, radius_outer_m=0.11)
     p = _replace(p, "engine", model="ideal")
+    p = _replace(p, "thermal", coupling="two-way", fade_factors=(1.0, 0.95, 0.8, 0.5))
     path = cj.save_params(p, tmp_path / f"p.{ext}")
     q = cj.load_params(path)
     assert cj.params_to_dict(q) == cj.params_to_dict(p)
@@ -122,6 +156,8 @@ def test_partial_file_keeps_defaults(tmp_path, params):
         ("[engine]\nmodel = 3\n", "must be a string"),
         ("clutch = 3\n", r"\[clutch\] must be a table"),
         ("[clutch\n", "malformed"),
+        ("[thermal]\nfade_factors = 1.0\n", "must be a list of numbers"),
+        ('[thermal]\nfade_factors = [1.0, "x", 1, 1]\n', "must be a list of numbers"),
     ],
 )
 def test_bad_files(tmp_path, text, match):
@@ -164,6 +200,14 @@ def test_atomic_save_leaves_no_temporary(tmp_path, params):
         (dict(jerk_filter_s=1e-4), "jerk_filter_s = 0.0001 must be at least"),
         (dict(response_speed_fraction=1.5), "response_speed_fraction"),
         (dict(dt_s=True), "must be a finite number"),
+        (dict(n_radial=2), "config.n_radial = 2 must be an integer in \\[3"),
+        (dict(n_axial=10.5), "config.n_axial = 10.5 must be an integer"),
+        (dict(thermal_dt_s=0.0), "config.thermal_dt_s = 0"),
+        (dict(snapshot_times_s=(0.1, -1.0)), "snapshot_times_s"),
+        (dict(snapshot_times_s=[0.1]), "must be a tuple"),
+        (dict(peak_sharpness_per_K=0.0), "peak_sharpness_per_K = 0"),
+        (dict(axial_line_r_fraction=1.5), "axial_line_r_fraction = 1.5"),
+        (dict(thermal="yes"), "config.thermal = 'yes'"),
     ],
 )
 def test_config_rules(kw, match):

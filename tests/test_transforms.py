@@ -11,7 +11,7 @@ import pytest
 import clutchjax as cj
 from clutchjax.simulate import _rollout
 
-CFG = cj.SimConfig(t_end_s=1.3)
+CFG = cj.SimConfig(thermal=False, t_end_s=1.3)
 
 
 def _with_speed(params, rpm):
@@ -71,7 +71,7 @@ def test_gradients_wrt_physical_parameters_are_finite(params):
 
 
 def test_no_recompilation_on_second_call(params):
-    cfg = cj.SimConfig(t_end_s=0.05)
+    cfg = cj.SimConfig(thermal=False, t_end_s=0.05)
     cj.simulate(params, cj.Sigmoid(rate_per_s=9.0), cfg)
     before = _rollout._cache_size()
     cj.simulate(params, cj.Sigmoid(rate_per_s=11.0), cfg)

@@ -1,0 +1,260 @@
+"""Thermal field: analytic solutions, conservation, grid convergence, gradients, coupling."""
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import clutchjax as cj
+from clutchjax import thermal as th
+from clutchjax.config import thermal_plan
+from clutchjax.simulate import _rollout
+
+
+def _replace(obj, **kw):
+    return dataclasses.replace(obj, **kw)
+
+
+def _sub(params, sub, **kw):
+    return dataclasses.replace(params, **{sub: dataclasses.replace(getattr(params, sub), **kw)})
+
+
+def _march(grid, field, dt, n, face_heat, h_in, h_out, r1, r2, amb_in, amb_out=None):
+    def body(f, _):
+        f, _, _ = th.step(grid, f, dt, face_heat, h_in, h_out, r1, r2, amb_in, amb_out)
+        return f, None
+
+    return jax.lax.scan(body, field, None, length=n)[0]
+
+
+def test_slab_with_flux_on_both_faces_matches_carslaw_jaeger(params):
+    clutch, therm = params.clutch, params.thermal
+    nr, nz = 5, 61
+    grid = th.make_grid(clutch, therm, nr, nz)
+    q = 2.0e5  # W/m², uniform over each face (insulated edges: h = 0)
+    area = np.pi * (np.minimum(np.asarray(grid.r_m) + 0.5e-2, 0.1) ** 2 - np.maximum(np.asarray(grid.r_m) - 0.5e-2, 0.06) ** 2)
+    face_heat = q * area
+    lam = float(therm.conductivity_W_m_K)
+    alpha = lam / float(therm.density_kg_m3 * therm.specific_heat_J_kg_K)
+    half = float(therm.thickness_m) / 2
+    dt = 0.9 * th.stable_step_s(params, nr, nz, speed_rad_s=0.0)
+    n = int(round(0.6 / dt))
+    t = n * dt
+    field = _march(grid, jnp.full((nr, nz), 30.0), dt, n, jnp.asarray(face_heat), 0.0, 0.0, 0.06, 0.1, 30.0)
+    fo = alpha * t / half**2
+    series = sum(math.exp(-(n_ * math.pi) ** 2 * fo) / n_**2 for n_ in range(1, 200))
+    face_rise = q * half / lam * (fo + 1 / 3 - 2 / math.pi**2 * series)
+    mid_rise = q * half / lam * (fo - 1 / 6 - 2 / math.pi**2 * sum((-1) ** n_ * math.exp(-(n_ * math.pi) ** 2 * fo) / n_**2 for n_ in range(1, 200)))
+    ours_face = float(field[2, 0]) - 30.0
+    ours_mid = float(field[2, nz // 2]) - 30.0
+    assert ours_face == pytest.approx(face_rise, rel=1e-2)
+    assert abs(ours_face - face_rise) / face_rise < 2e-3  # measured: ~1e-3
+    assert ours_mid == pytest.approx(mid_rise, rel=2e-2)
+    assert np.allclose(field[:, 0], field[:, -1], rtol=1e-12)  # symmetric faces
+    assert np.ptp(np.asarray(field[:, 0])) < 1e-9 * ours_face  # radially uniform: no spurious r-dependence
+
+
+def _annulus(params, r1, r2, thickness):
+    clutch = _replace(params.clutch, radius_inner_m=r1, radius_outer_m=r2)
+    return clutch, _replace(params.thermal, thickness_m=thickness)
+
+
+def test_steady_radial_conduction_is_logarithmic(params):
+    """Insulated faces, convection to 100 °C inside and 0 °C outside: T = A + B ln r."""
+    r1, r2, h = 0.01, 0.05, 400.0
+    clutch, therm = _annulus(params, r1, r2, 0.01)
+    nr, nz = 81, 3
+    grid = th.make_grid(clutch, therm, nr, nz)
+    lam = float(therm.conductivity_W_m_K)
+    dt = 0.9 / float(th._max_rate(grid, h, h, r1, r2))
+    field = _march(grid, jnp.full((nr, nz), 20.0), dt, int(3000.0 / dt), 0.0, h, h, r1, r2, 100.0, 0.0)
+    # λB/r1 = h(A + B ln r1 − 100);  −λB/r2 = h(A + B ln r2 − 0)
+    mat = np.array([[h, h * np.log(r1) - lam / r1], [h, h * np.log(r2) + lam / r2]])
+    a, b = np.linalg.solve(mat, [h * 100.0, 0.0])
+    r = np.asarray(grid.r_m)
+    exact = a + b * np.log(r)
+    ours = np.asarray(field[:, 1])
+    assert np.max(np.abs(ours - exact)) < 2e-3 * np.ptp(exact)
+    # without the (1/r) term the profile would be linear between the same end values
+    linear = exact[0] + (exact[-1] - exact[0]) * (r - r1) / (r2 - r1)
+    assert np.max(np.abs(linear - exact)) > 50 * np.max(np.abs(ours - exact))
+
+
+def test_thin_ring_cools_like_the_lumped_exponential(params):
+    r1, r2, h = 0.099, 0.1, 50.0
+    clutch, therm = _annulus(params, r1, r2, 0.01)
+    lam = float(therm.conductivity_W_m_K)
+    assert h * (r2 - r1) / lam < 2e-3  # Bi ≪ 1
+    nr, nz = 5, 3
+    grid = th.make_grid(clutch, therm, nr, nz)
+    rho_c = float(therm.density_kg_m3 * therm.specific_heat_J_kg_K)
+    dt = 0.9 / float(th._max_rate(grid, h, h, r1, r2))
+    n = int(30.0 / dt)
+    field = _march(grid, jnp.full((nr, nz), 100.0), dt, n, 0.0, h, h, r1, r2, 30.0)
+    tau = rho_c * (r2**2 - r1**2) / (2 * h * (r1 + r2))
+    expected = 30.0 + 70.0 * math.exp(-n * dt / tau)
+    assert float(jnp.mean(field)) == pytest.approx(expected, rel=1e-4)
+
+
+def test_convection_coefficient_eq13(params):
+    therm = params.thermal
+    w, r = 400.0, 0.1
+    re = w * r**2 / float(therm.air_viscosity_m2_s)
+    assert re > 2.4e5
+    assert float(th.convection_coefficient(therm, w, r)) == pytest.approx(0.35 * 0.0263 / r * re**0.55, rel=1e-12)
+    w = 100.0
+    re = w * 0.06**2 / float(therm.air_viscosity_m2_s)
+    assert re < 2.4e5
+    assert float(th.convection_coefficient(therm, w, 0.06)) == pytest.approx(0.02 * 0.0263 / 0.06 * re**0.8, rel=1e-12)
+    assert float(th.convection_coefficient(therm, 0.0, 0.06)) == 0.0
+    assert np.isfinite(float(jax.grad(lambda s: th.convection_coefficient(therm, s, 0.06))(0.0)))
+
+
+def test_stable_step_matches_eq18(params):
+    ours = th.stable_step_s(params, 401, 61, speed_rad_s=0.0)
+    paper = th.paper_stable_step_s(params, 401, 61)
+    assert ours == pytest.approx(paper, rel=2e-3)  # differs only by the r-variation of the cells next to r1
+
+
+@pytest.fixture(scope="module")
+def paper_case(params):
+    return cj.simulate(params, "sigmoid", cj.SimConfig())
+
+
+def test_conservation_over_the_paper_case(params, paper_case):
+    m, tm = paper_case.metrics, paper_case.thermal.metrics
+    # the heat entering the disc is the friction work times partition, over N/2 discs
+    expected_in = float(m.friction_work_J) * 2 * float(params.thermal.heat_partition) / float(params.clutch.n_pairs)
+    assert float(tm.heat_in_J) == pytest.approx(expected_in, rel=1e-12)
+    # ρc∫(T − T0)dV = ∫∫q dA dt − convective loss
+    assert abs(float(tm.thermal_energy_residual_J)) < 1e-10 * float(tm.heat_in_J)
+    assert 0 < float(tm.convective_loss_J) < 0.05 * float(tm.heat_in_J)
+
+
+def test_paper_case_field_shape(params, paper_case):
+    r = paper_case.thermal
+    snaps = np.asarray(r.field_C)
+    assert np.allclose(np.asarray(r.snapshot_times_s), [0.1, 0.4, 0.6, 1.0, 2.0, 3.0])
+    for i in (1, 2, 3):  # while slipping: hottest near r2, at the faces
+        j, k = np.unravel_index(np.argmax(snaps[i]), snaps[i].shape)
+        assert j > 0.9 * (snaps[i].shape[0] - 1) and k in (0, snaps[i].shape[1] - 1)
+    assert np.allclose(snaps[3], snaps[3][:, ::-1], rtol=0, atol=1e-9)  # symmetric about the midplane
+    tm = r.metrics
+    t_lock = float(paper_case.metrics.engagement_time_s)
+    assert float(tm.peak_temperature_time_s) < t_lock  # the peak comes while sliding
+    assert float(tm.final_peak_temperature_C) < float(tm.peak_temperature_C)  # cooling after lock-up
+    hist = r.history
+    after = np.asarray(paper_case.history.time_s) > t_lock + 0.1
+    assert np.all(np.diff(np.asarray(hist.peak_temperature_C)[after]) <= 1e-12)  # only cools once locked
+    assert np.asarray(hist.radial_line_C).shape == (3001, 401) and np.asarray(hist.axial_line_C).shape == (3001, 61)
+    # the metrics are the maxima of their own histories (saved every 1 ms, metrics every step)
+    assert float(tm.max_axial_delta_C) >= np.max(np.asarray(hist.max_axial_delta_C)) - 1e-9
+    assert float(tm.max_axial_delta_C) == pytest.approx(np.max(np.asarray(hist.max_axial_delta_C)), rel=1e-3)
+    assert float(tm.uniformity_radial_max) == pytest.approx(np.max(np.asarray(hist.uniformity_radial)), rel=1e-3)
+    lines = np.asarray(hist.radial_line_C)
+    u = lines.std(axis=1, ddof=1) / lines.mean(axis=1)
+    assert np.allclose(u, np.asarray(hist.uniformity_radial), rtol=1e-10)  # Eq. 19 with n − 1
+
+
+def test_grid_convergence_of_peak_temperature(params):
+    """Peak temperature on 201×31, 401×61 (default) and 801×121 nodes, same thermal step."""
+    peaks = []
+    for nr, nz in ((201, 31), (401, 61), (801, 121)):
+        cfg = cj.SimConfig(t_end_s=1.0, n_radial=nr, n_axial=nz, thermal_dt_s=5e-5, save_dt_s=1e-2, snapshot_times_s=())
+        peaks.append(float(cj.simulate(params, "sigmoid", cfg).thermal.metrics.peak_temperature_C))
+    d1, d2 = peaks[0] - peaks[1], peaks[1] - peaks[2]
+    order = math.log2(abs(d1 / d2))
+    default_error = abs(d2) / (2**order - 1)  # Richardson estimate for the default grid
+    assert 1.5 < order < 3.5, (peaks, order)  # second-order scheme (measured 2.8, pre-asymptotic)
+    assert default_error < 0.5e-2 * peaks[1], (peaks, default_error)
+
+
+def _small(t_end=1.2, **kw):
+    return cj.SimConfig(t_end_s=t_end, n_radial=41, n_axial=9, save_dt_s=1e-2, snapshot_times_s=(), **kw)
+
+
+def test_smooth_peak_converges_to_true_peak(params):
+    gaps = []
+    for beta in (1.0, 10.0, 100.0):
+        tm = cj.simulate(params, "sigmoid", _small(peak_sharpness_per_K=beta)).thermal.metrics
+        gap = float(tm.peak_temperature_smooth_C) - float(tm.peak_temperature_C)
+        count = 2 * 41 * int(tm.thermal_steps)
+        assert 0 <= gap <= math.log(count) / beta
+        gaps.append(gap)
+    assert gaps[0] > gaps[1] > gaps[2]
+
+
+def test_peak_temperature_gradient_matches_finite_differences(params):
+    cfg = _small()
+    plan = thermal_plan(params, cfg)
+
+    def peak(rate):
+        return _rollout(params, cj.Sigmoid(rate_per_s=rate), cfg, plan).thermal.metrics.peak_temperature_smooth_C
+
+    g = float(jax.grad(peak)(10.0))
+    h = 1e-4
+    fd = float((peak(10.0 + h) - peak(10.0 - h)) / (2 * h))
+    assert np.isfinite(g) and g != 0
+    assert g == pytest.approx(fd, rel=1e-4)
+
+
+def test_vmap_over_speeds_equals_loop_coupled(params):
+    cfg = _small()
+    plan = thermal_plan(params, cfg)
+    speeds = jnp.array([4000.0, 6000.0])
+    batched = jax.vmap(lambda s: _rollout(_sub(params, "engine", speed_rpm=s), cj.Sigmoid(), cfg, plan).thermal.metrics)(speeds)
+    for i, s in enumerate(speeds):
+        single = _rollout(_sub(params, "engine", speed_rpm=float(s)), cj.Sigmoid(), cfg, plan).thermal.metrics
+        assert float(batched.peak_temperature_C[i]) == pytest.approx(float(single.peak_temperature_C), rel=1e-12)
+    assert float(batched.peak_temperature_C[1]) > float(batched.peak_temperature_C[0])  # faster: hotter
+
+
+def test_two_way_coupling(params):
+    cfg = _small(t_end=1.5)
+    one = cj.simulate(params, "sigmoid", cfg)
+    neutral = cj.simulate(_sub(params, "thermal", coupling="two-way", fade_factors=(1.0, 1.0, 1.0, 1.0)), "sigmoid", cfg)
+    assert float(neutral.metrics.friction_work_J) == pytest.approx(float(one.metrics.friction_work_J), rel=1e-12)
+    # strong fade from 100 °C: less friction, later lock-up, and the fade limits the peak temperature
+    fade = _sub(params, "thermal", coupling="two-way", fade_temperatures_C=(0.0, 100.0, 200.0, 400.0), fade_factors=(1.0, 1.0, 0.7, 0.5))
+    faded = cj.simulate(fade, "sigmoid", cfg)
+    assert float(faded.metrics.engagement_time_s) > float(one.metrics.engagement_time_s) + 0.01
+    assert float(faded.thermal.metrics.peak_temperature_C) < float(one.thermal.metrics.peak_temperature_C)
+
+
+def test_sub_cycling_when_the_thermal_step_is_the_smaller(params):
+    cfg = cj.SimConfig(t_end_s=0.8, n_radial=801, n_axial=121, save_dt_s=1e-2, snapshot_times_s=())
+    plan = thermal_plan(params, cfg)
+    assert plan.every == 1 and plan.substeps == 2 and plan.dt_s == pytest.approx(5e-5)
+    tm = cj.simulate(params, "sigmoid", cfg).thermal.metrics
+    assert abs(float(tm.thermal_energy_residual_J)) < 1e-10 * float(tm.heat_in_J)
+    assert int(tm.thermal_steps) == 16000 and float(tm.thermal_node_updates) == 16000 * 801 * 121
+
+
+def test_unstable_or_misaligned_thermal_step_is_an_error(params):
+    stable = th.stable_step_s(params, 401, 61)
+    with pytest.raises(cj.ParameterError, match="exceeds the stable explicit step"):
+        cj.simulate(params, "sigmoid", cj.SimConfig(thermal_dt_s=4e-4))
+    assert stable < 4e-4
+    with pytest.raises(cj.ParameterError, match="whole multiple or a whole fraction"):
+        cj.simulate(params, "sigmoid", cj.SimConfig(thermal_dt_s=1.5e-4))
+    with pytest.raises(cj.ParameterError, match="must divide the save interval"):
+        cj.simulate(params, "sigmoid", cj.SimConfig(t_end_s=0.1, n_radial=41, n_axial=9, thermal_dt_s=3e-4))
+
+
+def test_forward_memory_does_not_grow_with_steps(params):
+    """The field is carried, never stacked: the compiled program's temporary memory is the
+    same for 0.5 s and 2 s (the histories are outputs, saved every 0.1 s here)."""
+    sizes = []
+    for t_end in (0.5, 2.0):
+        cfg = cj.SimConfig(t_end_s=t_end, save_dt_s=0.1, snapshot_times_s=())
+        plan = thermal_plan(params, cfg)
+        compiled = _rollout.lower(params, cj.Sigmoid(), config=cfg, plan=plan).compile()
+        analysis = compiled.memory_analysis()
+        if analysis is None:
+            pytest.skip("memory analysis not available on this backend")
+        sizes.append(analysis.temp_size_in_bytes)
+    assert sizes[1] <= sizes[0] * 1.05 + 4096
+    assert sizes[0] < 50 * 401 * 61 * 8  # a few copies of the field, not one per step
