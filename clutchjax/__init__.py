@@ -7,7 +7,9 @@ from importlib.metadata import PackageNotFoundError, version
 
 from .config import SimConfig as SimConfig
 from .config import StepWarning as StepWarning
+from .config import ThermalPlan as ThermalPlan
 from .config import check_step as check_step
+from .config import thermal_plan as thermal_plan
 from .config import natural_periods_s as natural_periods_s
 from .files import load_params as load_params
 from .files import params_from_dict as params_from_dict
@@ -23,6 +25,7 @@ from .params import Fan as Fan
 from .params import ParameterError as ParameterError
 from .params import Params as Params
 from .params import Shafts as Shafts
+from .params import Thermal as Thermal
 from .params import default_params as default_params
 from .params import parameter_table as parameter_table
 from .params import rpm_to_rad_s as rpm_to_rad_s
@@ -40,6 +43,10 @@ from .reference import simulate_hard_switch as simulate_hard_switch
 from .simulate import History as History
 from .simulate import Metrics as Metrics
 from .simulate import Result as Result
+from .simulate import ThermalHistory as ThermalHistory
+from .simulate import ThermalMetrics as ThermalMetrics
+from .simulate import ThermalResult as ThermalResult
+from .simulate import rollout as rollout
 from .simulate import simulate as simulate
 
 try:

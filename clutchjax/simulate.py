@@ -26,7 +26,7 @@ from .params import Params, rpm_to_rad_s, validate
 from .pressure import as_profile, pressure_Pa
 from .thermal import convection_coefficient, heat_content_J, make_grid
 
-__all__ = ["simulate", "Metrics", "History", "Result", "ThermalMetrics", "ThermalHistory", "ThermalResult", "HISTORY_FIELDS"]
+__all__ = ["simulate", "rollout", "Metrics", "History", "Result", "ThermalMetrics", "ThermalHistory", "ThermalResult", "HISTORY_FIELDS"]
 
 
 def _pytree(cls):
@@ -412,6 +412,17 @@ def _rollout(params, profile, config, plan=None):
         th_hist = ThermalHistory(trows[:, 0], trows[:, 1], trows[:, 2], trows[:, 3], trows[:, 4], trows[:, 5:5 + nr], trows[:, 5 + nr:])
         thermal_result = ThermalResult(tm, th_hist, jnp.asarray(snap_times, dtype), snaps, grid.r_m, grid.z_m)
     return Result(metrics, history, thermal_result)
+
+
+def rollout(params: Params, profile, config: SimConfig, plan=None) -> Result:
+    """The jit-compiled simulation itself, for use inside ``jax.grad``/``vmap``/``jit``.
+
+    Unlike :func:`simulate` it validates nothing (the parameters may be tracers): validate
+    concrete parameters first with :func:`~clutchjax.params.validate` and
+    :func:`~clutchjax.config.check_step`, and pass the static thermal ``plan`` from
+    :func:`~clutchjax.config.thermal_plan` (``None``: driveline only). ``profile`` must be a
+    profile pytree (see :func:`~clutchjax.pressure.as_profile`)."""
+    return _rollout(params, profile, config, plan)
 
 
 def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig | None = None) -> Result:
