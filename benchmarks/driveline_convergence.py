@@ -17,9 +17,10 @@ import jax
 jax.config.update("jax_enable_x64", True)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _common import write_result  # noqa: E402
+
 import clutchjax as cj  # noqa: E402
 from clutchjax.simulate import _rollout  # noqa: E402
-from _common import write_result  # noqa: E402
 
 KEYS = ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3")
 
@@ -45,18 +46,25 @@ def main():
         print(f"dt {dt:.2e}: raw d2w/dt2 peak {jerk[-1]['peak_raw_jerk_rad_s3']:.4g}, sensor jerk (tau 1 ms) {jerk[-1]['peak_sensor_jerk_rad_s3']:.6g}")
     cfg = cj.SimConfig(t_end_s=1.3)
     grads = []
-    for name, make, x0, h in (("Sigmoid.rate_per_s", lambda r: cj.Sigmoid(rate_per_s=r), 10.0, 1e-4),
-                              ("Linear.rate_Pa_s", lambda r: cj.Linear(rate_Pa_s=r), 793625.45, 0.5)):
+    for name, make, x0, h in (
+        ("Sigmoid.rate_per_s", lambda r: cj.Sigmoid(rate_per_s=r), 10.0, 1e-4),
+        ("Linear.rate_Pa_s", lambda r: cj.Linear(rate_Pa_s=r), 793625.45, 0.5),
+    ):
         for key in ("friction_work_J", "engagement_time_s", "peak_torque_Nm"):
-            f = lambda x: getattr(_rollout(cj.default_params(), make(x), cfg).metrics, key)  # noqa: E731
+            f = lambda x, make=make, key=key: getattr(_rollout(cj.default_params(), make(x), cfg).metrics, key)
             g = float(jax.grad(f)(x0))
             fd = float((f(x0 + h) - f(x0 - h)) / (2 * h))
             grads.append({"parameter": name, "metric": key, "ad": g, "central_fd": fd, "fd_step": h, "rel_err": abs(g - fd) / abs(fd)})
             print(f"d {key} / d {name}: AD {g:.8g}, FD {fd:.8g}, rel err {grads[-1]['rel_err']:.1e}")
-    path = write_result("driveline_convergence", {
-        "hard_reference": {k: ref[k] for k in KEYS} | {"dt_s": 2.5e-5, "method": "RK4 + bisection lock-up, lock tolerance 1e-4 rad/s"},
-        "smoothed_vs_hard": table, "jerk_vs_dt": jerk, "gradient_checks": grads,
-    })
+    path = write_result(
+        "driveline_convergence",
+        {
+            "hard_reference": {k: ref[k] for k in KEYS} | {"dt_s": 2.5e-5, "method": "RK4 + bisection lock-up, lock tolerance 1e-4 rad/s"},
+            "smoothed_vs_hard": table,
+            "jerk_vs_dt": jerk,
+            "gradient_checks": grads,
+        },
+    )
     print(f"wrote {path}")
 
 

@@ -20,9 +20,10 @@ import jax
 jax.config.update("jax_enable_x64", True)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _common import write_result  # noqa: E402
+
 import clutchjax as cj  # noqa: E402
 from clutchjax.simulate import _rollout  # noqa: E402
-from _common import write_result  # noqa: E402
 
 
 def python_loop(params, n_steps, dt, eps):

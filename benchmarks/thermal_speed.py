@@ -27,10 +27,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import jax.numpy as jnp  # noqa: E402
+from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
 from clutchjax import thermal as th  # noqa: E402
-from _common import write_result  # noqa: E402
 
 NR, NZ, STEPS = 401, 61, 2000
 DT = 2e-4
@@ -118,8 +118,7 @@ def bench_c(dtype):
     def run():
         t = keep["field"].copy()
         tmp = np.empty_like(t)
-        fn(NR, NZ, STEPS, ptr(t), ptr(tmp),
-           *(ptr(keep[k]) for k in ("g_r", "g_z", "dtc", "q", "hin", "hout")), ctype(30.0))
+        fn(NR, NZ, STEPS, ptr(t), ptr(tmp), *(ptr(keep[k]) for k in ("g_r", "g_z", "dtc", "q", "hin", "hout")), ctype(30.0))
         return t if STEPS % 2 == 0 else tmp
 
     out = run()
@@ -163,13 +162,17 @@ def main():
             "same_result": agree < tol,
         }
         res[name] = row
-        print(f"{name}: jax {row['jax_ns_per_node']:.2f} ns/node, numpy {row['numpy_ns_per_node']:.2f}, "
-              f"C {row['c_ns_per_node']:.2f}; jax/C = {row['jax_over_c']:.2f}, numpy/jax = {row['numpy_over_jax']:.1f} "
-              f"(jax vs C rel diff {agree:.1e})")
+        print(
+            f"{name}: jax {row['jax_ns_per_node']:.2f} ns/node, numpy {row['numpy_ns_per_node']:.2f}, "
+            f"C {row['c_ns_per_node']:.2f}; jax/C = {row['jax_over_c']:.2f}, numpy/jax = {row['numpy_over_jax']:.1f} "
+            f"(jax vs C rel diff {agree:.1e})"
+        )
     res["paper_case"] = paper_case()
     pc = res["paper_case"]
-    print(f"paper case (3 s coupled, 401x61, float64): first call {pc['first_call_s']:.2f} s (with compile), "
-          f"second {pc['second_call_s']:.2f} s, peak RSS {pc['peak_rss_MiB']:.0f} MiB")
+    print(
+        f"paper case (3 s coupled, 401x61, float64): first call {pc['first_call_s']:.2f} s (with compile), "
+        f"second {pc['second_call_s']:.2f} s, peak RSS {pc['peak_rss_MiB']:.0f} MiB"
+    )
     print(f"wrote {write_result('thermal_speed', res)}")
     return 0 if all(res[k]["same_result"] for k in ("float64", "float32")) else 1
 

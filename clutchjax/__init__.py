@@ -5,12 +5,15 @@ The public API is what this module exports; everything else is internal.
 
 from importlib.metadata import PackageNotFoundError, version
 
+from . import paper as paper
 from .config import SimConfig as SimConfig
 from .config import StepWarning as StepWarning
 from .config import ThermalPlan as ThermalPlan
 from .config import check_step as check_step
-from .config import thermal_plan as thermal_plan
 from .config import natural_periods_s as natural_periods_s
+from .config import thermal_plan as thermal_plan
+from .fan import fan_load_Nm as fan_load_Nm
+from .files import atomic_write_text as atomic_write_text
 from .files import load_params as load_params
 from .files import params_from_dict as params_from_dict
 from .files import params_to_dict as params_to_dict
@@ -18,7 +21,6 @@ from .files import save_params as save_params
 from .friction import capacity_Nm as capacity_Nm
 from .friction import sliding_torque_Nm as sliding_torque_Nm
 from .friction import stribeck_mu as stribeck_mu
-from .fan import fan_load_Nm as fan_load_Nm
 from .params import Clutch as Clutch
 from .params import Engine as Engine
 from .params import Fan as Fan

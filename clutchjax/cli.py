@@ -57,6 +57,14 @@ def _build_parser():
     s.add_argument("--t-end", type=_positive_float("--t-end"), default=None, metavar="SECONDS", help="simulated duration [s] (default 3)")
     s.add_argument("--no-thermal", action="store_true", help="skip the friction disc's temperature field (driveline only)")
     s.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+    r = sub.add_parser("reproduce", help="run the paper's cases; write Table 2, every reported number beside ours, Figures 6-11")
+    r.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-reproduce-<time> folder)")
+    r.add_argument("--force", action="store_true", help="write into an existing folder")
+    r.add_argument("--params", metavar="FILE", help="parameter file over the defaults")
+
+    c = sub.add_parser("calibrate", help="fit the unknown parameters to the paper (python -m optimize.calibrate)", add_help=False)
+    c.add_argument("rest", nargs=argparse.REMAINDER)
     return parser
 
 
@@ -148,8 +156,10 @@ def _cmd_simulate(args):
         print(json.dumps(out))
         return 0
     grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {plan.dt_s:g} s" if config.thermal else ", no thermal field"
-    print(f"clutchjax simulate: strategy {args.strategy}, {out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
-          f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}")
+    print(
+        f"clutchjax simulate: strategy {args.strategy}, {out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
+        f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
+    )
     print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")
     rows = _TABLE + (_THERMAL_TABLE if config.thermal else [])
     for key, label, unit, fmt in rows:
@@ -160,6 +170,28 @@ def _cmd_simulate(args):
     return 0
 
 
+def _cmd_reproduce(args):
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from .files import load_params
+    from .reproduce import reproduce
+
+    params = load_params(args.params) if args.params else None
+    s = reproduce(args.out, args.force, params)
+    print(f"clutchjax reproduce: wrote {s['out']}/ (table2.md, table2.csv, targets.md, targets.csv, fig06-fig11 PNG)")
+    for case, m in s["cases"].items():
+        print(
+            f"  {case:<12} lock-up {m['engagement_time_s']:.3f} s   W_f {m['friction_work_J'] / 1e3:7.2f} kJ   "
+            f"peak jerk {m['peak_jerk_rad_s3']:.3g} rad/s³   peak temperature {m['peak_temperature_C']:6.1f} °C"
+        )
+    print(
+        f"  against the paper: {s['n']} numbers, median |Δ| {s['median_abs_pct']:.1f} %, worst {s['worst_abs_pct']:.1f} % ({s['worst']}); "
+        f"{s['within_5pct']} within 5 %"
+    )
+    return 0
+
+
 def main(argv=None) -> int:
     from .params import ParameterError
 
@@ -167,10 +199,15 @@ def main(argv=None) -> int:
         args = _build_parser().parse_args(argv)
         if args.command == "params":
             return _cmd_params(args)
+        if args.command == "reproduce":
+            return _cmd_reproduce(args)
+        if args.command == "calibrate":
+            from optimize.calibrate import main as calibrate_main
+
+            return calibrate_main(args.rest)
         return _cmd_simulate(args)
     except (_UsageError, ParameterError) as e:
-        print(f"clutchjax: error: {e}".replace("\n", " ") if not str(e).startswith("clutchjax") else str(e).replace("\n", " "),
-              file=sys.stderr)
+        print(f"clutchjax: error: {e}".replace("\n", " ") if not str(e).startswith("clutchjax") else str(e).replace("\n", " "), file=sys.stderr)
         return 2
     except OSError as e:
         print(f"clutchjax: error: {e}".replace("\n", " "), file=sys.stderr)

@@ -159,13 +159,11 @@ def check_step(params: Params, config: SimConfig | float) -> float:
     ratio = shortest / dt
     if ratio < 10:
         raise ParameterError(
-            f"dt_s = {dt:g} s does not resolve the shortest shaft period {shortest:.3g} s "
-            f"({ratio:.1f} steps per period); valid: dt_s <= {shortest / 10:.3g} s"
+            f"dt_s = {dt:g} s does not resolve the shortest shaft period {shortest:.3g} s ({ratio:.1f} steps per period); valid: dt_s <= {shortest / 10:.3g} s"
         )
     if ratio < 30:
         warnings.warn(
-            f"dt_s = {dt:g} s gives only {ratio:.1f} steps per shortest shaft period ({shortest:.3g} s); "
-            f"use dt_s <= {shortest / 30:.3g} s for accuracy",
+            f"dt_s = {dt:g} s gives only {ratio:.1f} steps per shortest shaft period ({shortest:.3g} s); use dt_s <= {shortest / 30:.3g} s for accuracy",
             StepWarning,
             stacklevel=3,
         )

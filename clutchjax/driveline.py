@@ -174,9 +174,7 @@ def step(params, config, y, acc, t, pressure, mu_scale=1.0):
     slip_mid = m_1 - m_2
     friction_power = t_f * slip_mid
     damping_power = (
-        d_e * m_e + d_1 * m_1 + d_2 * m_2 + d_v * m_v
-        + s.input_damping_N_m_s * (w_e - w_1) * (m_e - m_1)
-        + s.output_damping_N_m_s * (w_2 - w_v) * (m_2 - m_v)
+        d_e * m_e + d_1 * m_1 + d_2 * m_2 + d_v * m_v + s.input_damping_N_m_s * (w_e - w_1) * (m_e - m_1) + s.output_damping_N_m_s * (w_2 - w_v) * (m_2 - m_v)
     )
 
     t_end = t + dt
@@ -198,22 +196,24 @@ def step(params, config, y, acc, t, pressure, mu_scale=1.0):
     rising = jnp.isnan(acc[A["response_time_s"]]) & (w_2 < w_resp) & (w_2_n >= w_resp)
     t_resp = jnp.where(rising, t + dt * (w_resp - w_2) / jnp.where(rising, w_2_n - w_2, 1.0), acc[A["response_time_s"]])
 
-    acc_new = jnp.stack([
-        acc[A["friction_work_J"]] + dt * friction_power,
-        acc[A["engine_work_J"]] + dt * t_e * m_e,
-        acc[A["damping_loss_J"]] + dt * damping_power,
-        acc[A["load_work_J"]] + dt * t_v * m_v,
-        jnp.where(new_peak_t, abs_tf, acc[A["peak_torque_Nm"]]),
-        jnp.where(new_peak_t, t_end, acc[A["peak_torque_time_s"]]),
-        jnp.where(new_peak_j, abs_jerk, acc[A["peak_jerk_rad_s3"]]),
-        jnp.where(new_peak_j, t_end, acc[A["peak_jerk_time_s"]]),
-        jnp.maximum(jnp.abs(raw_jerk), acc[A["peak_raw_jerk_rad_s3"]]),
-        t_lock,
-        t_resp,
-        pressure,
-        t_f,
-        t_e,
-        jerk,
-    ])
+    acc_new = jnp.stack(
+        [
+            acc[A["friction_work_J"]] + dt * friction_power,
+            acc[A["engine_work_J"]] + dt * t_e * m_e,
+            acc[A["damping_loss_J"]] + dt * damping_power,
+            acc[A["load_work_J"]] + dt * t_v * m_v,
+            jnp.where(new_peak_t, abs_tf, acc[A["peak_torque_Nm"]]),
+            jnp.where(new_peak_t, t_end, acc[A["peak_torque_time_s"]]),
+            jnp.where(new_peak_j, abs_jerk, acc[A["peak_jerk_rad_s3"]]),
+            jnp.where(new_peak_j, t_end, acc[A["peak_jerk_time_s"]]),
+            jnp.maximum(jnp.abs(raw_jerk), acc[A["peak_raw_jerk_rad_s3"]]),
+            t_lock,
+            t_resp,
+            pressure,
+            t_f,
+            t_e,
+            jerk,
+        ]
+    )
     info = {"friction_torque_Nm": t_f, "slip_mid_rad_s": slip_mid, "friction_power_W": friction_power}
     return y_new, acc_new, info

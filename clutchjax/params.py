@@ -22,6 +22,8 @@ from typing import Any
 import jax
 import numpy as np
 
+from ._pytree import pytree_dataclass
+
 __all__ = [
     "Engine",
     "Shafts",
@@ -64,9 +66,7 @@ def _field(default, unit, lo, hi, doc, source, *, lo_open=True, hi_open=False):
 
 
 def _static(default, choices, doc, source):
-    return dataclasses.field(
-        default=default, metadata=dict(static=True, choices=choices, doc=doc, source=source, unit="")
-    )
+    return dataclasses.field(default=default, metadata=dict(static=True, choices=choices, doc=doc, source=source, unit=""))
 
 
 def _table(default, unit, lo, hi, doc, source, *, increasing=False):
@@ -77,16 +77,7 @@ def _table(default, unit, lo, hi, doc, source, *, increasing=False):
     )
 
 
-def _pytree(cls):
-    """Frozen dataclass registered as a pytree; fields marked static become metadata."""
-    cls = dataclasses.dataclass(frozen=True)(cls)
-    fields = dataclasses.fields(cls)
-    meta = [f.name for f in fields if f.metadata.get("static")]
-    data = [f.name for f in fields if not f.metadata.get("static")]
-    return jax.tree_util.register_dataclass(cls, data_fields=data, meta_fields=meta)
-
-
-@_pytree
+@pytree_dataclass
 class Engine:
     """Engine (input side) of the driveline, paper Eq. 1 (DOF ``e``).
 
@@ -97,30 +88,57 @@ class Engine:
     """
 
     model: str = _static(
-        "governed", ENGINE_MODELS, "engine model: PI-governed with a power limit, or ideal speed source",
+        "governed",
+        ENGINE_MODELS,
+        "engine model: PI-governed with a power limit, or ideal speed source",
         f"{ESTIMATE}: a real engine has finite power; the paper rates it at 600 kW",
     )
     speed_rpm: Any = _field(6000.0, "r/min", 0.0, 20000.0, "governor set speed = clutch input speed", f"{PAPER} (Sec. 3.2)")
     rated_speed_rpm: Any = _field(6000.0, "r/min", 0.0, 20000.0, "speed at which the rated power is reached", f"{PAPER} (Sec. 3.2: 600 kW at 6000 r/min)")
     power_limit_W: Any = _field(600e3, "W", 0.0, 1e8, "rated (maximum) shaft power", f"{PAPER} (Sec. 3.2)")
-    inertia_kg_m2: Any = _field(1.5, "kg·m²", 0.0, 1e4, "I_e, engine low-pressure spool and drive train reflected to the clutch input", f"{ESTIMATE} (LP spool of a 600 kW-class turboshaft drive)")
+    inertia_kg_m2: Any = _field(
+        1.5,
+        "kg·m²",
+        0.0,
+        1e4,
+        "I_e, engine low-pressure spool and drive train reflected to the clutch input",
+        f"{ESTIMATE} (LP spool of a 600 kW-class turboshaft drive)",
+    )
     damping_N_m_s: Any = _field(0.005, "N·m·s/rad", 0.0, 1e3, "c_e, engine absolute (bearing/windage) damping", f"{ESTIMATE}", lo_open=False)
-    governor_kp_N_m_s: Any = _field(75.0, "N·m·s/rad", 0.0, 1e7, "proportional gain of the speed governor", f"{ESTIMATE}: 2·ζ·ω_b·I_e with ζ = 1, ω_b = 25 rad/s", lo_open=False)
-    governor_ki_N_m: Any = _field(940.0, "N·m/rad", 0.0, 1e9, "integral gain of the speed governor (per rad of speed error integral)", f"{ESTIMATE}: ω_b²·I_e with ω_b = 25 rad/s", lo_open=False)
+    governor_kp_N_m_s: Any = _field(
+        75.0, "N·m·s/rad", 0.0, 1e7, "proportional gain of the speed governor", f"{ESTIMATE}: 2·ζ·ω_b·I_e with ζ = 1, ω_b = 25 rad/s", lo_open=False
+    )
+    governor_ki_N_m: Any = _field(
+        940.0,
+        "N·m/rad",
+        0.0,
+        1e9,
+        "integral gain of the speed governor (per rad of speed error integral)",
+        f"{ESTIMATE}: ω_b²·I_e with ω_b = 25 rad/s",
+        lo_open=False,
+    )
 
 
-@_pytree
+@pytree_dataclass
 class Shafts:
     """Torsional shafts, paper Eq. 1: input ``ec`` (engine to driving discs) and output
     ``cv`` (driven discs to lift fan)."""
 
-    input_stiffness_N_m_rad: Any = _field(3.5e4, "N·m/rad", 0.0, 1e9, "k_ec, input shaft torsional stiffness", f"{ESTIMATE}: G·J/L of a hollow steel shaft 60/50 mm, 1.5 m")
-    input_damping_N_m_s: Any = _field(1.7, "N·m·s/rad", 0.0, 1e5, "c_ec, input shaft equivalent damping", f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode", lo_open=False)
-    output_stiffness_N_m_rad: Any = _field(5.0e4, "N·m/rad", 0.0, 1e9, "k_cv, output shaft torsional stiffness", f"{ESTIMATE}: G·J/L of a hollow steel shaft 60/50 mm, 1.05 m")
-    output_damping_N_m_s: Any = _field(1.7, "N·m·s/rad", 0.0, 1e5, "c_cv, output shaft equivalent damping", f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode", lo_open=False)
+    input_stiffness_N_m_rad: Any = _field(
+        3.5e4, "N·m/rad", 0.0, 1e9, "k_ec, input shaft torsional stiffness", f"{ESTIMATE}: G·J/L of a hollow steel shaft 60/50 mm, 1.5 m"
+    )
+    input_damping_N_m_s: Any = _field(
+        1.7, "N·m·s/rad", 0.0, 1e5, "c_ec, input shaft equivalent damping", f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode", lo_open=False
+    )
+    output_stiffness_N_m_rad: Any = _field(
+        5.0e4, "N·m/rad", 0.0, 1e9, "k_cv, output shaft torsional stiffness", f"{ESTIMATE}: G·J/L of a hollow steel shaft 60/50 mm, 1.05 m"
+    )
+    output_damping_N_m_s: Any = _field(
+        1.7, "N·m·s/rad", 0.0, 1e5, "c_cv, output shaft equivalent damping", f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode", lo_open=False
+    )
 
 
-@_pytree
+@pytree_dataclass
 class Clutch:
     """Clutch discs and friction law, paper Eq. 1, 3, 4, 5."""
 
@@ -131,7 +149,14 @@ class Clutch:
     n_pairs: Any = _field(2.0, "-", 1.0, 64.0, "N, number of friction pairs (surfaces in contact)", f"{ESTIMATE}: one friction disc, two faces", lo_open=False)
     radius_inner_m: Any = _field(0.06, "m", 0.0, 2.0, "r1, inner friction radius", ESTIMATE)
     radius_outer_m: Any = _field(0.10, "m", 0.0, 2.0, "r2, outer friction radius (must exceed r1)", ESTIMATE)
-    mu_static: Any = _field(0.288, "-", 0.0, 2.0, "u_s, static friction coefficient (zero slip)", f"{CALIBRATION}: peak torque 939.99 N·m at lock-up (sintered bronze on steel, 0.25–0.45)")
+    mu_static: Any = _field(
+        0.288,
+        "-",
+        0.0,
+        2.0,
+        "u_s, static friction coefficient (zero slip)",
+        f"{CALIBRATION}: peak torque 939.99 N·m at lock-up (sintered bronze on steel, 0.25–0.45)",
+    )
     mu_coulomb: Any = _field(0.29, "-", 0.0, 2.0, "u_c, Coulomb (high-slip) friction coefficient", f"{CALIBRATION}: sintered bronze on steel, 0.25–0.45")
     stribeck_speed_rad_s: Any = _field(30.0, "rad/s", 0.0, 1e4, "γ1, Stribeck velocity of Eq. 4", ESTIMATE)
     stribeck_exponent: Any = _field(1.0, "-", 1.0, 4.0, "γ2, Stribeck exponent of Eq. 4 (≥ 1: finite slope at zero slip)", ESTIMATE, lo_open=False)
@@ -139,20 +164,22 @@ class Clutch:
     lock_tolerance_rad_s: Any = _field(0.01, "rad/s", 0.0, 10.0, "Δω, slip below which the clutch counts as locked (Eq. 5)", ESTIMATE)
 
 
-@_pytree
+@pytree_dataclass
 class Fan:
     """Lift fan (DOF ``v``) and its load curve, paper Eq. 6."""
 
     inertia_kg_m2: Any = _field(0.61, "kg·m²", 0.0, 1e4, "I_v, lift fan rotor inertia", f"{PAPER} (Sec. 2.3)")
     damping_N_m_s: Any = _field(0.001, "N·m·s/rad", 0.0, 1e3, "c_v, fan absolute damping (aerodynamic load is in the load curve)", ESTIMATE, lo_open=False)
-    reference_speed_rpm: Any = _field(8500.0, "r/min", 0.0, 1e5, "ω_0, fan reference speed of Eq. 6", f"{CALIBRATION}: Eq. 6 gives the paper's 526.45 N·m load at 6000 r/min (MODEL.md §9)")
+    reference_speed_rpm: Any = _field(
+        8500.0, "r/min", 0.0, 1e5, "ω_0, fan reference speed of Eq. 6", f"{CALIBRATION}: Eq. 6 gives the paper's 526.45 N·m load at 6000 r/min (MODEL.md §9)"
+    )
     load_scale_N_m: Any = _field(92.14025, "N·m", 0.0, 1e6, "a in T_v = a·exp(ω/(b·ω_0)) − c", f"{PAPER} (Eq. 6)", lo_open=False)
     load_rate: Any = _field(0.36064, "-", 0.0, 100.0, "b in T_v = a·exp(ω/(b·ω_0)) − c", f"{PAPER} (Eq. 6)")
     load_offset_N_m: Any = _field(125.92074, "N·m", 0.0, 1e6, "c in T_v = a·exp(ω/(b·ω_0)) − c", f"{PAPER} (Eq. 6)", lo_open=False)
     cut_in_ratio: Any = _field(0.1126, "-", 0.0, 1.0, "ω_v/ω_0 below which the fan load is zero", f"{PAPER} (Eq. 6)", lo_open=False)
 
 
-@_pytree
+@pytree_dataclass
 class Thermal:
     """The friction disc's transient temperature field, paper Eq. 9–15.
 
@@ -166,18 +193,45 @@ class Thermal:
     density_kg_m3: Any = _field(6000.0, "kg/m³", 0.0, 3e4, "ρ, disc density", f"{ESTIMATE}: copper-based sintered friction material, 5000–7000")
     specific_heat_J_kg_K: Any = _field(480.0, "J/(kg·K)", 0.0, 1e4, "c, disc specific heat", f"{ESTIMATE}: copper-based sintered material, 380–520")
     conductivity_W_m_K: Any = _field(35.0, "W/(m·K)", 0.0, 2000.0, "λ, disc thermal conductivity", f"{ESTIMATE}: copper-based sintered material, 20–60")
-    heat_partition: Any = _field(0.5, "-", 0.0, 1.0, "η, fraction of each interface's heat that enters the disc", f"{ESTIMATE}: equal sharing with the mating steel plate (MODEL.md §9); the paper uses 1")
+    heat_partition: Any = _field(
+        0.5,
+        "-",
+        0.0,
+        1.0,
+        "η, fraction of each interface's heat that enters the disc",
+        f"{ESTIMATE}: equal sharing with the mating steel plate (MODEL.md §9); the paper uses 1",
+    )
     initial_temperature_C: Any = _field(30.0, "°C", -100.0, 500.0, "T_0, initial disc temperature", f"{PAPER} (Sec. 3.2: about 30 °C)", lo_open=False)
-    ambient_temperature_C: Any = _field(30.0, "°C", -100.0, 500.0, "air temperature for convection at r1 and r2", f"{PAPER} (Sec. 2.5.3: environment = initial temperature)", lo_open=False)
+    ambient_temperature_C: Any = _field(
+        30.0, "°C", -100.0, 500.0, "air temperature for convection at r1 and r2", f"{PAPER} (Sec. 2.5.3: environment = initial temperature)", lo_open=False
+    )
     air_conductivity_W_m_K: Any = _field(0.0263, "W/(m·K)", 0.0, 1.0, "λ_air in Eq. 13 (0 switches convection off)", f"{ESTIMATE}: air at 300 K", lo_open=False)
     air_viscosity_m2_s: Any = _field(1.59e-5, "m²/s", 0.0, 1e-2, "η_air, kinematic viscosity of air in Eq. 14", f"{ESTIMATE}: air at 300 K")
-    fade_temperatures_C: Any = _table((0.0, 250.0, 300.0, 400.0), "°C", -100.0, 2000.0, "temperatures of the μ(T) fade table (two-way coupling only)", f"{ESTIMATE}: fade above the 250–300 °C threshold the paper cites", increasing=True)
+    fade_temperatures_C: Any = _table(
+        (0.0, 250.0, 300.0, 400.0),
+        "°C",
+        -100.0,
+        2000.0,
+        "temperatures of the μ(T) fade table (two-way coupling only)",
+        f"{ESTIMATE}: fade above the 250–300 °C threshold the paper cites",
+        increasing=True,
+    )
     fade_factors: Any = _table((1.0, 1.0, 0.85, 0.6), "-", 0.0, 2.0, "friction multipliers at fade_temperatures_C (two-way coupling only)", ESTIMATE)
-    disc_speed: str = _static("driven", ("driven", "driving"), "which clutch speed the heated disc turns at (for convection, Eq. 14)", f"{ESTIMATE}: the friction discs are the driven discs")
-    coupling: str = _static("one-way", ("one-way", "two-way"), "two-way: friction coefficient scaled by the μ(T) table at the torque-weighted face temperature", "off by default: the paper's case")
+    disc_speed: str = _static(
+        "driven",
+        ("driven", "driving"),
+        "which clutch speed the heated disc turns at (for convection, Eq. 14)",
+        f"{ESTIMATE}: the friction discs are the driven discs",
+    )
+    coupling: str = _static(
+        "one-way",
+        ("one-way", "two-way"),
+        "two-way: friction coefficient scaled by the μ(T) table at the torque-weighted face temperature",
+        "off by default: the paper's case",
+    )
 
 
-@_pytree
+@pytree_dataclass
 class Params:
     """The whole parameter set: one pytree of the five subsystems."""
 
@@ -255,16 +309,12 @@ def validate(params: Params) -> Params:
     r1 = _concrete(params.clutch.radius_inner_m)
     r2 = _concrete(params.clutch.radius_outer_m)
     if r1 is not None and r2 is not None and np.any(r2 <= r1):
-        raise ParameterError(
-            f"clutch.radius_outer_m = {np.max(r2):g} must be greater than clutch.radius_inner_m = {np.max(r1):g} (valid: r2 > r1)"
-        )
+        raise ParameterError(f"clutch.radius_outer_m = {np.max(r2):g} must be greater than clutch.radius_inner_m = {np.max(r1):g} (valid: r2 > r1)")
     th = params.thermal
     temps, factors = _concrete(th.fade_temperatures_C), _concrete(th.fade_factors)
     if temps is not None and factors is not None and temps.shape[-1] != factors.shape[-1]:
-        raise ParameterError(
-            f"thermal.fade_factors has {factors.shape[-1]} values but thermal.fade_temperatures_C has {temps.shape[-1]}; they must match"
-        )
-    h, r1, r2 = _concrete(th.thickness_m), r1, r2
+        raise ParameterError(f"thermal.fade_factors has {factors.shape[-1]} values but thermal.fade_temperatures_C has {temps.shape[-1]}; they must match")
+    h = _concrete(th.thickness_m)
     if h is not None and r1 is not None and r2 is not None and np.any(h > (r2 - r1) * 10):
         raise ParameterError(f"thermal.thickness_m = {np.max(h):g} is more than 10 × the friction ring width r2 − r1; not a disc")
     return params

@@ -12,13 +12,14 @@ callable ``t -> P`` wrapped in :class:`FunctionProfile` (a plain callable passed
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._pytree import pytree_dataclass
 from .params import ParameterError
 
 __all__ = [
@@ -35,13 +36,7 @@ __all__ = [
 ]
 
 
-def _pytree(cls, meta=()):
-    cls = dataclasses.dataclass(frozen=True)(cls)
-    data = [f.name for f in dataclasses.fields(cls) if f.name not in meta]
-    return jax.tree_util.register_dataclass(cls, data_fields=data, meta_fields=list(meta))
-
-
-@_pytree
+@pytree_dataclass
 class Linear:
     """P = rate·t (paper P_e1: 793625.45 Pa/s, reaching 1 MPa at 1.26 s)."""
 
@@ -51,7 +46,7 @@ class Linear:
         return self.rate_Pa_s * t
 
 
-@_pytree
+@pytree_dataclass
 class Sigmoid:
     """P = P_max / (1 + exp(−rate·(t − midpoint))) (paper P_e2 and Sec. 3.2: rate 10 1/s,
     midpoint 0.5 s, i.e. exp(−10 t + 5))."""
@@ -63,7 +58,7 @@ class Sigmoid:
         return p_max / (1.0 + xp.exp(-self.rate_per_s * (t - self.midpoint_s)))
 
 
-@_pytree
+@pytree_dataclass
 class Exponential:
     """P = P_max·(1 − exp(−rate·t)) (paper P_e3: rate 6.0323 1/s)."""
 
@@ -73,7 +68,7 @@ class Exponential:
         return p_max * (1.0 - xp.exp(-self.rate_per_s * t))
 
 
-@_pytree
+@pytree_dataclass
 class Quartic:
     """P = coef·t⁴ (paper P_e4: 396700 Pa/s⁴, reaching 1 MPa at 1.26 s)."""
 
@@ -83,7 +78,7 @@ class Quartic:
         return self.coef_Pa_s4 * t**4
 
 
-@_pytree
+@pytree_dataclass
 class Tabulated:
     """Piecewise-linear P(t) through ``(times_s[i], pressures_Pa[i])``, held constant
     outside the table. Differentiable with respect to ``pressures_Pa``."""
@@ -108,7 +103,7 @@ class Tabulated:
         return xp.interp(t, self.times_s, self.pressures_Pa)
 
 
-@dataclasses.dataclass(frozen=True)
+@pytree_dataclass(static=("fn",))
 class FunctionProfile:
     """Any callable ``fn(t_s) -> P_Pa`` written with ``jax.numpy`` (static: the function's
     identity is part of the compiled program)."""
@@ -118,8 +113,6 @@ class FunctionProfile:
     def raw(self, t, p_max, xp=jnp):
         return self.fn(t)
 
-
-jax.tree_util.register_dataclass(FunctionProfile, data_fields=[], meta_fields=["fn"])
 
 STRATEGIES = {"linear": Linear, "sigmoid": Sigmoid, "exponential": Exponential, "quartic": Quartic}
 

@@ -18,10 +18,11 @@ import numpy as np
 
 from . import driveline as dl
 from . import thermal
+from ._pytree import pytree_dataclass
 from .config import SimConfig, check_step, thermal_plan
 from .fan import fan_load_Nm
-from .metrics import N_TACC, TACC, line_delta, line_indices, uniformity
 from .friction import sliding_torque_Nm
+from .metrics import N_TACC, TACC, line_delta, line_indices, uniformity
 from .params import Params, rpm_to_rad_s, validate
 from .pressure import as_profile, pressure_Pa
 from .thermal import convection_coefficient, heat_content_J, make_grid
@@ -29,12 +30,7 @@ from .thermal import convection_coefficient, heat_content_J, make_grid
 __all__ = ["simulate", "rollout", "Metrics", "History", "Result", "ThermalMetrics", "ThermalHistory", "ThermalResult", "HISTORY_FIELDS"]
 
 
-def _pytree(cls):
-    cls = dataclasses.dataclass(frozen=True)(cls)
-    return jax.tree_util.register_dataclass(cls, data_fields=[f.name for f in dataclasses.fields(cls)], meta_fields=[])
-
-
-@_pytree
+@pytree_dataclass
 class Metrics:
     """Engagement metrics (paper Sec. 2.4, 3.2). All arrays (batched under vmap).
 
@@ -99,7 +95,7 @@ HISTORY_FIELDS = {
 }
 
 
-@_pytree
+@pytree_dataclass
 class History:
     """Decimated time histories, one row per saved point, t = 0 first (units in
     :data:`HISTORY_FIELDS`). Each field has shape ``(n_saved,)`` (plus batch axes)."""
@@ -119,7 +115,7 @@ class History:
     friction_work_J: Any
 
 
-@_pytree
+@pytree_dataclass
 class Result:
     """What :func:`simulate` returns: driveline ``metrics``, decimated ``history`` and,
     when the thermal field is solved, ``thermal`` (a :class:`ThermalResult`, else None)."""
@@ -148,14 +144,25 @@ def _record(params, y, acc):
     s, f = params.shafts, params.fan
     t_ec = s.input_stiffness_N_m_rad * y[dl.PHI_EC] + s.input_damping_N_m_s * (y[dl.W_E] - y[dl.W_C1])
     t_cv = s.output_stiffness_N_m_rad * y[dl.PHI_CV] + s.output_damping_N_m_s * (y[dl.W_C2] - y[dl.W_V])
-    return jnp.stack([
-        acc[dl.A["pressure_Pa"]], y[dl.W_E], y[dl.W_C1], y[dl.W_C2], y[dl.W_V],
-        acc[dl.A["friction_torque_Nm"]], acc[dl.A["engine_torque_Nm"]], t_ec, t_cv,
-        fan_load_Nm(f, y[dl.W_V]), acc[dl.A["jerk_rad_s3"]], acc[dl.A["friction_work_J"]],
-    ])
+    return jnp.stack(
+        [
+            acc[dl.A["pressure_Pa"]],
+            y[dl.W_E],
+            y[dl.W_C1],
+            y[dl.W_C2],
+            y[dl.W_V],
+            acc[dl.A["friction_torque_Nm"]],
+            acc[dl.A["engine_torque_Nm"]],
+            t_ec,
+            t_cv,
+            fan_load_Nm(f, y[dl.W_V]),
+            acc[dl.A["jerk_rad_s3"]],
+            acc[dl.A["friction_work_J"]],
+        ]
+    )
 
 
-@_pytree
+@pytree_dataclass
 class ThermalMetrics:
     """Thermal metrics of the friction disc (paper Sec. 3.2, Eq. 19). Temperatures in °C.
 
@@ -199,7 +206,7 @@ class ThermalMetrics:
     thermal_node_updates: Any
 
 
-@_pytree
+@pytree_dataclass
 class ThermalHistory:
     """Decimated thermal histories at the saved times (``Result.history.time_s``).
 
@@ -216,7 +223,7 @@ class ThermalHistory:
     axial_line_C: Any
 
 
-@_pytree
+@pytree_dataclass
 class ThermalResult:
     """The thermal part of a :class:`Result`: metrics, decimated histories, field
     snapshots ``field_C`` (n_snapshots, n_radial, n_axial) at ``snapshot_times_s``, and the
@@ -232,10 +239,13 @@ class ThermalResult:
 
 def _thermal_record(field, j_line, k_line):
     axial, radial = field[j_line, :], field[:, k_line]
-    return jnp.concatenate([
-        jnp.stack([jnp.max(field), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial)]),
-        radial, axial,
-    ])
+    return jnp.concatenate(
+        [
+            jnp.stack([jnp.max(field), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial)]),
+            radial,
+            axial,
+        ]
+    )
 
 
 def _snapshot_blocks(config, n_blocks):
@@ -243,7 +253,7 @@ def _snapshot_blocks(config, n_blocks):
     block_dt = config.save_every * config.dt_s
     slots = np.full(n_blocks, -1, dtype=np.int32)
     times = []
-    for i, t in enumerate(sorted(config.snapshot_times_s)):
+    for t in sorted(config.snapshot_times_s):
         b = max(1, int(math.ceil(t / block_dt - 1e-9)))
         if b > n_blocks:
             break
@@ -252,8 +262,8 @@ def _snapshot_blocks(config, n_blocks):
     return slots, times
 
 
-@functools.partial(jax.jit, static_argnames=("config", "plan"))
-def _rollout(params, profile, config, plan=None):
+@functools.partial(jax.jit, static_argnames=("config", "plan", "remat"))
+def _rollout(params, profile, config, plan=None, remat=False):
     # Follow the dtype of the parameters (float64 under x64 for Python floats).
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(params))
     thermal_on = plan is not None and plan.substeps > 0
@@ -340,6 +350,9 @@ def _rollout(params, profile, config, plan=None):
         return (state, snaps), rec
 
     state0 = (y0, acc0, field0, tacc0)
+    if remat:
+        # Reverse mode keeps one carry per saved block and recomputes the steps inside it.
+        block = jax.checkpoint(block)
     (state, snaps), rows = jax.lax.scan(block, (state0, snaps0), (jnp.arange(n_blocks, dtype=y0.dtype), jnp.asarray(slots)))
     if n_tail:
         state, _ = jax.lax.scan(macro, state, n_blocks * n_block + every * jnp.arange(n_tail, dtype=y0.dtype))
@@ -409,20 +422,22 @@ def _rollout(params, profile, config, plan=None):
             thermal_steps=jnp.asarray(n_thermal),
             thermal_node_updates=jnp.asarray(n_thermal * nr * nz, jnp.float64 if dtype == jnp.float64 else jnp.float32),
         )
-        th_hist = ThermalHistory(trows[:, 0], trows[:, 1], trows[:, 2], trows[:, 3], trows[:, 4], trows[:, 5:5 + nr], trows[:, 5 + nr:])
+        th_hist = ThermalHistory(trows[:, 0], trows[:, 1], trows[:, 2], trows[:, 3], trows[:, 4], trows[:, 5 : 5 + nr], trows[:, 5 + nr :])
         thermal_result = ThermalResult(tm, th_hist, jnp.asarray(snap_times, dtype), snaps, grid.r_m, grid.z_m)
     return Result(metrics, history, thermal_result)
 
 
-def rollout(params: Params, profile, config: SimConfig, plan=None) -> Result:
+def rollout(params: Params, profile, config: SimConfig, plan=None, remat: bool = False) -> Result:
     """The jit-compiled simulation itself, for use inside ``jax.grad``/``vmap``/``jit``.
 
     Unlike :func:`simulate` it validates nothing (the parameters may be tracers): validate
     concrete parameters first with :func:`~clutchjax.params.validate` and
     :func:`~clutchjax.config.check_step`, and pass the static thermal ``plan`` from
     :func:`~clutchjax.config.thermal_plan` (``None``: driveline only). ``profile`` must be a
-    profile pytree (see :func:`~clutchjax.pressure.as_profile`)."""
-    return _rollout(params, profile, config, plan)
+    profile pytree (see :func:`~clutchjax.pressure.as_profile`). ``remat=True`` checkpoints
+    each saved block (``jax.checkpoint``): reverse mode then stores one state per block
+    instead of one per step, for about one extra forward pass."""
+    return _rollout(params, profile, config, plan, remat)
 
 
 def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig | None = None) -> Result:

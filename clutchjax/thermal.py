@@ -27,13 +27,12 @@ r-variation of the cells next to r1 and the (small) convection term.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 
+from ._pytree import pytree_dataclass
 from .params import rpm_to_rad_s
 
 __all__ = [
@@ -52,12 +51,7 @@ LAMINAR = (0.02, 0.8)
 TURBULENT = (0.35, 0.55)
 
 
-def _pytree(cls):
-    cls = dataclasses.dataclass(frozen=True)(cls)
-    return jax.tree_util.register_dataclass(cls, data_fields=[f.name for f in dataclasses.fields(cls)], meta_fields=[])
-
-
-@_pytree
+@pytree_dataclass
 class Grid:
     """Geometry of the finite-volume grid (arrays; differentiable in the parameters).
 
@@ -176,8 +170,10 @@ def step(grid: Grid, field_C, dt_s, face_heat_W, h_in, h_out, r1, r2, ambient_C,
     zrow = jnp.zeros_like(t[:1, :])
     zcol = jnp.zeros_like(t[:, :1])
     net = (
-        jnp.concatenate([flow_r, zrow], axis=0) - jnp.concatenate([zrow, flow_r], axis=0)
-        + jnp.concatenate([flow_z, zcol], axis=1) - jnp.concatenate([zcol, flow_z], axis=1)
+        jnp.concatenate([flow_r, zrow], axis=0)
+        - jnp.concatenate([zrow, flow_r], axis=0)
+        + jnp.concatenate([flow_z, zcol], axis=1)
+        - jnp.concatenate([zcol, flow_z], axis=1)
     )
     loss_in = h_in * r1 * grid.rim_area_m2 * (t[0, :] - ambient_C)
     loss_out = h_out * r2 * grid.rim_area_m2 * (t[-1, :] - ambient_outer_C)

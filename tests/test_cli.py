@@ -36,9 +36,22 @@ def test_simulate_json_keys_and_lockup(capsys):
     rc, out, err = run(capsys, "simulate", "--strategy", "sigmoid", "--speed-rpm", "6000", "--json", "--t-end", "1.5")
     assert rc == 0, err
     d = json.loads(out)
-    for key in ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3", "locked", "compile_time_s", "run_time_s",
-                "peak_temperature_C", "peak_temperature_time_s", "max_axial_delta_C", "max_radial_delta_C",
-                "uniformity_radial_max", "uniformity_axial_max", "thermal_node_updates"):
+    for key in (
+        "engagement_time_s",
+        "friction_work_J",
+        "peak_torque_Nm",
+        "peak_jerk_rad_s3",
+        "locked",
+        "compile_time_s",
+        "run_time_s",
+        "peak_temperature_C",
+        "peak_temperature_time_s",
+        "max_axial_delta_C",
+        "max_radial_delta_C",
+        "uniformity_radial_max",
+        "uniformity_axial_max",
+        "thermal_node_updates",
+    ):
         assert key in d, key
     assert d["thermal_node_updates"] == 7500 * 401 * 61  # 1.5 s at the 2e-4 s thermal step
     assert d["peak_temperature_C"] > 30.0
@@ -49,8 +62,9 @@ def test_simulate_json_keys_and_lockup(capsys):
 def test_simulate_table_and_options(capsys, tmp_path):
     path = tmp_path / "p.json"
     path.write_text('{"clutch": {"n_pairs": 3}}')
-    rc, out, _ = run(capsys, "simulate", "--strategy", "linear", "--speed-rpm", "3000", "--params", str(path),
-                     "--engine", "ideal", "--dt", "5e-5", "--t-end", "1.0")
+    rc, out, _ = run(
+        capsys, "simulate", "--strategy", "linear", "--speed-rpm", "3000", "--params", str(path), "--engine", "ideal", "--dt", "5e-5", "--t-end", "1.0"
+    )
     assert rc == 0
     assert "engagement (lock-up) time" in out and "3000 r/min" in out and "engine ideal" in out
     assert "peak temperature" in out

@@ -45,9 +45,9 @@ def test_slab_with_flux_on_both_faces_matches_carslaw_jaeger(params):
     t = n * dt
     field = _march(grid, jnp.full((nr, nz), 30.0), dt, n, jnp.asarray(face_heat), 0.0, 0.0, 0.06, 0.1, 30.0)
     fo = alpha * t / half**2
-    series = sum(math.exp(-(n_ * math.pi) ** 2 * fo) / n_**2 for n_ in range(1, 200))
+    series = sum(math.exp(-((n_ * math.pi) ** 2) * fo) / n_**2 for n_ in range(1, 200))
     face_rise = q * half / lam * (fo + 1 / 3 - 2 / math.pi**2 * series)
-    mid_rise = q * half / lam * (fo - 1 / 6 - 2 / math.pi**2 * sum((-1) ** n_ * math.exp(-(n_ * math.pi) ** 2 * fo) / n_**2 for n_ in range(1, 200)))
+    mid_rise = q * half / lam * (fo - 1 / 6 - 2 / math.pi**2 * sum((-1) ** n_ * math.exp(-((n_ * math.pi) ** 2) * fo) / n_**2 for n_ in range(1, 200)))
     ours_face = float(field[2, 0]) - 30.0
     ours_mid = float(field[2, nz // 2]) - 30.0
     assert ours_face == pytest.approx(face_rise, rel=1e-2)

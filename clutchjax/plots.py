@@ -1,0 +1,184 @@
+"""Figures like the paper's Figures 6–11, from :class:`~clutchjax.simulate.Result` objects.
+
+Every function writes one PNG atomically (a temporary file, then a rename) and returns its
+path. matplotlib runs with the non-interactive Agg backend.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["dynamics", "field_snapshots", "node_histories", "gradients_uniformity", "strategies_dynamics", "strategies_thermal"]
+
+RPM = 30.0 / np.pi
+COLORS = {"linear": "tab:blue", "sigmoid": "tab:orange", "exponential": "tab:green", "quartic": "tab:red"}
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def _a(x):
+    return np.asarray(x)
+
+
+def dynamics(result, path, title="Sigmoid loading, 6000 r/min"):
+    """Paper Fig. 6: (a) speeds and pressure, (b) torques, (c) friction work, (d) jerk."""
+    h = result.history
+    t = _a(h.time_s)
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
+    a = ax[0, 0]
+    for key, label in (
+        ("speed_engine_rad_s", "engine"),
+        ("speed_driving_rad_s", "driving discs"),
+        ("speed_driven_rad_s", "driven discs"),
+        ("speed_fan_rad_s", "lift fan"),
+    ):
+        a.plot(t, _a(getattr(h, key)) * RPM, label=label)
+    a.set(xlabel="time [s]", ylabel="rotation speed [r/min]", title="(a) speeds and engagement pressure")
+    b = a.twinx()
+    b.plot(t, _a(h.pressure_Pa) / 1e6, "k--", label="pressure")
+    b.set_ylabel("engagement pressure [MPa]")
+    a.legend(loc="center right", fontsize=8)
+    a = ax[0, 1]
+    a.plot(t, _a(h.friction_torque_Nm), label="clutch friction torque T_f")
+    a.plot(t, _a(h.fan_load_Nm), label="fan load T_v")
+    a.plot(t, _a(h.engine_torque_Nm), label="engine torque T_e", alpha=0.7)
+    a.set(xlabel="time [s]", ylabel="torque [N·m]", title="(b) torque")
+    a.legend(fontsize=8)
+    a = ax[1, 0]
+    a.plot(t, _a(h.friction_work_J) / 1e3)
+    a.set(xlabel="time [s]", ylabel="friction work W_f [kJ]", title="(c) sliding friction work (Eq. 8)")
+    a = ax[1, 1]
+    a.plot(t, _a(h.jerk_rad_s3))
+    a.set(xlabel="time [s]", ylabel="jerk [rad/s³]", title="(d) jerk d²ω_c2/dt² (1 ms speed sensor)")
+    for x in ax.ravel():
+        x.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def field_snapshots(result, path, title="Temperature field of the friction disc"):
+    """Paper Fig. 7: the field T(r, z) at the snapshot times."""
+    th = result.thermal
+    times, fields = _a(th.snapshot_times_s), _a(th.field_C)
+    r, z = _a(th.r_m) * 1e3, _a(th.z_m) * 1e3
+    n = len(times)
+    cols = 3
+    rows = max(1, int(np.ceil(n / cols)))
+    fig, ax = plt.subplots(rows, cols, figsize=(13, 3.4 * rows), squeeze=False)
+    for i in range(rows * cols):
+        a = ax.ravel()[i]
+        if i >= n:
+            a.axis("off")
+            continue
+        cs = a.contourf(r, z, fields[i].T, levels=30, cmap="inferno")
+        fig.colorbar(cs, ax=a, label="T [°C]")
+        a.set(xlabel="radius r [mm]", ylabel="axial position z [mm]", title=f"({chr(97 + i)}) t = {times[i]:.2f} s, max {fields[i].max():.1f} °C")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def node_histories(result, path, title="Temperature histories along the paper's node lines"):
+    """Paper Fig. 8: temperatures over time along the axial line (node (398, :)) and the
+    radial line (node (:, 60), the face)."""
+    th = result.thermal
+    t = _a(result.history.time_s)
+    ax_line, r_line = _a(th.history.axial_line_C), _a(th.history.radial_line_C)
+    z, r = _a(th.z_m) * 1e3, _a(th.r_m) * 1e3
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.5))
+    for k in np.unique(np.linspace(0, len(z) - 1, 7).round().astype(int)):
+        ax[0].plot(t, ax_line[:, k], label=f"z = {z[k]:.2f} mm")
+    ax[0].set(xlabel="time [s]", ylabel="temperature [°C]", title=f"(a) axial line at r = {float(th.metrics.axial_line_r_m) * 1e3:.2f} mm (node 398 of 0…400)")
+    for j in np.unique(np.linspace(0, len(r) - 1, 7).round().astype(int)):
+        ax[1].plot(t, r_line[:, j], label=f"r = {r[j]:.1f} mm")
+    ax[1].set(xlabel="time [s]", ylabel="temperature [°C]", title=f"(b) radial line at z = {float(th.metrics.radial_line_z_m) * 1e3:.2f} mm (the face)")
+    for a in ax:
+        a.legend(fontsize=7)
+        a.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def gradients_uniformity(result, path, title="Temperature differences and uniformity coefficients"):
+    """Paper Fig. 9: peak temperature with the radial and axial differences, and the radial
+    and axial uniformity coefficients, over time."""
+    th = result.thermal.history
+    t = _a(result.history.time_s)
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
+    for a, key, label in ((ax[0, 0], "max_radial_delta_C", "radial"), (ax[0, 1], "max_axial_delta_C", "axial")):
+        a.plot(t, _a(th.peak_temperature_C), label="peak temperature")
+        a.plot(t, _a(getattr(th, key)), label=f"max − min along the {label} line")
+        a.set(xlabel="time [s]", ylabel="temperature [°C]", title=f"({'a' if label == 'radial' else 'b'}) temperature and {label} difference")
+        a.legend(fontsize=8)
+    ax[1, 0].plot(t, _a(th.uniformity_radial))
+    ax[1, 0].set(xlabel="time [s]", ylabel="U_T [-]", title="(c) radial uniformity coefficient (face row)")
+    ax[1, 1].plot(t, _a(th.uniformity_axial))
+    ax[1, 1].set(xlabel="time [s]", ylabel="U_T [-]", title="(d) axial uniformity coefficient (node 398)")
+    for a in ax.ravel():
+        a.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def strategies_dynamics(results: dict, path, title="Loading strategies at 6000 r/min"):
+    """Paper Fig. 10: pressure, fan speed, friction work and jerk for each strategy."""
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
+    for name, r in results.items():
+        h = r.history
+        t = _a(h.time_s)
+        kw = dict(label=name, color=COLORS.get(name))
+        ax[0, 0].plot(t, _a(h.pressure_Pa) / 1e6, **kw)
+        ax[0, 1].plot(t, _a(h.speed_fan_rad_s) * RPM, **kw)
+        ax[1, 0].plot(t, _a(h.friction_work_J) / 1e3, **kw)
+        ax[1, 1].plot(t, _a(h.jerk_rad_s3), **kw)
+    ax[0, 0].set(xlabel="time [s]", ylabel="pressure [MPa]", title="(a) engagement pressure")
+    ax[0, 1].set(xlabel="time [s]", ylabel="fan speed [r/min]", title="(b) lift-fan speed")
+    ax[1, 0].set(xlabel="time [s]", ylabel="W_f [kJ]", title="(c) sliding friction work")
+    ax[1, 1].set(xlabel="time [s]", ylabel="jerk [rad/s³]", title="(d) jerk (1 ms speed sensor)")
+    for a in ax.ravel():
+        a.legend(fontsize=8)
+        a.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def strategies_thermal(results: dict, path, title="Thermal response of the loading strategies"):
+    """Paper Fig. 11: peak temperature, axial difference, radial and axial uniformity."""
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
+    for name, r in results.items():
+        th = r.thermal.history
+        t = _a(r.history.time_s)
+        kw = dict(label=name, color=COLORS.get(name))
+        ax[0, 0].plot(t, _a(th.peak_temperature_C), **kw)
+        ax[0, 1].plot(t, _a(th.max_axial_delta_C), **kw)
+        ax[1, 0].plot(t, _a(th.uniformity_radial), **kw)
+        ax[1, 1].plot(t, _a(th.uniformity_axial), **kw)
+    ax[0, 0].set(xlabel="time [s]", ylabel="temperature [°C]", title="(a) peak temperature")
+    ax[0, 1].set(xlabel="time [s]", ylabel="temperature difference [°C]", title="(b) max axial temperature difference")
+    ax[1, 0].set(xlabel="time [s]", ylabel="U_T [-]", title="(c) radial uniformity coefficient")
+    ax[1, 1].set(xlabel="time [s]", ylabel="U_T [-]", title="(d) axial uniformity coefficient")
+    for a in ax.ravel():
+        a.legend(fontsize=8)
+        a.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)

@@ -1,0 +1,263 @@
+"""``clutchjax reproduce``: the paper's Section 3.2 case and the four loading strategies of
+Section 4.1 at 6000 r/min, with a table like the paper's Table 2, every number the paper
+reports beside ours, and figures like its Figures 6–11.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from . import paper, plots
+from .config import SimConfig, check_step, thermal_plan
+from .files import atomic_write_text
+from .params import ParameterError, Params, default_params, validate
+from .pressure import strategy
+from .simulate import rollout
+
+__all__ = ["run_cases", "table2_rows", "target_rows", "error_summary", "reproduce", "TABLE2"]
+
+# (label, unit, where, metric, {case: reported key})
+TABLE2 = (
+    ("engagement time", "s", "metrics", "engagement_time_s", {"sigmoid": "engagement_time_s"}),
+    (
+        "friction work W_f",
+        "J",
+        "metrics",
+        "friction_work_J",
+        {"linear": "friction_work_J", "sigmoid": "friction_work_J", "exponential": "friction_work_J", "quartic": "friction_work_J_approx"},
+    ),
+    ("peak torque", "N·m", "metrics", "peak_torque_Nm", {"sigmoid": "peak_torque_Nm"}),
+    (
+        "peak jerk",
+        "rad/s³",
+        "metrics",
+        "peak_jerk_rad_s3",
+        {"linear": "peak_jerk_rad_s3", "sigmoid": "peak_jerk_rad_s3", "exponential": "peak_jerk_rad_s3_approx", "quartic": "peak_jerk_rad_s3"},
+    ),
+    (
+        "peak temperature",
+        "°C",
+        "thermal",
+        "peak_temperature_C",
+        {"linear": "peak_temperature_C", "sigmoid": "peak_temperature_C", "exponential": "peak_temperature_C"},
+    ),
+    (
+        "peak temperature time",
+        "s",
+        "thermal",
+        "peak_temperature_time_s",
+        {"sigmoid": "peak_temperature_time_s", "exponential": "peak_temperature_time_s", "quartic": "peak_temperature_time_s"},
+    ),
+    ("max axial temperature difference", "°C", "thermal", "max_axial_delta_C", {"linear": "max_axial_delta_C", "sigmoid": "max_axial_delta_C"}),
+    ("max radial temperature difference", "°C", "thermal", "max_radial_delta_C", {"sigmoid": "max_radial_delta_C"}),
+    (
+        "radial uniformity U_Tr, max",
+        "-",
+        "thermal",
+        "uniformity_radial_max",
+        {"linear": "uniformity_radial_max", "sigmoid": "uniformity_radial_max", "exponential": "uniformity_radial_max"},
+    ),
+    (
+        "axial uniformity U_Tz, max",
+        "-",
+        "thermal",
+        "uniformity_axial_max",
+        {"linear": "uniformity_axial_max", "sigmoid": "uniformity_axial_max", "exponential": "uniformity_axial_max"},
+    ),
+)
+
+
+def _progress(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run_cases(params: Params, config: SimConfig | None = None, progress=_progress) -> dict:
+    """Simulate the four strategies (the sigmoid one is also the Section 3.2 case)."""
+    config = config or SimConfig()
+    validate(params)
+    check_step(params, config)
+    plan = thermal_plan(params, config)
+    results = {}
+    for i, case in enumerate(paper.CASES, 1):
+        t0 = time.perf_counter()
+        results[case] = jax.block_until_ready(rollout(params, strategy(case), config, plan))
+        progress(f"[{i}/{len(paper.CASES)}] {case}: simulated 3 s (driveline + {config.n_radial} x {config.n_axial} field) in {time.perf_counter() - t0:.1f} s")
+    return results
+
+
+def _pct(ours, ref):
+    return 100.0 * (ours - ref) / abs(ref)
+
+
+def table2_rows(results: dict) -> list[dict]:
+    """Table 2 of the paper: metrics by strategy, with the paper's number where reported."""
+    rows = []
+    for label, unit, where, key, reported in TABLE2:
+        for case in ("linear", "sigmoid", "exponential", "quartic"):
+            r = results[case]
+            ours = float(getattr(r.metrics if where == "metrics" else r.thermal.metrics, key))
+            ref = paper.REPORTED[case].get(reported[case]) if case in reported else None
+            rows.append(
+                {"metric": label, "unit": unit, "strategy": case, "ours": ours, "paper": ref, "difference_pct": None if ref is None else _pct(ours, ref)}
+            )
+    return rows
+
+
+def target_rows(params: Params, results: dict) -> list[dict]:
+    """Every number the paper reports (MODEL.md §8) with ours beside it."""
+    measured = paper.measure(params, results)
+    return [
+        {
+            "case": t.case,
+            "quantity": t.label,
+            "unit": t.unit,
+            "key": t.key,
+            "paper": t.paper,
+            "ours": float(measured[(t.case, t.key)]),
+            "difference_pct": _pct(float(measured[(t.case, t.key)]), t.paper),
+            "fitted": t.weight > 0,
+            "note": t.note,
+        }
+        for t in paper.TARGETS
+    ]
+
+
+def error_summary(rows: list[dict]) -> dict:
+    errs = np.array([abs(r["difference_pct"]) for r in rows])
+    fitted = np.array([abs(r["difference_pct"]) for r in rows if r["fitted"]])
+    worst = max(rows, key=lambda r: abs(r["difference_pct"]))
+    return {
+        "n": int(errs.size),
+        "median_abs_pct": float(np.median(errs)),
+        "worst_abs_pct": float(errs.max()),
+        "worst": f"{worst['case']} {worst['quantity']}",
+        "n_fitted": int(fitted.size),
+        "median_abs_pct_fitted": float(np.median(fitted)),
+        "worst_abs_pct_fitted": float(fitted.max()),
+        "within_5pct": int(np.sum(errs <= 5)),
+        "within_15pct": int(np.sum(errs <= 15)),
+    }
+
+
+def _fmt(v):
+    if v is None:
+        return "–"
+    if v == 0 or 1e-2 <= abs(v) < 1e5:
+        return f"{v:.4g}"
+    return f"{v:.4g}"
+
+
+def table2_markdown(rows) -> str:
+    cases = ("linear", "sigmoid", "exponential", "quartic")
+    head = "| metric | unit | " + " | ".join(f"{c}: ours | paper | Δ" for c in cases) + " |"
+    sep = "|---|---|" + "---|---|---|" * len(cases)
+    lines = [head, sep]
+    by = {(r["metric"], r["strategy"]): r for r in rows}
+    for label, unit, *_ in TABLE2:
+        cells = []
+        for c in cases:
+            r = by[(label, c)]
+            diff = "" if r["difference_pct"] is None else f"{r['difference_pct']:+.1f} %"
+            cells += [_fmt(r["ours"]), _fmt(r["paper"]), diff]
+        lines.append(f"| {label} | {unit} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def targets_markdown(rows, summary) -> str:
+    lines = ["| case | quantity | unit | paper | ours | Δ | fitted | note |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['case']} | {r['quantity']} | {r['unit']} | {_fmt(r['paper'])} | {_fmt(r['ours'])} | {r['difference_pct']:+.1f} % | "
+            f"{'yes' if r['fitted'] else 'no'} | {r['note']} |"
+        )
+    lines += [
+        "",
+        f"All {summary['n']} reported numbers: median |Δ| {summary['median_abs_pct']:.1f} %, worst {summary['worst_abs_pct']:.1f} % "
+        f"({summary['worst']}); {summary['within_5pct']} within 5 %, {summary['within_15pct']} within 15 %.",
+        f"The {summary['n_fitted']} numbers the calibration fits: median |Δ| {summary['median_abs_pct_fitted']:.1f} %, "
+        f"worst {summary['worst_abs_pct_fitted']:.1f} %.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _csv(rows) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _prepare_out(out: Path | None, force: bool) -> tuple[Path, Path]:
+    """(final folder, folder to write into). A new folder is written in a temporary sibling
+    and renamed into place at the end; an existing one (--force) file by file."""
+    if out is None:
+        out = Path(f"clutchjax-reproduce-{time.strftime('%Y%m%d-%H%M%S')}")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
+    if out.exists() and not force:
+        raise ParameterError(f"--out {str(out)!r} already exists; use --force to write into it")
+    parent = out.resolve().parent
+    if not parent.exists():
+        raise ParameterError(f"--out {str(out)!r}: the parent folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise ParameterError(f"--out {str(out)!r} is not writable")
+    if out.exists():
+        return out, out
+    return out, Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}."))
+
+
+def reproduce(out=None, force=False, params: Params | None = None, config: SimConfig | None = None, progress=_progress) -> dict:
+    """Run the paper's cases and write the tables and figures into ``out``. Returns the
+    summary (also printed by the CLI)."""
+    params = params or default_params()
+    final, work = _prepare_out(out, force)
+    try:
+        results = run_cases(params, config, progress)
+        t2 = table2_rows(results)
+        targets = target_rows(params, results)
+        summary = error_summary(targets)
+        atomic_write_text(work / "table2.md", table2_markdown(t2))
+        atomic_write_text(work / "table2.csv", _csv(t2))
+        atomic_write_text(work / "targets.md", targets_markdown(targets, summary))
+        atomic_write_text(work / "targets.csv", _csv(targets))
+        progress("writing figures")
+        sig = results["sigmoid"]
+        plots.dynamics(sig, work / "fig06_dynamics.png")
+        plots.field_snapshots(sig, work / "fig07_temperature_field.png")
+        plots.node_histories(sig, work / "fig08_node_histories.png")
+        plots.gradients_uniformity(sig, work / "fig09_differences_uniformity.png")
+        plots.strategies_dynamics(results, work / "fig10_strategies_dynamics.png")
+        plots.strategies_thermal(results, work / "fig11_strategies_thermal.png")
+        if work != final:
+            os.replace(work, final)
+    except BaseException:
+        if work != final:
+            shutil.rmtree(work, ignore_errors=True)
+        raise
+    summary["out"] = str(final)
+    summary["cases"] = {
+        c: {
+            "engagement_time_s": float(r.metrics.engagement_time_s),
+            "friction_work_J": float(r.metrics.friction_work_J),
+            "peak_jerk_rad_s3": float(r.metrics.peak_jerk_rad_s3),
+            "peak_temperature_C": float(r.thermal.metrics.peak_temperature_C),
+        }
+        for c, r in results.items()
+    }
+    if not all(math.isfinite(v) for c in summary["cases"].values() for v in c.values()):
+        raise ParameterError("a reproduced case did not lock up or went non-finite; see targets.md")
+    return summary
