@@ -48,7 +48,7 @@ def main():
     grads = []
     for name, make, x0, h in (
         ("Sigmoid.rate_per_s", lambda r: cj.Sigmoid(rate_per_s=r), 10.0, 1e-4),
-        ("Linear.rate_Pa_s", lambda r: cj.Linear(rate_Pa_s=r), 793625.45, 0.5),
+        ("Linear.rate_Pa_s", lambda r: cj.Linear(rate_Pa_s=r), 793625.45, 0.05),
     ):
         for key in ("friction_work_J", "engagement_time_s", "peak_torque_Nm"):
             f = lambda x, make=make, key=key: getattr(_rollout(cj.default_params(), make(x), cfg).metrics, key)

@@ -53,7 +53,7 @@ class SimConfig:
     dt_s: float = 1e-4
     t_end_s: float = 3.0
     save_dt_s: float = 1e-3
-    lockup_smoothing: float = 1e-3
+    lockup_smoothing: float = 1e-4
     jerk_filter_s: float = 1e-3
     response_speed_fraction: float = 0.1
     thermal: bool = True

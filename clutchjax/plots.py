@@ -140,45 +140,37 @@ def gradients_uniformity(result, path, title="Temperature differences and unifor
     return _save(fig, path)
 
 
-def strategies_dynamics(results: dict, path, title="Loading strategies at 6000 r/min"):
-    """Paper Fig. 10: pressure, fan speed, friction work and jerk for each strategy."""
+def _strategy_panels(results: dict, panels, path, title):
+    """A 2 × 2 figure with one curve per strategy in each panel. ``panels``: four
+    ``(series(result) -> array, xlabel, ylabel, title)``."""
     fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
-    for name, r in results.items():
-        h = r.history
-        t = _a(h.time_s)
-        kw = dict(label=name, color=COLORS.get(name))
-        ax[0, 0].plot(t, _a(h.pressure_Pa) / 1e6, **kw)
-        ax[0, 1].plot(t, _a(h.speed_fan_rad_s) * RPM, **kw)
-        ax[1, 0].plot(t, _a(h.friction_work_J) / 1e3, **kw)
-        ax[1, 1].plot(t, _a(h.jerk_rad_s3), **kw)
-    ax[0, 0].set(xlabel="time [s]", ylabel="pressure [MPa]", title="(a) engagement pressure")
-    ax[0, 1].set(xlabel="time [s]", ylabel="fan speed [r/min]", title="(b) lift-fan speed")
-    ax[1, 0].set(xlabel="time [s]", ylabel="W_f [kJ]", title="(c) sliding friction work")
-    ax[1, 1].set(xlabel="time [s]", ylabel="jerk [rad/s³]", title="(d) jerk (1 ms speed sensor)")
-    for a in ax.ravel():
+    for a, (series, ylabel, panel_title) in zip(ax.ravel(), panels):
+        for name, r in results.items():
+            a.plot(_a(r.history.time_s), _a(series(r)), label=name, color=COLORS.get(name))
+        a.set(xlabel="time [s]", ylabel=ylabel, title=panel_title)
         a.legend(fontsize=8)
         a.grid(alpha=0.3)
     fig.suptitle(title)
     return _save(fig, path)
+
+
+def strategies_dynamics(results: dict, path, title="Loading strategies at 6000 r/min"):
+    """Paper Fig. 10: pressure, fan speed, friction work and jerk for each strategy."""
+    panels = (
+        (lambda r: _a(r.history.pressure_Pa) / 1e6, "pressure [MPa]", "(a) engagement pressure"),
+        (lambda r: _a(r.history.speed_fan_rad_s) * RPM, "fan speed [r/min]", "(b) lift-fan speed"),
+        (lambda r: _a(r.history.friction_work_J) / 1e3, "W_f [kJ]", "(c) sliding friction work"),
+        (lambda r: r.history.jerk_rad_s3, "jerk [rad/s³]", "(d) jerk (1 ms speed sensor)"),
+    )
+    return _strategy_panels(results, panels, path, title)
 
 
 def strategies_thermal(results: dict, path, title="Thermal response of the loading strategies"):
     """Paper Fig. 11: peak temperature, axial difference, radial and axial uniformity."""
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7.5))
-    for name, r in results.items():
-        th = r.thermal.history
-        t = _a(r.history.time_s)
-        kw = dict(label=name, color=COLORS.get(name))
-        ax[0, 0].plot(t, _a(th.peak_temperature_C), **kw)
-        ax[0, 1].plot(t, _a(th.max_axial_delta_C), **kw)
-        ax[1, 0].plot(t, _a(th.uniformity_radial), **kw)
-        ax[1, 1].plot(t, _a(th.uniformity_axial), **kw)
-    ax[0, 0].set(xlabel="time [s]", ylabel="temperature [°C]", title="(a) peak temperature")
-    ax[0, 1].set(xlabel="time [s]", ylabel="temperature difference [°C]", title="(b) max axial temperature difference")
-    ax[1, 0].set(xlabel="time [s]", ylabel="U_T [-]", title="(c) radial uniformity coefficient")
-    ax[1, 1].set(xlabel="time [s]", ylabel="U_T [-]", title="(d) axial uniformity coefficient")
-    for a in ax.ravel():
-        a.legend(fontsize=8)
-        a.grid(alpha=0.3)
-    fig.suptitle(title)
-    return _save(fig, path)
+    panels = (
+        (lambda r: r.thermal.history.peak_temperature_C, "temperature [°C]", "(a) peak temperature"),
+        (lambda r: r.thermal.history.max_axial_delta_C, "temperature difference [°C]", "(b) max axial temperature difference"),
+        (lambda r: r.thermal.history.uniformity_radial, "U_T [-]", "(c) radial uniformity coefficient"),
+        (lambda r: r.thermal.history.uniformity_axial, "U_T [-]", "(d) axial uniformity coefficient"),
+    )
+    return _strategy_panels(results, panels, path, title)

@@ -237,6 +237,10 @@ class ThermalResult:
     z_m: Any
 
 
+_METRIC_NAMES = {f.name for f in dataclasses.fields(Metrics)}
+_THERMAL_METRIC_NAMES = {f.name for f in dataclasses.fields(ThermalMetrics)}
+
+
 def _thermal_record(field, j_line, k_line):
     axial, radial = field[j_line, :], field[:, k_line]
     return jnp.concatenate(
@@ -368,24 +372,16 @@ def _rollout(params, profile, config, plan=None, remat=False):
     d_pe = dl.spring_energy_J(params, y) - dl.spring_energy_J(params, y0)
     g = lambda k: acc[dl.A[k]]  # noqa: E731
     n_dl = len(HISTORY_FIELDS) - 1
+    # Accumulators named like Metrics fields go straight in; the rest are derived here.
+    carried = {name: acc[i] for i, name in enumerate(dl.ACC) if name in _METRIC_NAMES}
     metrics = Metrics(
-        engagement_time_s=g("engagement_time_s"),
-        response_time_s=g("response_time_s"),
+        **carried,
         initial_torque_Nm=sliding_torque_Nm(c, pressure_Pa(profile, 0.0 * dt, p_max), w_in),
-        peak_torque_Nm=g("peak_torque_Nm"),
-        peak_torque_time_s=g("peak_torque_time_s"),
-        friction_work_J=g("friction_work_J"),
-        peak_jerk_rad_s3=g("peak_jerk_rad_s3"),
-        peak_jerk_time_s=g("peak_jerk_time_s"),
-        peak_raw_jerk_rad_s3=g("peak_raw_jerk_rad_s3"),
         locked=jnp.abs(y[dl.W_C1] - y[dl.W_C2]) < c.lock_tolerance_rad_s,
         final_slip_rad_s=y[dl.W_C1] - y[dl.W_C2],
         final_fan_speed_rad_s=y[dl.W_V],
         final_engine_speed_rad_s=y[dl.W_E],
         min_engine_speed_rad_s=jnp.min(rows[:, 1]),
-        engine_work_J=g("engine_work_J"),
-        damping_loss_J=g("damping_loss_J"),
-        load_work_J=g("load_work_J"),
         kinetic_energy_change_J=d_ke,
         spring_energy_change_J=d_pe,
         energy_residual_J=g("engine_work_J") - (d_ke + d_pe + g("damping_loss_J") + g("load_work_J") + g("friction_work_J")),
@@ -400,20 +396,9 @@ def _rollout(params, profile, config, plan=None, remat=False):
         content = heat_content_J(grid, field, th.initial_temperature_C)
         n_thermal = (n_blocks * (n_block // every) + n_tail) * plan.substeps
         tm = ThermalMetrics(
-            peak_temperature_C=tg("peak_temperature_C"),
-            peak_temperature_time_s=tg("peak_temperature_time_s"),
+            **{name: tacc[i] for i, name in enumerate(TACC) if name in _THERMAL_METRIC_NAMES},
             peak_temperature_smooth_C=tg("smooth_shift_C") + jnp.log(tg("smooth_sum")) / beta,
-            max_axial_delta_C=tg("max_axial_delta_C"),
-            max_axial_delta_time_s=tg("max_axial_delta_time_s"),
-            max_radial_delta_C=tg("max_radial_delta_C"),
-            max_radial_delta_time_s=tg("max_radial_delta_time_s"),
-            uniformity_radial_max=tg("uniformity_radial_max"),
-            uniformity_radial_max_time_s=tg("uniformity_radial_max_time_s"),
-            uniformity_axial_max=tg("uniformity_axial_max"),
-            uniformity_axial_max_time_s=tg("uniformity_axial_max_time_s"),
             final_peak_temperature_C=jnp.max(field),
-            heat_in_J=tg("heat_in_J"),
-            convective_loss_J=tg("convective_loss_J"),
             heat_content_change_J=content,
             thermal_energy_residual_J=tg("heat_in_J") - tg("convective_loss_J") - content,
             axial_line_r_m=grid.r_m[j_line],

@@ -56,6 +56,9 @@ FREE = (
 
 FIT_CONFIG = cj.SimConfig(n_radial=101, n_axial=16, snapshot_times_s=())
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "calibration"
+# The fit starts from our engineering estimates (not from the fitted defaults), so that
+# rerunning it reproduces the committed result.
+START = Path(__file__).resolve().parent / "calibration_start.toml"
 
 
 def _logit(x):
@@ -140,7 +143,7 @@ def calibrate(
 ) -> dict:
     """Run (or resume) the calibration; returns the report dict (or, with
     ``write_report=False``, ``{"u": best unconstrained vector, "loss": best loss, "steps": n}``)."""
-    base = base or cj.default_params()
+    base = base or cj.load_params(START)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = cj.thermal_plan(base, config)
@@ -299,7 +302,7 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=300, help="optimiser steps (default 300)")
     parser.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space")
     parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
-    parser.add_argument("--params", type=Path, help="starting parameter file (default: the built-in set)")
+    parser.add_argument("--params", type=Path, help=f"starting parameter file (default: {START.relative_to(START.parent.parent)})")
     args = parser.parse_args(argv)
     try:
         if args.steps < 1:

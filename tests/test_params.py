@@ -31,7 +31,7 @@ def test_default_set_is_valid_and_documented(params):
     for name, f in list(_numeric_fields()) + list(_numeric_fields(tables=True)):
         meta = f.metadata
         assert meta["unit"] and meta["doc"] and meta["source"], f"{name}.{f.name} lacks unit/doc/source"
-        assert meta["source"].split(" ")[0] in ("paper", "engineering", "provisional"), f"{name}.{f.name}: {meta['source']}"
+        assert meta["source"].split(" ")[0] in ("paper", "engineering", "calibration"), f"{name}.{f.name}: {meta['source']}"
     table = cj.parameter_table()
     n_rows = len(list(_numeric_fields())) + len(list(_numeric_fields(tables=True))) + len(_static_fields())
     assert table.count("\n") == n_rows + 1  # + header and rule, less the last newline
@@ -93,8 +93,8 @@ def test_thermal_choices(params, field, value):
 
 
 def test_disc_thickness_must_make_sense(params):
-    with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0.45 is more than 10"):
-        cj.validate(_replace(params, "thermal", thickness_m=0.45))
+    with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0.49 is more than 10"):
+        cj.validate(_replace(params, "thermal", thickness_m=0.49))
     with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0 is outside"):
         cj.validate(_replace(params, "thermal", thickness_m=0.0))
 
@@ -104,10 +104,11 @@ def test_zero_damping_is_allowed(params):
 
 
 def test_radii_must_be_ordered(params):
+    p = _replace(params, "clutch", radius_inner_m=0.06)
     with pytest.raises(cj.ParameterError, match="radius_outer_m = 0.05 must be greater than clutch.radius_inner_m = 0.06"):
-        cj.validate(_replace(params, "clutch", radius_outer_m=0.05))
+        cj.validate(_replace(p, "clutch", radius_outer_m=0.05))
     with pytest.raises(cj.ParameterError, match="must be greater"):
-        cj.validate(_replace(params, "clutch", radius_outer_m=0.06))
+        cj.validate(_replace(p, "clutch", radius_outer_m=0.06))
 
 
 def test_engine_model_must_be_known(params):
@@ -213,3 +214,10 @@ def test_atomic_save_leaves_no_temporary(tmp_path, params):
 def test_config_rules(kw, match):
     with pytest.raises(cj.ParameterError, match=match):
         cj.SimConfig(**kw)
+
+
+def test_default_set_is_the_shipped_paper_case(params):
+    from importlib import resources
+
+    path = resources.files("clutchjax").joinpath("data/paper_case.toml")
+    assert cj.params_to_dict(cj.load_params(path)) == cj.params_to_dict(params)

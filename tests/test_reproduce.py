@@ -15,7 +15,8 @@ from clutchjax.reproduce import reproduce
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "run"
     summary = reproduce(out, progress=lambda m: None)
-    rows = list(csv.DictReader(open(out / "table2.csv")))
+    with open(out / "table2.csv") as fh:
+        rows = list(csv.DictReader(fh))
     table = {(r["metric"], r["strategy"]): float(r["ours"]) for r in rows}
     return out, summary, table
 
@@ -43,7 +44,8 @@ def test_outputs_are_written(reproduced):
     )
     for png in out.glob("*.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
-    targets = list(csv.DictReader(open(out / "targets.csv")))
+    with open(out / "targets.csv") as fh:
+        targets = list(csv.DictReader(fh))
     assert len(targets) == len(cj.paper.TARGETS) == 38  # every number of MODEL.md §8
     assert summary["n"] == 38 and summary["median_abs_pct"] >= 0
 

@@ -35,7 +35,9 @@ def test_slab_with_flux_on_both_faces_matches_carslaw_jaeger(params):
     nr, nz = 5, 61
     grid = th.make_grid(clutch, therm, nr, nz)
     q = 2.0e5  # W/m², uniform over each face (insulated edges: h = 0)
-    area = np.pi * (np.minimum(np.asarray(grid.r_m) + 0.5e-2, 0.1) ** 2 - np.maximum(np.asarray(grid.r_m) - 0.5e-2, 0.06) ** 2)
+    r1, r2 = float(clutch.radius_inner_m), float(clutch.radius_outer_m)
+    r, half_dr = np.asarray(grid.r_m), 0.5 * (r2 - r1) / (nr - 1)
+    area = np.pi * (np.minimum(r + half_dr, r2) ** 2 - np.maximum(r - half_dr, r1) ** 2)
     face_heat = q * area
     lam = float(therm.conductivity_W_m_K)
     alpha = lam / float(therm.density_kg_m3 * therm.specific_heat_J_kg_K)
@@ -43,7 +45,7 @@ def test_slab_with_flux_on_both_faces_matches_carslaw_jaeger(params):
     dt = 0.9 * th.stable_step_s(params, nr, nz, speed_rad_s=0.0)
     n = int(round(0.6 / dt))
     t = n * dt
-    field = _march(grid, jnp.full((nr, nz), 30.0), dt, n, jnp.asarray(face_heat), 0.0, 0.0, 0.06, 0.1, 30.0)
+    field = _march(grid, jnp.full((nr, nz), 30.0), dt, n, jnp.asarray(face_heat), 0.0, 0.0, r1, r2, 30.0)
     fo = alpha * t / half**2
     series = sum(math.exp(-((n_ * math.pi) ** 2) * fo) / n_**2 for n_ in range(1, 200))
     face_rise = q * half / lam * (fo + 1 / 3 - 2 / math.pi**2 * series)

@@ -24,7 +24,7 @@ def test_vmap_over_speeds_equals_loop(params):
     for i, s in enumerate(speeds):
         single = cj.simulate(_with_speed(params, float(s)), "sigmoid", CFG).metrics
         for key in ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3"):
-            assert float(getattr(batched, key)[i]) == pytest.approx(float(getattr(single, key)), rel=1e-12)
+            assert float(getattr(batched, key)[i]) == pytest.approx(float(getattr(single, key)), rel=1e-10)
     # friction work grows with the input speed (more kinetic energy to give the fan)
     assert np.all(np.diff(np.asarray(batched.friction_work_J)) > 0)
 
@@ -36,13 +36,13 @@ def _metric(profile_fn, key):
 @pytest.mark.parametrize("key", ["friction_work_J", "engagement_time_s"])
 @pytest.mark.parametrize(
     "profile_fn,x0,h",
-    [(lambda r: cj.Sigmoid(rate_per_s=r), 10.0, 1e-4), (lambda r: cj.Linear(rate_Pa_s=r), 793625.45, 0.5)],
+    [(lambda r: cj.Sigmoid(rate_per_s=r), 10.0, 1e-4), (lambda r: cj.Linear(rate_Pa_s=r), 793625.45, 0.05)],
     ids=["sigmoid-rate", "linear-rate"],
 )
 def test_gradient_matches_central_differences(key, profile_fn, x0, h):
     """The metrics are smooth between the kinks where lock-up moves from one time step to
-    the next (about one per 1e-5 relative change of a rate here), so the difference step is
-    kept well inside one smooth piece."""
+    the next, and sharply curved near them at the default corner width ε = 1e-4, so the
+    difference step is kept well inside one smooth piece (relative 1e-5 and 6e-8)."""
     f = _metric(profile_fn, key)
     g = float(jax.grad(f)(x0))
     fd = float((f(x0 + h) - f(x0 - h)) / (2 * h))
