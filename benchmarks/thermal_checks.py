@@ -19,9 +19,10 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _common import write_result  # noqa: E402
+
 import clutchjax as cj  # noqa: E402
 from clutchjax import thermal as th  # noqa: E402
-from _common import write_result  # noqa: E402
 
 
 def march(grid, field, dt, n, face_heat, h, r1, r2, amb_in, amb_out=None):
@@ -91,8 +92,12 @@ def grid_convergence(params):
 
 def main():
     params = cj.default_params()
-    out = {"slab_face_rel_error": slab_error(params), "log_profile_error_over_range": log_error(params),
-           "lumped_ring_rel_error": ring_error(params), "grid_convergence": grid_convergence(params)}
+    out = {
+        "slab_face_rel_error": slab_error(params),
+        "log_profile_error_over_range": log_error(params),
+        "lumped_ring_rel_error": ring_error(params),
+        "grid_convergence": grid_convergence(params),
+    }
     full = cj.simulate(params, "sigmoid", cj.SimConfig())
     tm = full.thermal.metrics
     out["paper_case_conservation_rel"] = abs(float(tm.thermal_energy_residual_J)) / float(tm.heat_in_J)

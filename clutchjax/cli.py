@@ -63,8 +63,7 @@ def _build_parser():
     r.add_argument("--force", action="store_true", help="write into an existing folder")
     r.add_argument("--params", metavar="FILE", help="parameter file over the defaults")
 
-    c = sub.add_parser("calibrate", help="fit the unknown parameters to the paper (python -m optimize.calibrate)", add_help=False)
-    c.add_argument("rest", nargs=argparse.REMAINDER)
+    sub.add_parser("calibrate", help="fit the unknown parameters to the paper (python -m optimize.calibrate --help)")
     return parser
 
 
@@ -195,16 +194,18 @@ def _cmd_reproduce(args):
 def main(argv=None) -> int:
     from .params import ParameterError
 
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["calibrate"]:
+        # Its own parser and error handling (exit status 2, one line): optimize/calibrate.py.
+        from optimize.calibrate import main as calibrate_main
+
+        return calibrate_main(argv[1:])
     try:
         args = _build_parser().parse_args(argv)
         if args.command == "params":
             return _cmd_params(args)
         if args.command == "reproduce":
             return _cmd_reproduce(args)
-        if args.command == "calibrate":
-            from optimize.calibrate import main as calibrate_main
-
-            return calibrate_main(args.rest)
         return _cmd_simulate(args)
     except (_UsageError, ParameterError) as e:
         print(f"clutchjax: error: {e}".replace("\n", " ") if not str(e).startswith("clutchjax") else str(e).replace("\n", " "), file=sys.stderr)

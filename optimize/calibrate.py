@@ -295,9 +295,15 @@ def report_markdown(report) -> str:
     return "\n".join(lines)
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def main(argv=None) -> int:
     jax.config.update("jax_enable_x64", True)
-    parser = argparse.ArgumentParser(prog="clutchjax calibrate", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="clutchjax calibrate", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (checkpoint, fitted parameters, report)")
     parser.add_argument("--steps", type=int, default=300, help="optimiser steps (default 300)")
     parser.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space")

@@ -124,3 +124,21 @@ def test_entry_point_has_no_traceback():
     proc = subprocess.run([sys.executable, "-m", "clutchjax.cli", "simulate", "--speed-rpm", "-5"], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    "argv,match",
+    [
+        (["calibrate", "--steps", "0"], "--steps = 0 must be at least 1"),
+        (["calibrate", "--lr", "-1"], "--lr = -1 must be in (0, 10)"),
+        (["calibrate", "--params", "/no/such.toml"], "does not exist"),
+        (["calibrate", "--bogus"], "unrecognized arguments: --bogus"),
+    ],
+)
+def test_calibrate_bad_input(capsys, argv, match):
+    try:
+        rc = cli.main(argv)
+    except SystemExit as e:  # argparse's own errors
+        rc = e.code
+    _, err = capsys.readouterr()
+    assert rc == 2 and match in err and err.count("\n") == 1
