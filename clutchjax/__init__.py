@@ -6,6 +6,8 @@ The public API is what this module exports; everything else is internal.
 from importlib.metadata import PackageNotFoundError, version
 
 from . import paper as paper
+from .batch import BatchResult as BatchResult
+from .batch import run_batch as run_batch
 from .config import SimConfig as SimConfig
 from .config import StepWarning as StepWarning
 from .config import ThermalPlan as ThermalPlan
@@ -42,6 +44,8 @@ from .pressure import Tabulated as Tabulated
 from .pressure import pressure_Pa as pressure_Pa
 from .pressure import strategy as strategy
 from .reference import simulate_hard_switch as simulate_hard_switch
+from .sensitivity import elasticities as elasticities
+from .sensitivity import sobol_study as sobol_study
 from .simulate import History as History
 from .simulate import Metrics as Metrics
 from .simulate import Result as Result

@@ -9,8 +9,11 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import sys
 import time
+
+import numpy as np
 
 
 class _Parser(argparse.ArgumentParser):
@@ -64,6 +67,23 @@ def _build_parser():
     r.add_argument("--params", metavar="FILE", help="parameter file over the defaults")
 
     sub.add_parser("calibrate", help="fit the unknown parameters to the paper (python -m optimize.calibrate --help)")
+
+    w = sub.add_parser("sweep", help="simulate a range of input speeds in one batched call")
+    w.add_argument("--strategy", choices=tuple(STRATEGIES), default="linear")
+    w.add_argument("--speed-rpm", required=True, metavar="START:STOP:STEP", help="inclusive range of input speeds [r/min], e.g. 1500:6000:500")
+    w.add_argument("--params", metavar="FILE")
+    w.add_argument("--no-thermal", action="store_true")
+    w.add_argument("--chunk", type=int, default=16, help="samples per compiled call (default 16)")
+    w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects")
+    w.add_argument("--out", metavar="DIR", help="write sweep.csv and figures; per-chunk results there let a rerun resume")
+    w.add_argument("--force", action="store_true", help="write into an existing --out folder (resuming what is there)")
+
+    n = sub.add_parser("sensitivity", help="elasticities (reverse mode) and Sobol' indices (batched) of the main metrics")
+    n.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid")
+    n.add_argument("--samples", type=int, default=64, help="Sobol' base samples N (runs: N·(d + 2)); default 64")
+    n.add_argument("--params", metavar="FILE")
+    n.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-sensitivity-<time>)")
+    n.add_argument("--force", action="store_true")
     return parser
 
 
@@ -191,6 +211,148 @@ def _cmd_reproduce(args):
     return 0
 
 
+def _speed_range(text):
+    from .params import ParameterError
+
+    parts = text.split(":")
+    try:
+        start, stop, step = (float(x) for x in parts)
+    except ValueError:
+        raise ParameterError(f"--speed-rpm = {text!r} must be START:STOP:STEP in r/min, e.g. 1500:6000:500") from None
+    if not all(math.isfinite(x) for x in (start, stop, step)) or step <= 0:
+        raise ParameterError(f"--speed-rpm = {text!r}: STEP must be a finite number > 0")
+    if stop < start:
+        raise ParameterError(f"--speed-rpm = {text!r} is reversed: STOP {stop:g} < START {start:g}")
+    speeds = np.arange(start, stop + 0.5 * step, step)
+    if speeds.size == 0:
+        raise ParameterError(f"--speed-rpm = {text!r} is empty")
+    if speeds[0] <= 0 or speeds[-1] > 20000:
+        raise ParameterError(f"--speed-rpm = {text!r} leaves the valid range (0, 20000] r/min")
+    if speeds.size > 10000:
+        raise ParameterError(f"--speed-rpm = {text!r} has {speeds.size} speeds; at most 10000")
+    return speeds
+
+
+def _out_folder(out, force, prefix):
+    from pathlib import Path
+
+    from .params import ParameterError
+
+    out = Path(out) if out else Path(f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
+    if out.exists() and not force:
+        raise ParameterError(f"--out {str(out)!r} already exists; use --force to write into it")
+    if not out.resolve().parent.exists():
+        raise ParameterError(f"--out {str(out)!r}: the parent folder does not exist")
+    out.mkdir(exist_ok=True)
+    if not os.access(out, os.W_OK):
+        raise ParameterError(f"--out {str(out)!r} is not writable")
+    return out
+
+
+def _cmd_sweep(args):
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from . import plots
+    from .batch import run_batch
+    from .config import SimConfig
+    from .files import atomic_write_text, load_params
+    from .params import ParameterError, default_params
+    from .pressure import strategy
+
+    speeds = _speed_range(args.speed_rpm)
+    if args.chunk < 1:
+        raise ParameterError(f"--chunk = {args.chunk} must be at least 1")
+    params = load_params(args.params) if args.params else default_params()
+    out = _out_folder(args.out, args.force, "clutchjax-sweep") if args.out else None
+    config = SimConfig(thermal=not args.no_thermal, snapshot_times_s=())
+    progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    res = run_batch(
+        params, strategy(args.strategy), config, {"engine.speed_rpm": speeds}, args.chunk, out=None if out is None else out / "chunks", progress=progress
+    )
+    rows = []
+    for row in res.rows():
+        rows.append(
+            {
+                "strategy": args.strategy,
+                "speed_rpm": row.pop("engine.speed_rpm"),
+                "engine_model": params.engine.model,
+                "dt_s": config.dt_s,
+                "t_end_s": config.t_end_s,
+                **row,
+                "compile_time_s": res.compile_time_s,
+                "run_time_s": res.run_time_s,
+            }
+        )
+    if out is not None:
+        import csv
+        import io
+
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows([{k: ("" if v is None else v) for k, v in r.items()} for r in rows])
+        atomic_write_text(out / "sweep.csv", buf.getvalue())
+        plots.sweep(res, out / "sweep.png", title=f"Speed sweep, {args.strategy} loading")
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        print(
+            f"clutchjax sweep: {args.strategy}, {speeds.size} speeds in {res.run_time_s:.2f} s (+ {res.compile_time_s:.2f} s compile)"
+            + (f"; wrote {out}/sweep.csv, sweep.png" if out is not None else "")
+        )
+        keys = ["engagement_time_s", "friction_work_J", "peak_jerk_rad_s3"] + (["peak_temperature_C"] if config.thermal else [])
+        print("  speed_rpm  locked  " + "  ".join(f"{k:>20}" for k in keys))
+        for r in rows:
+            print(
+                f"  {r['speed_rpm']:9.0f}  {'yes' if r['locked'] else 'NO':>6}  "
+                + "  ".join(f"{'n/a' if r[k] is None else format(r[k], '.6g'):>20}" for k in keys)
+            )
+    return 0
+
+
+def _cmd_sensitivity(args):
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from . import plots
+    from .config import SimConfig
+    from .files import atomic_write_text, load_params
+    from .params import ParameterError, default_params
+    from .pressure import strategy
+    from .sensitivity import SOBOL_RANGES, elasticities, sobol_study
+
+    if args.samples < 8:
+        raise ParameterError(f"--samples = {args.samples} must be at least 8")
+    params = load_params(args.params) if args.params else default_params()
+    out = _out_folder(args.out, args.force, "clutchjax-sensitivity")
+    # The coupled model on a reduced thermal grid (stated in the outputs) keeps this to minutes.
+    config = SimConfig(n_radial=101, n_axial=16, snapshot_times_s=())
+    progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    progress("elasticities: one reverse-mode pass per metric")
+    table = elasticities(params, strategy(args.strategy), config)
+    lines = ["| parameter | " + " | ".join(table) + " |", "|---|" + "---|" * len(table)]
+    for path in next(iter(table.values())):
+        lines.append(f"| `{path}` | " + " | ".join(f"{table[m][path]:+.4f}" for m in table) + " |")
+    atomic_write_text(
+        out / "elasticities.md", f"Elasticities ∂ln m/∂ln p, {args.strategy} loading, 6000 r/min, thermal grid 101 x 16.\n\n" + "\n".join(lines) + "\n"
+    )
+    atomic_write_text(out / "elasticities.json", json.dumps(table, indent=2) + "\n")
+    plots.elasticity_bars(table, out / "elasticities.png")
+    progress(f"Sobol': {args.samples} base samples x {len(SOBOL_RANGES) + 2} = {args.samples * (len(SOBOL_RANGES) + 2)} runs")
+    study = sobol_study(params, strategy(args.strategy), config, n=args.samples, progress=progress, out=out / "chunks")
+    study["ranges"] = {k: list(v) for k, v in SOBOL_RANGES.items()}
+    atomic_write_text(out / "sobol.json", json.dumps(study, indent=2) + "\n")
+    plots.sobol_convergence(study, out / "sobol_convergence.png")
+    print(f"clutchjax sensitivity: wrote {out}/ (elasticities.md/.json/.png, sobol.json, sobol_convergence.png)")
+    for name, s in study["metrics"].items():
+        best = sorted(zip(study["parameters"], s["total"]), key=lambda kv: -kv[1])[:3]
+        print(f"  {name}: largest total Sobol' indices " + ", ".join(f"{p} {v:.2f}" for p, v in best))
+    return 0
+
+
 def main(argv=None) -> int:
     from .params import ParameterError
 
@@ -206,6 +368,10 @@ def main(argv=None) -> int:
             return _cmd_params(args)
         if args.command == "reproduce":
             return _cmd_reproduce(args)
+        if args.command == "sweep":
+            return _cmd_sweep(args)
+        if args.command == "sensitivity":
+            return _cmd_sensitivity(args)
         return _cmd_simulate(args)
     except (_UsageError, ParameterError) as e:
         print(f"clutchjax: error: {e}".replace("\n", " ") if not str(e).startswith("clutchjax") else str(e).replace("\n", " "), file=sys.stderr)

@@ -174,3 +174,68 @@ def strategies_thermal(results: dict, path, title="Thermal response of the loadi
         (lambda r: r.thermal.history.uniformity_axial, "U_T [-]", "(d) axial uniformity coefficient"),
     )
     return _strategy_panels(results, panels, path, title)
+
+
+def sweep(result, path, title="Speed sweep"):
+    """Metrics against the input speed (like the paper's Figures 12–13): friction work,
+    peak jerk, peak temperature, axial difference, uniformity coefficients."""
+    speed = np.asarray(result.samples["engine.speed_rpm"])
+    m = result.metrics
+    has_thermal = "peak_temperature_C" in m
+    panels = [
+        ("friction_work_J", 1e-3, "friction work W_f [kJ]"),
+        ("peak_jerk_rad_s3", 1.0, "peak jerk [rad/s³]"),
+        ("engagement_time_s", 1.0, "engagement time [s]"),
+    ]
+    if has_thermal:
+        panels += [
+            ("peak_temperature_C", 1.0, "peak temperature [°C]"),
+            ("max_axial_delta_C", 1.0, "max axial difference [°C]"),
+            ("uniformity_axial_max", 1.0, "U_T max [-]"),
+        ]
+    cols = 3
+    rows = int(np.ceil(len(panels) / cols))
+    fig, ax = plt.subplots(rows, cols, figsize=(13, 3.8 * rows), squeeze=False)
+    for a, (key, scale, label) in zip(ax.ravel(), panels):
+        a.plot(speed, np.asarray(m[key]) * scale, "o-", label=key)
+        if key == "uniformity_axial_max":
+            a.plot(speed, np.asarray(m["uniformity_radial_max"]), "s--", label="uniformity_radial_max")
+            a.legend(fontsize=8)
+        a.set(xlabel="input speed [r/min]", ylabel=label)
+        a.grid(alpha=0.3)
+    for a in ax.ravel()[len(panels) :]:
+        a.axis("off")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def elasticity_bars(table: dict, path, title="Elasticities ∂ln(metric)/∂ln(parameter)", top=12):
+    """One horizontal bar chart per metric, the ``top`` largest |elasticities|."""
+    metrics = list(table)
+    fig, ax = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 5.2), squeeze=False)
+    for a, name in zip(ax.ravel(), metrics):
+        items = sorted(table[name].items(), key=lambda kv: -abs(kv[1]))[:top][::-1]
+        a.barh([k for k, _ in items], [v for _, v in items], color=["tab:red" if v < 0 else "tab:blue" for _, v in items])
+        a.set(title=name, xlabel="elasticity [-]")
+        a.tick_params(axis="y", labelsize=7)
+        a.grid(alpha=0.3, axis="x")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def sobol_convergence(study: dict, path, title="Sobol' indices against sample count"):
+    """First-order (solid) and total (dashed) indices of each metric against N."""
+    names = list(study["metrics"])
+    fig, ax = plt.subplots(1, len(names), figsize=(4.6 * len(names), 4.2), squeeze=False)
+    for a, name in zip(ax.ravel(), names):
+        conv = study["metrics"][name]["convergence"]
+        ns = sorted(int(k) for k in conv)
+        for j, p in enumerate(study["parameters"]):
+            color = f"C{j}"
+            a.plot(ns, [conv[k]["first"][j] for k in ns], "-o", color=color, label=p)
+            a.plot(ns, [conv[k]["total"][j] for k in ns], "--", color=color)
+        a.set(xscale="log", xlabel="base samples N", ylabel="index [-]", title=name)
+        a.grid(alpha=0.3)
+    ax.ravel()[0].legend(fontsize=6)
+    fig.suptitle(title + " (solid: first order, dashed: total)")
+    return _save(fig, path)

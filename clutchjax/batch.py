@@ -1,0 +1,264 @@
+"""Batched runs: vmap the simulation over any set of parameter and profile leaves, in
+chunks, sharded across all devices.
+
+A sample set is a dict ``{path: values}`` of equal-length 1-D arrays, where a path names a
+scalar leaf: ``"engine.speed_rpm"``, ``"clutch.mu_static"``, ``"thermal.conductivity_W_m_K"``
+or ``"profile.rate_per_s"`` (a field of the pressure profile). :func:`run_batch` evaluates
+them in chunks of ``chunk_size`` samples: each chunk is one jit-compiled, vmapped call whose
+batch axis is sharded over a 1-D device mesh (``jax.sharding.Mesh`` and ``NamedSharding``),
+so the same code runs on one CPU, several CPU devices, a GPU, or several hosts after
+``jax.distributed.initialize``. Chunks have a fixed size (the last is padded), so there is
+one compilation. With ``out=DIR`` each finished chunk is written to ``DIR`` atomically and a
+rerun skips the chunks already there: an interrupted sweep keeps what it finished.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from .config import SimConfig, ThermalPlan, check_step, thermal_plan
+from .files import params_to_dict
+from .params import SUBSYSTEMS, ParameterError, Params, validate
+from .pressure import as_profile
+from .simulate import Metrics, ThermalMetrics, rollout
+
+__all__ = ["run_batch", "BatchResult", "set_leaf", "get_leaf", "metric_unit", "METRIC_NAMES"]
+
+METRIC_NAMES = tuple(f.name for f in dataclasses.fields(Metrics)) + tuple(f.name for f in dataclasses.fields(ThermalMetrics))
+_SUFFIX_UNITS = (("_rad_s3", "rad/s³"), ("_rad_s", "rad/s"), ("_Nm", "N·m"), ("_J", "J"), ("_C", "°C"), ("_s", "s"), ("_m", "m"))
+
+
+def metric_unit(name: str) -> str:
+    """The unit of a metric, from its name's suffix ("-" when dimensionless)."""
+    for suffix, unit in _SUFFIX_UNITS:
+        if name.endswith(suffix):
+            return unit
+    return "-"
+
+
+def _split(path: str):
+    parts = path.split(".")
+    if len(parts) != 2:
+        raise ParameterError(f"sample path {path!r} must be 'subsystem.field' or 'profile.field'")
+    return parts
+
+
+def get_leaf(params: Params, profile, path: str):
+    root, field = _split(path)
+    obj = profile if root == "profile" else getattr(params, root, None)
+    if obj is None or root not in (*SUBSYSTEMS, "profile") or field not in {f.name for f in dataclasses.fields(obj)}:
+        raise ParameterError(f"sample path {path!r} names no parameter or profile field")
+    return getattr(obj, field)
+
+
+def set_leaf(params: Params, profile, path: str, value):
+    """``(params, profile)`` with the leaf at ``path`` replaced by ``value``."""
+    get_leaf(params, profile, path)  # checks the path
+    root, field = _split(path)
+    if root == "profile":
+        return params, dataclasses.replace(profile, **{field: value})
+    sub = dataclasses.replace(getattr(params, root), **{field: value})
+    return dataclasses.replace(params, **{root: sub}), profile
+
+
+@dataclasses.dataclass
+class BatchResult:
+    """Per-sample metrics: ``samples`` (path → values), ``metrics`` (name → values), ``units``
+    (name → unit), and the timing of the batched calls."""
+
+    samples: dict
+    metrics: dict
+    units: dict
+    compile_time_s: float
+    run_time_s: float
+
+    def rows(self) -> list[dict]:
+        n = len(next(iter(self.samples.values())))
+        out = []
+        for i in range(n):
+            row = {k: float(v[i]) for k, v in self.samples.items()}
+            for k, v in self.metrics.items():
+                x = v[i]
+                row[k] = bool(x) if v.dtype == bool else (None if not math.isfinite(float(x)) else float(x))
+            out.append(row)
+        return out
+
+
+def _mesh(devices):
+    devices = list(devices if devices is not None else jax.devices())
+    return Mesh(np.array(devices), ("batch",))
+
+
+def _plan_for(params, profile, config, samples):
+    """The thermal plan that is stable for every sample (and the step check for each)."""
+    n = len(next(iter(samples.values())))
+    plan = None
+    for i in range(n):
+        p, q = params, profile
+        for path, values in samples.items():
+            p, q = set_leaf(p, q, path, float(values[i]))
+        check_step(p, config)
+        if config.thermal:
+            this = thermal_plan(p, config)
+            plan = this if plan is None or this.dt_s < plan.dt_s else plan
+    return plan
+
+
+def _fingerprint(params, profile, config, plan, paths, chunk_size):
+    text = json.dumps(
+        {"params": params_to_dict(params), "profile": repr(profile), "config": repr(config), "plan": repr(plan), "paths": paths, "chunk": chunk_size},
+        sort_keys=True,
+        default=str,
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _save_chunk(path: Path, arrays: dict):
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.npz")
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def run_batch(
+    params: Params,
+    profile,
+    config: SimConfig,
+    samples: dict,
+    chunk_size: int = 32,
+    *,
+    devices=None,
+    out: str | os.PathLike | None = None,
+    progress=None,
+    plan: ThermalPlan | None = None,
+) -> BatchResult:
+    """Simulate every sample; see the module docstring.
+
+    Args:
+        params, profile: the base case; ``profile`` a profile pytree or a strategy name.
+        config: static :class:`~clutchjax.config.SimConfig` shared by all samples.
+        samples: ``{path: 1-D array}``, all of one length n ≥ 1.
+        chunk_size: samples per compiled call (bounds memory); rounded up to a multiple of
+            the device count.
+        devices: devices to shard over (default: all, ``jax.devices()``).
+        out: folder for per-chunk results; a rerun resumes from it.
+        progress: callable receiving one line per chunk.
+        plan: the thermal sub-cycling (default: the most restrictive over the samples).
+
+    Returns:
+        :class:`BatchResult` with one entry per sample and metric (driveline and thermal).
+    """
+    profile = as_profile(profile)
+    if not isinstance(samples, dict) or not samples:
+        raise ParameterError("samples must be a non-empty dict {path: values}")
+    arrays = {}
+    for path, values in samples.items():
+        get_leaf(params, profile, path)
+        v = np.asarray(values, dtype=float)
+        if v.ndim != 1 or v.size == 0:
+            raise ParameterError(f"samples[{path!r}] must be a non-empty 1-D array, got shape {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ParameterError(f"samples[{path!r}] contains non-finite values")
+        arrays[path] = v
+    n = {v.size for v in arrays.values()}
+    if len(n) != 1:
+        raise ParameterError(f"all sample arrays must have the same length, got {sorted(n)}")
+    n = n.pop()
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise ParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
+    # Validate every sample at the boundary (ranges, radii order) before any computation.
+    batched_params = params
+    for path, v in arrays.items():
+        if not path.startswith("profile."):
+            batched_params, _ = set_leaf(batched_params, profile, path, v)
+    validate(batched_params)
+    needed = _plan_for(params, profile, config, arrays)  # also checks every sample's time step
+    plan = needed if plan is None else plan
+
+    mesh = _mesh(devices)
+    n_dev = mesh.devices.size
+    chunk = int(math.ceil(chunk_size / n_dev) * n_dev)
+    sharding = NamedSharding(mesh, PartitionSpec("batch"))
+    paths = list(arrays)
+
+    def one(values):
+        p, q = params, profile
+        for path, x in zip(paths, values):
+            p, q = set_leaf(p, q, path, x)
+        r = rollout(p, q, config, plan)
+        out = {k: getattr(r.metrics, k) for k in METRIC_NAMES if hasattr(r.metrics, k)}
+        if r.thermal is not None:
+            out.update({k: getattr(r.thermal.metrics, k) for k in METRIC_NAMES if hasattr(r.thermal.metrics, k)})
+        return out
+
+    batched = jax.jit(jax.vmap(lambda v: one(list(v))), in_shardings=sharding, out_shardings=sharding)
+
+    out_dir = Path(out) if out is not None else None
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tag = _fingerprint(params, profile, config, plan, paths, chunk)
+    matrix = np.stack([arrays[p] for p in paths], axis=1)
+    results, compile_s, run_s = [], 0.0, 0.0
+    n_chunks = int(math.ceil(n / chunk))
+    compiled = None
+    for c in range(n_chunks):
+        lo, hi = c * chunk, min(n, (c + 1) * chunk)
+        path = out_dir / f"chunk-{tag}-{c:05d}.npz" if out_dir is not None else None
+        if path is not None and path.exists():
+            with np.load(path) as data:
+                results.append({k: data[k] for k in data.files})
+            if progress:
+                progress(f"chunk {c + 1}/{n_chunks}: samples {lo}-{hi - 1} already done ({path.name})")
+            continue
+        block = np.empty((chunk, len(paths)))
+        block[: hi - lo] = matrix[lo:hi]
+        block[hi - lo :] = matrix[hi - 1]  # pad with a valid sample; dropped below
+        x = _global_array(jnp.asarray(block), sharding)
+        if compiled is None:
+            t0 = time.perf_counter()
+            compiled = batched.lower(x).compile()
+            compile_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        res = jax.block_until_ready(compiled(x))
+        run_s += time.perf_counter() - t0
+        res = {k: _gather(v)[: hi - lo] for k, v in res.items()}
+        results.append(res)
+        if path is not None:
+            _save_chunk(path, res)
+        if progress:
+            progress(f"chunk {c + 1}/{n_chunks}: samples {lo}-{hi - 1} in {time.perf_counter() - t0:.2f} s")
+    metrics = {k: np.concatenate([r[k] for r in results]) for k in results[0]}
+    return BatchResult(arrays, metrics, {k: metric_unit(k) for k in metrics}, compile_s, run_s)
+
+
+def _global_array(x, sharding):
+    """Place a host array on the mesh (every process holds the whole sample matrix, so
+    each can provide its own shards: works on one host and on several)."""
+    if jax.process_count() == 1:
+        return jax.device_put(x, sharding)
+    host = np.asarray(x)
+    return jax.make_array_from_callback(host.shape, sharding, lambda idx: host[idx])
+
+
+def _gather(x):
+    if jax.process_count() == 1:
+        return np.asarray(x)
+    from jax.experimental import multihost_utils
+
+    return np.asarray(multihost_utils.process_allgather(x, tiled=True))
