@@ -80,7 +80,7 @@ def _build_parser():
 
     n = sub.add_parser("sensitivity", help="elasticities (reverse mode) and Sobol' indices (batched) of the main metrics")
     n.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid")
-    n.add_argument("--samples", type=int, default=64, help="Sobol' base samples N (runs: N·(d + 2)); default 64")
+    n.add_argument("--samples", type=int, default=128, help="Sobol' base samples N (runs: N·(d + 2)); default 128")
     n.add_argument("--params", metavar="FILE")
     n.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-sensitivity-<time>)")
     n.add_argument("--force", action="store_true")

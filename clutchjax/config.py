@@ -146,6 +146,33 @@ def natural_periods_s(params: Params) -> dict:
     return {"slipping": slipping, "locked": locked}
 
 
+def _check_damping(params, dt):
+    """The explicit dampers (and the governor's proportional gain) are stable while
+    dt·c/I < 2 and free of step-to-step oscillation below 1; we require < 1."""
+    e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
+    ie, i1, i2, iv = (float(x) for x in (e.inertia_kg_m2, c.inertia_driving_kg_m2, c.inertia_driven_kg_m2, f.inertia_kg_m2))
+    terms = [
+        ("clutch.damping_driving_N_m_s", float(c.damping_driving_N_m_s), 1 / i1),
+        ("clutch.damping_driven_N_m_s", float(c.damping_driven_N_m_s), 1 / i2),
+        ("fan.damping_N_m_s", float(f.damping_N_m_s), 1 / iv),
+        ("shafts.output_damping_N_m_s", float(s.output_damping_N_m_s), 1 / i2 + 1 / iv),
+    ]
+    if e.model == "governed":
+        terms += [
+            ("engine.damping_N_m_s", float(e.damping_N_m_s), 1 / ie),
+            ("engine.governor_kp_N_m_s", float(e.governor_kp_N_m_s), 1 / ie),
+            ("shafts.input_damping_N_m_s", float(s.input_damping_N_m_s), 1 / ie + 1 / i1),
+        ]
+    else:
+        terms.append(("shafts.input_damping_N_m_s", float(s.input_damping_N_m_s), 1 / i1))
+    for name, value, inv_inertia in terms:
+        if dt * value * inv_inertia >= 1.0:
+            raise ParameterError(
+                f"{name} = {value:g} is too large for dt_s = {dt:g} s: the explicit damping needs dt·c/I < 1 "
+                f"(here {dt * value * inv_inertia:.3g}); valid: {name} < {1 / (dt * inv_inertia):.4g}"
+            )
+
+
 def check_step(params: Params, config: SimConfig | float) -> float:
     """Check that the time step (``config.dt_s``, or a step in s) resolves the shortest natural period. Returns the number
     of steps per shortest period. Raises :class:`ParameterError` below 10 steps per period
@@ -155,6 +182,7 @@ def check_step(params: Params, config: SimConfig | float) -> float:
     except (TypeError, ValueError):
         return float("nan")  # traced or batched parameters: checked by the caller
     dt = config.dt_s if isinstance(config, SimConfig) else float(config)
+    _check_damping(params, dt)
     shortest = min(p["slipping"] + p["locked"])
     ratio = shortest / dt
     if ratio < 10:
@@ -197,12 +225,24 @@ def thermal_plan(params: Params, config: SimConfig) -> ThermalPlan:
         return ThermalPlan(1, 0, config.dt_s, math.inf)
     try:
         stable = stable_step_s(params, config.n_radial, config.n_axial)
+        n_pairs = float(params.clutch.n_pairs)
     except TypeError:
         raise ParameterError("thermal_plan needs scalar parameters (plan a batch from its worst case)") from None
+    if n_pairs % 2:
+        raise ParameterError(
+            f"clutch.n_pairs = {n_pairs:g} must be an even whole number for the thermal model (it heats both faces of each of the N/2 friction discs)"
+        )
     dt = config.dt_s
+    # A thermal step must divide the save interval and the steps after the last saved point,
+    # so that every driveline step is run and its heat reaches the disc.
+    tail = config.n_steps % config.save_every
+
+    def fits(k):
+        return config.save_every % k == 0 and (tail % k == 0)
+
     if config.thermal_dt_s is None:
         if stable >= dt:
-            every = max(k for k in range(1, config.save_every + 1) if config.save_every % k == 0 and k * dt <= stable)
+            every = max(k for k in range(1, config.save_every + 1) if fits(k) and k * dt <= stable)
             return ThermalPlan(every, 1, every * dt, stable)
         sub = math.ceil(dt / stable)
         return ThermalPlan(1, sub, dt / sub, stable)
@@ -215,8 +255,10 @@ def thermal_plan(params: Params, config: SimConfig) -> ThermalPlan:
     ratio = tdt / dt
     if abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1:
         every = int(round(ratio))
-        if config.save_every % every:
-            raise ParameterError(f"config.thermal_dt_s = {tdt:g} s must divide the save interval {config.save_every * dt:g} s")
+        if not fits(every):
+            raise ParameterError(
+                f"config.thermal_dt_s = {tdt:g} s must divide the save interval {config.save_every * dt:g} s and the {tail * dt:g} s after the last saved point"
+            )
         return ThermalPlan(every, 1, tdt, stable)
     inv = dt / tdt
     if abs(inv - round(inv)) < 1e-9:

@@ -65,11 +65,17 @@ def params_from_dict(data: dict, base: Params | None = None, *, source: str = "p
             elif fields[key].metadata.get("table"):
                 if not isinstance(value, list) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
                     raise ParameterError(f"{source}: {name}.{key} = {value!r} must be a list of numbers")
-                value = tuple(float(v) for v in value)
+                try:
+                    value = tuple(float(v) for v in value)
+                except OverflowError:
+                    raise ParameterError(f"{source}: {name}.{key} holds a number too large to be a float") from None
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(f"{source}: {name}.{key} = {value!r} must be a number")
             else:
-                value = float(value)
+                try:
+                    value = float(value)
+                except OverflowError:
+                    raise ParameterError(f"{source}: {name}.{key} is too large to be a float") from None
             updates[key] = value
         subs[name] = dataclasses.replace(sub, **updates)
     return validate(Params(**subs))
@@ -122,7 +128,10 @@ def load_params(path: str | os.PathLike) -> Params:
     path = Path(path)
     if not path.is_file():
         raise ParameterError(f"parameter file {str(path)!r} does not exist or is not a file")
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ParameterError(f"parameter file {str(path)!r} is not UTF-8 text: {e}") from None
     try:
         if path.suffix.lower() == ".json":
             data = json.loads(text)

@@ -223,9 +223,11 @@ class Thermal:
         "η, fraction of each interface's heat that enters the disc",
         f"{CALIBRATION}, bounds 0.3–1 (equal effusivities would give 0.5; the paper uses 1)",
     )
-    initial_temperature_C: Any = _field(30.0, "°C", -100.0, 500.0, "T_0, initial disc temperature", f"{PAPER} (Sec. 3.2: about 30 °C)", lo_open=False)
+    initial_temperature_C: Any = _field(
+        30.0, "°C", 0.0, 500.0, "T_0, initial disc temperature (> 0 °C: U_T of Eq. 19 divides by the mean in °C)", f"{PAPER} (Sec. 3.2: about 30 °C)"
+    )
     ambient_temperature_C: Any = _field(
-        30.0, "°C", -100.0, 500.0, "air temperature for convection at r1 and r2", f"{PAPER} (Sec. 2.5.3: environment = initial temperature)", lo_open=False
+        30.0, "°C", 0.0, 500.0, "air temperature for convection at r1 and r2", f"{PAPER} (Sec. 2.5.3: environment = initial temperature)"
     )
     air_conductivity_W_m_K: Any = _field(0.0263, "W/(m·K)", 0.0, 1.0, "λ_air in Eq. 13 (0 switches convection off)", f"{ESTIMATE}: air at 300 K", lo_open=False)
     air_viscosity_m2_s: Any = _field(1.59e-5, "m²/s", 0.0, 1e-2, "η_air, kinematic viscosity of air in Eq. 14", f"{ESTIMATE}: air at 300 K")

@@ -258,6 +258,6 @@ def reproduce(out=None, force=False, params: Params | None = None, config: SimCo
         }
         for c, r in results.items()
     }
-    if not all(math.isfinite(v) for c in summary["cases"].values() for v in c.values()):
+    if not all(math.isfinite(float(v)) for c in summary["cases"].values() for v in c.values()):
         raise ParameterError("a reproduced case did not lock up or went non-finite; see targets.md")
     return summary

@@ -238,6 +238,16 @@ class ThermalResult:
 
 
 _METRIC_NAMES = {f.name for f in dataclasses.fields(Metrics)}
+
+
+def _unroll(n: int) -> int:
+    """Steps unrolled per loop iteration for a scan of length ``n``: the largest divisor up
+    to 10 that still leaves a loop. A CPU while-loop iteration costs a few µs, several
+    times a driveline step (measured: a 100-step block runs 5× faster unrolled by 10),
+    while unrolling a whole block was slower (2×) than keeping a short loop."""
+    return max(d for d in range(1, 11) if n % d == 0 and (d < n or n == 1))
+
+
 _THERMAL_METRIC_NAMES = {f.name for f in dataclasses.fields(ThermalMetrics)}
 
 
@@ -253,17 +263,26 @@ def _thermal_record(field, j_line, k_line):
 
 
 def _snapshot_blocks(config, n_blocks):
-    """For each outer block, the snapshot slot it fills (−1: none); and the slot times."""
+    """For each outer block, the snapshot slot it fills (−1: none), the slot times, and
+    whether slot 0 is the initial field (a requested time of 0). Requests that fall on the
+    same saved point share one slot; times after the last saved point are not saved (the
+    returned times say what was)."""
     block_dt = config.save_every * config.dt_s
     slots = np.full(n_blocks, -1, dtype=np.int32)
-    times = []
-    for t in sorted(config.snapshot_times_s):
-        b = max(1, int(math.ceil(t / block_dt - 1e-9)))
+    times, initial = [], False
+    for t in sorted(set(config.snapshot_times_s)):
+        b = int(math.ceil(t / block_dt - 1e-9))
+        if b == 0:
+            if not initial:
+                times.append(0.0)
+                initial = True
+            continue
         if b > n_blocks:
             break
-        slots[b - 1] = len(times)
-        times.append(b * block_dt)
-    return slots, times
+        if slots[b - 1] < 0:
+            slots[b - 1] = len(times)
+            times.append(b * block_dt)
+    return slots, times, initial
 
 
 @functools.partial(jax.jit, static_argnames=("config", "plan", "remat"))
@@ -289,8 +308,10 @@ def _rollout(params, profile, config, plan=None, remat=False):
         field0 = jnp.full((config.n_radial, config.n_axial), t0, dtype)
         tacc0 = jnp.zeros(N_TACC, dtype).at[TACC.index("peak_temperature_C")].set(t0)
         tacc0 = tacc0.at[TACC.index("smooth_shift_C")].set(t0).at[TACC.index("smooth_sum")].set(0.0)
-        slots, snap_times = _snapshot_blocks(config, n_blocks)
+        slots, snap_times, initial_snapshot = _snapshot_blocks(config, n_blocks)
         snaps0 = jnp.zeros((len(snap_times), config.n_radial, config.n_axial), dtype)
+        if initial_snapshot:
+            snaps0 = snaps0.at[0].set(field0)
         beta = config.peak_sharpness_per_K
         heat_share = th.heat_partition / c.n_pairs  # of the clutch's friction power, per disc face
         if th.coupling == "two-way":
@@ -334,7 +355,7 @@ def _rollout(params, profile, config, plan=None, remat=False):
         else:
             mu_scale = 1.0
         steps = n0 + jnp.arange(every, dtype=y0.dtype)
-        (y, acc, energy), _ = jax.lax.scan(lambda cr, n: driveline_step(cr, n, mu_scale), (y, acc, jnp.zeros((), dtype)), steps)
+        (y, acc, energy), _ = jax.lax.scan(lambda cr, n: driveline_step(cr, n, mu_scale), (y, acc, jnp.zeros((), dtype)), steps, unroll=_unroll(every))
         if thermal_on:
             w_disc = y[dl.W_C2] if th.disc_speed == "driven" else y[dl.W_C1]
             field, tacc = thermal_update(field, tacc, energy / (every * dt), w_disc, (n0 + every) * dt)
@@ -344,7 +365,7 @@ def _rollout(params, profile, config, plan=None, remat=False):
         b, slot = xs
         state, snaps = carry
         starts = b * n_block + every * jnp.arange(n_block // every, dtype=y0.dtype)
-        state, _ = jax.lax.scan(macro, state, starts)
+        state, _ = jax.lax.scan(macro, state, starts, unroll=_unroll(n_block // every))
         y, acc, field, tacc = state
         rec = _record(params, y, acc)
         if thermal_on:

@@ -10,7 +10,7 @@ bounded by a sigmoid transform to physically plausible ranges (the friction mate
 published ranges for its properties). The loss is the weighted sum of squared relative
 residuals of the targets in :data:`clutchjax.paper.TARGETS` (weight 0: shown, not fitted),
 over the sigmoid case and the four strategies at 6000 r/min, on a reduced thermal grid
-(101 × 16, checked against the default grid in the report).
+(101 × 61, checked against the default grid in the report).
 
 Outputs in DIR (default ``optimize/results/calibration``), each written atomically:
 ``checkpoint.npz`` every few steps (a rerun resumes from it), ``calibrated.toml`` (the fitted
@@ -54,7 +54,10 @@ FREE = (
     ("thermal", "heat_partition", 0.3, 1.0, "share of the interface heat entering the disc"),
 )
 
-FIT_CONFIG = cj.SimConfig(n_radial=101, n_axial=16, snapshot_times_s=())
+# The fit grid keeps the paper's 61 axial nodes: the uniformity coefficient (Eq. 19) is a
+# plain standard deviation over the nodes of a line, so it depends on their number (first
+# order); on 101 × 16 it reads 9 % above the default grid. 101 radial nodes cost little.
+FIT_CONFIG = cj.SimConfig(n_radial=101, n_axial=61, snapshot_times_s=())
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "calibration"
 # The fit starts from our engineering estimates (not from the fitted defaults), so that
 # rerunning it reproduces the committed result.

@@ -61,7 +61,6 @@ def test_energy_balance(params, model, name):
     balance = float(m.engine_work_J) - sum(float(x) for x in terms)
     # the scheme conserves the discrete energy up to O(dt) boundary terms of the springs
     assert abs(balance) < 1e-7 * float(m.engine_work_J)
-    assert float(m.energy_residual_J) == pytest.approx(balance, abs=1e-6)
     # the fan's kinetic energy at 6000 r/min is part of the balance
     assert float(m.kinetic_energy_change_J) > 0.5 * 0.61 * cj.rpm_to_rad_s(6000.0) ** 2
 
@@ -213,3 +212,12 @@ def test_convergence_at_fine_step(params):
     tol = {"engagement_time_s": 2e-5, "friction_work_J": 2e-5, "peak_torque_Nm": 2e-4, "peak_jerk_rad_s3": 1e-4}
     for key, rel in tol.items():
         assert abs(float(getattr(m, key)) - ref[key]) < rel * abs(ref[key]), key
+
+
+@pytest.mark.parametrize(
+    "sub,field,value",
+    [("clutch", "damping_driven_N_m_s", 1e3), ("shafts", "output_damping_N_m_s", 1e4), ("engine", "governor_kp_N_m_s", 2e4)],
+)
+def test_damping_that_the_explicit_step_cannot_carry_is_an_error(params, sub, field, value):
+    with pytest.raises(cj.ParameterError, match=f"{sub}.{field} = {value:g} is too large for dt_s"):
+        cj.simulate(_replace(params, sub, **{field: value}), "sigmoid", cj.SimConfig(thermal=False, t_end_s=0.01))

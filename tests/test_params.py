@@ -221,3 +221,19 @@ def test_default_set_is_the_shipped_paper_case(params):
 
     path = resources.files("clutchjax").joinpath("data/paper_case.toml")
     assert cj.params_to_dict(cj.load_params(path)) == cj.params_to_dict(params)
+
+
+def test_files_with_huge_numbers_or_binary_content(tmp_path):
+    path = tmp_path / "p.json"
+    path.write_text('{"clutch": {"n_pairs": ' + "9" * 400 + "}}")
+    with pytest.raises(cj.ParameterError, match="too large to be a float"):
+        cj.load_params(path)
+    path = tmp_path / "p.toml"
+    path.write_bytes(b"[clutch]\nn_pairs = 2\n\xff\xfe\n")
+    with pytest.raises(cj.ParameterError, match="not UTF-8"):
+        cj.load_params(path)
+
+
+def test_temperatures_must_be_above_zero_celsius(params):
+    with pytest.raises(cj.ParameterError, match="thermal.initial_temperature_C = 0 is outside"):
+        cj.validate(_replace(params, "thermal", initial_temperature_C=0.0))

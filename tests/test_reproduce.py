@@ -57,8 +57,7 @@ def test_friction_work_ordering(reproduced):
 
 def test_friction_work_lowest_for_exponential(reproduced):
     w = _by_strategy(reproduced[2], "friction work W_f")
-    if min(w, key=w.get) != "exponential":
-        pytest.xfail(f"paper: exponential lowest; ours {min(w, key=w.get)} (see docs/REPRODUCTION.md): {w}")
+    assert min(w, key=w.get) == "exponential", w  # paper: 155.94 kJ, lowest
 
 
 def test_peak_temperature_ordering(reproduced):
@@ -75,7 +74,8 @@ def test_peak_jerk_ordering(reproduced):
 
 def test_all_cases_lock_with_the_fan_at_input_speed(reproduced):
     for case, m in reproduced[1]["cases"].items():
-        assert 0.3 < m["engagement_time_s"] < 3.0, case
+        assert m["locked"] and 0.3 < m["engagement_time_s"] < 3.0, case
+        assert m["final_fan_speed_rad_s"] == pytest.approx(6000 * 3.141592653589793 / 30, rel=1e-4), case
 
 
 def test_out_folder_rules(tmp_path, capsys):

@@ -170,7 +170,7 @@ def test_grid_convergence_of_peak_temperature(params):
     d1, d2 = peaks[0] - peaks[1], peaks[1] - peaks[2]
     order = math.log2(abs(d1 / d2))
     default_error = abs(d2) / (2**order - 1)  # Richardson estimate for the default grid
-    assert 1.5 < order < 3.5, (peaks, order)  # second-order scheme (measured 2.8, pre-asymptotic)
+    assert 1.5 < order < 3.5, (peaks, order)  # second-order scheme (measured 1.8 on the default set)
     assert default_error < 0.5e-2 * peaks[1], (peaks, default_error)
 
 
@@ -260,3 +260,29 @@ def test_forward_memory_does_not_grow_with_steps(params):
         sizes.append(analysis.temp_size_in_bytes)
     assert sizes[1] <= sizes[0] * 1.05 + 4096
     assert sizes[0] < 50 * 401 * 61 * 8  # a few copies of the field, not one per step
+
+
+def test_snapshot_requests_share_slots_and_start_from_the_initial_field(params):
+    cfg = cj.SimConfig(t_end_s=0.3, n_radial=41, n_axial=9, snapshot_times_s=(0.0, 0.1, 0.1, 0.1001, 5.0))
+    r = cj.simulate(params, "exponential", cfg).thermal
+    assert np.allclose(np.asarray(r.snapshot_times_s), [0.0, 0.1, 0.101])  # 5 s is past the end: not saved
+    fields = np.asarray(r.field_C)
+    assert np.all(fields[0] == 30.0)  # the initial field
+    assert np.all(fields[1:] > 30.0) and fields[2].max() > fields[1].max()  # heated, never an empty slot
+
+
+def test_thermal_step_covers_the_tail(params):
+    """1.5 ms = 15 driveline steps; the thermal step must divide them, so that the coupled
+    run advances the driveline exactly as the driveline-only run does (one-way coupling)."""
+    cfg = dict(t_end_s=0.0015, save_dt_s=1e-3, snapshot_times_s=(), n_radial=41, n_axial=9)
+    coupled = cj.simulate(params, "sigmoid", cj.SimConfig(**cfg))
+    alone = cj.simulate(params, "sigmoid", cj.SimConfig(thermal=False, **cfg))
+    assert float(coupled.metrics.friction_work_J) == pytest.approx(float(alone.metrics.friction_work_J), rel=1e-12)
+    assert float(coupled.thermal.metrics.heat_in_J) == pytest.approx(float(alone.metrics.friction_work_J) * 0.323, rel=1e-12)
+
+
+def test_friction_discs_need_an_even_number_of_pairs(params):
+    odd = _sub(params, "clutch", n_pairs=3.0)
+    with pytest.raises(cj.ParameterError, match="clutch.n_pairs = 3 must be an even whole number"):
+        cj.simulate(odd, "sigmoid", _small())
+    cj.simulate(odd, "sigmoid", cj.SimConfig(thermal=False, t_end_s=0.01))  # the driveline alone is fine
