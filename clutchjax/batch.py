@@ -19,7 +19,6 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -29,7 +28,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .config import SimConfig, ThermalPlan, check_step, thermal_plan
-from .files import params_to_dict
+from .files import atomic_save_npz, params_to_dict
 from .params import SUBSYSTEMS, ParameterError, Params, validate
 from .pressure import as_profile
 from .simulate import Metrics, ThermalMetrics, rollout
@@ -123,17 +122,6 @@ def _fingerprint(params, profile, config, plan, paths, chunk_size):
         default=str,
     )
     return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def _save_chunk(path: Path, arrays: dict):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def run_batch(
@@ -240,7 +228,7 @@ def run_batch(
         res = {k: _gather(v)[: hi - lo] for k, v in res.items()}
         results.append(res)
         if path is not None:
-            _save_chunk(path, res)
+            atomic_save_npz(path, **res)
         if progress:
             progress(f"chunk {c + 1}/{n_chunks}: samples {lo}-{hi - 1} in {time.perf_counter() - t0:.2f} s")
     metrics = {k: np.concatenate([r[k] for r in results]) for k in results[0]}

@@ -9,7 +9,6 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import sys
 import time
 
@@ -234,20 +233,10 @@ def _speed_range(text):
 
 
 def _out_folder(out, force, prefix):
-    from pathlib import Path
+    from .files import output_folder
 
-    from .params import ParameterError
-
-    out = Path(out) if out else Path(f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}")
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
-    if out.exists() and not force:
-        raise ParameterError(f"--out {str(out)!r} already exists; use --force to write into it")
-    if not out.resolve().parent.exists():
-        raise ParameterError(f"--out {str(out)!r}: the parent folder does not exist")
+    out = output_folder(out, force, prefix)
     out.mkdir(exist_ok=True)
-    if not os.access(out, os.W_OK):
-        raise ParameterError(f"--out {str(out)!r} is not writable")
     return out
 
 

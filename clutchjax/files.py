@@ -18,7 +18,7 @@ from pathlib import Path
 
 from .params import SUBSYSTEMS, ParameterError, Params, default_params, validate
 
-__all__ = ["params_to_dict", "params_from_dict", "load_params", "save_params", "dumps_toml", "atomic_write_text"]
+__all__ = ["params_to_dict", "params_from_dict", "load_params", "save_params", "dumps_toml", "atomic_write_text", "atomic_save_npz", "output_folder"]
 
 
 def params_to_dict(params: Params) -> dict:
@@ -173,3 +173,38 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
             os.unlink(tmp)
         raise
     return path
+
+
+def atomic_save_npz(path: str | os.PathLike, **arrays) -> Path:
+    """``numpy.savez`` through a temporary file in the same folder and a rename."""
+    import numpy as np
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.npz")
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def output_folder(out, force: bool, prefix: str) -> Path:
+    """Check an output folder given on the command line (``--out``): ``None`` means a new
+    ``<prefix>-<time>`` folder; an existing folder needs ``force``; a file, a missing parent
+    or a read-only folder are errors. Nothing is created here."""
+    import time
+
+    out = Path(out) if out else Path(f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}")
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
+    if out.exists() and not force:
+        raise ParameterError(f"--out {str(out)!r} already exists; use --force to write into it")
+    parent = out.resolve().parent
+    if not parent.exists():
+        raise ParameterError(f"--out {str(out)!r}: the parent folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise ParameterError(f"--out {str(out)!r} is not writable")
+    return out

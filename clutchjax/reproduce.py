@@ -20,7 +20,7 @@ import numpy as np
 
 from . import paper, plots
 from .config import SimConfig, check_step, thermal_plan
-from .files import atomic_write_text
+from .files import atomic_write_text, output_folder
 from .params import ParameterError, Params, default_params, validate
 from .pressure import strategy
 from .simulate import rollout
@@ -203,21 +203,10 @@ def _csv(rows) -> str:
 def _prepare_out(out: Path | None, force: bool) -> tuple[Path, Path]:
     """(final folder, folder to write into). A new folder is written in a temporary sibling
     and renamed into place at the end; an existing one (--force) file by file."""
-    if out is None:
-        out = Path(f"clutchjax-reproduce-{time.strftime('%Y%m%d-%H%M%S')}")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
-    if out.exists() and not force:
-        raise ParameterError(f"--out {str(out)!r} already exists; use --force to write into it")
-    parent = out.resolve().parent
-    if not parent.exists():
-        raise ParameterError(f"--out {str(out)!r}: the parent folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
-        raise ParameterError(f"--out {str(out)!r} is not writable")
+    out = output_folder(out, force, "clutchjax-reproduce")
     if out.exists():
         return out, out
-    return out, Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}."))
+    return out, Path(tempfile.mkdtemp(dir=out.resolve().parent, prefix=f".{out.name}."))
 
 
 def reproduce(out=None, force=False, params: Params | None = None, config: SimConfig | None = None, progress=_progress) -> dict:

@@ -24,9 +24,7 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -107,17 +105,6 @@ def make_loss(base, config, plan):
     return jax.jit(jax.value_and_grad(loss, has_aux=True))
 
 
-def _atomic_npz(path: Path, **arrays):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def _fingerprint(base, lr, config):
     # The step count is not part of it: a finished run can be extended with more steps.
     return json.dumps(
@@ -170,7 +157,7 @@ def calibrate(
 
     def save_checkpoint():
         leaves = jax.tree_util.tree_leaves(state)
-        _atomic_npz(
+        cj.atomic_save_npz(
             ckpt,
             fingerprint=np.asarray(fingerprint),
             u=np.asarray(u),
@@ -308,7 +295,7 @@ def main(argv=None) -> int:
     jax.config.update("jax_enable_x64", True)
     parser = _Parser(prog="clutchjax calibrate", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (checkpoint, fitted parameters, report)")
-    parser.add_argument("--steps", type=int, default=300, help="optimiser steps (default 300)")
+    parser.add_argument("--steps", type=int, default=150, help="optimiser steps (default 150)")
     parser.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space")
     parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
     parser.add_argument("--params", type=Path, help=f"starting parameter file (default: {START.relative_to(START.parent.parent)})")
