@@ -33,12 +33,12 @@ MAIN_METRICS = ("friction_work_J", "peak_jerk_rad_s3", "engagement_time_s", "pea
 # quantities that matter most, the input speed over the paper's sweep range.
 SOBOL_RANGES = {
     "engine.speed_rpm": (4500.0, 6500.0, "input speed around the paper's 6000 r/min"),
-    "clutch.mu_static": (0.276, 0.338, "±10 % of the calibrated 0.3069"),
-    "clutch.mu_coulomb": (0.236, 0.289, "±10 % of the calibrated 0.2625"),
+    "clutch.mu_static": (0.2772, 0.3388, "±10 % of the calibrated 0.308"),
+    "clutch.mu_coulomb": (0.2204, 0.2694, "±10 % of the calibrated 0.2449"),
     "fan.inertia_kg_m2": (0.549, 0.671, "±10 % of the paper's 0.61 kg·m²"),
-    "shafts.output_stiffness_N_m_rad": (10656.0, 13024.0, "±10 % of the calibrated 11840 N·m/rad"),
-    "thermal.heat_partition": (0.291, 0.355, "±10 % of the calibrated 0.323"),
-    "thermal.thickness_m": (0.01162, 0.0142, "±10 % of the calibrated 12.91 mm"),
+    "shafts.output_stiffness_N_m_rad": (9639.0, 11781.0, "±10 % of the calibrated 10710 N·m/rad"),
+    "thermal.heat_partition": (0.2736, 0.3344, "±10 % of the calibrated 0.304"),
+    "thermal.thickness_m": (0.0153, 0.0187, "±10 % of the calibrated 17.0 mm"),
 }
 
 

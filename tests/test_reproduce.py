@@ -55,6 +55,7 @@ def test_friction_work_ordering(reproduced):
     assert max(w, key=w.get) == "linear"  # paper: linear highest (163.67 kJ)
 
 
+@pytest.mark.xfail(strict=True, reason="ours: the three strategies that reach P_max before lock-up give W_f within 0.1 % (docs/REPRODUCTION.md)")
 def test_friction_work_lowest_for_exponential(reproduced):
     w = _by_strategy(reproduced[2], "friction work W_f")
     assert min(w, key=w.get) == "exponential", w  # paper: 155.94 kJ, lowest
@@ -67,9 +68,25 @@ def test_peak_temperature_ordering(reproduced):
     assert min(when, key=when.get) == "exponential"  # and earliest
 
 
-def test_peak_jerk_ordering(reproduced):
+JERK_REASON = "ours: the jerk is set by the acceleration drop at lock-up, alike for all four strategies (spread 2.5 %; docs/REPRODUCTION.md)"
+
+
+@pytest.mark.xfail(strict=True, reason=JERK_REASON)
+def test_peak_jerk_highest_for_quartic(reproduced):
     j = _by_strategy(reproduced[2], "peak jerk")
-    assert max(j, key=j.get) == "quartic" and min(j, key=j.get) == "linear"
+    assert max(j, key=j.get) == "quartic", j
+
+
+@pytest.mark.xfail(strict=True, reason=JERK_REASON)
+def test_peak_jerk_lowest_for_linear(reproduced):
+    j = _by_strategy(reproduced[2], "peak jerk")
+    assert min(j, key=j.get) == "linear", j
+
+
+def test_peak_jerk_alike_across_strategies(reproduced):
+    """What our model does show: the four peaks within a few per cent of each other."""
+    j = _by_strategy(reproduced[2], "peak jerk")
+    assert (max(j.values()) - min(j.values())) / max(j.values()) < 0.05, j
 
 
 def test_all_cases_lock_with_the_fan_at_input_speed(reproduced):

@@ -278,7 +278,8 @@ def test_thermal_step_covers_the_tail(params):
     coupled = cj.simulate(params, "sigmoid", cj.SimConfig(**cfg))
     alone = cj.simulate(params, "sigmoid", cj.SimConfig(thermal=False, **cfg))
     assert float(coupled.metrics.friction_work_J) == pytest.approx(float(alone.metrics.friction_work_J), rel=1e-12)
-    assert float(coupled.thermal.metrics.heat_in_J) == pytest.approx(float(alone.metrics.friction_work_J) * 0.323, rel=1e-12)
+    share = float(params.thermal.heat_partition) * 2 / float(params.clutch.n_pairs)
+    assert float(coupled.thermal.metrics.heat_in_J) == pytest.approx(float(alone.metrics.friction_work_J) * share, rel=1e-12)
 
 
 def test_friction_discs_need_an_even_number_of_pairs(params):
