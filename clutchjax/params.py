@@ -130,7 +130,8 @@ class Shafts:
     input_damping_N_m_s: Any = _field(
         1.7, "N·m·s/rad", 0.0, 1e5, "c_ec, input shaft equivalent damping", f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode", lo_open=False
     )
-    output_stiffness_N_m_rad: Any = _field(10710.0, "N·m/rad", 0.0, 1e9, "k_cv, output shaft torsional stiffness", f"{CALIBRATION}, bounds 1e4–2e5 (G·J/L of a hollow steel shaft 60/50 mm, 4.4 m)"
+    output_stiffness_N_m_rad: Any = _field(
+        10710.0, "N·m/rad", 0.0, 1e9, "k_cv, output shaft torsional stiffness", f"{CALIBRATION}, bounds 1e4–2e5 (G·J/L of a hollow steel shaft 60/50 mm, 4.4 m)"
     )
     output_damping_N_m_s: Any = _field(
         1.7, "N·m·s/rad", 0.0, 1e5, "c_cv, output shaft equivalent damping", f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode", lo_open=False
@@ -142,7 +143,8 @@ class Clutch:
     """Clutch discs and friction law, paper Eq. 1, 3, 4, 5."""
 
     inertia_driving_kg_m2: Any = _field(0.05, "kg·m²", 0.0, 1e3, "I_c1, clutch driving discs", f"{ESTIMATE}: steel plates and hub, r2 = 0.1 m")
-    inertia_driven_kg_m2: Any = _field(0.02161, "kg·m²", 0.0, 1e3, "I_c2, clutch driven discs", f"{CALIBRATION}, bounds 0.02–0.3 (friction disc and hub, r2 = 0.1 m)"
+    inertia_driven_kg_m2: Any = _field(
+        0.02161, "kg·m²", 0.0, 1e3, "I_c2, clutch driven discs", f"{CALIBRATION}, bounds 0.02–0.3 (friction disc and hub, r2 = 0.1 m)"
     )
     damping_driving_N_m_s: Any = _field(0.002, "N·m·s/rad", 0.0, 1e3, "c_c1, driving discs absolute damping", ESTIMATE, lo_open=False)
     damping_driven_N_m_s: Any = _field(0.002, "N·m·s/rad", 0.0, 1e3, "c_c2, driven discs absolute damping", ESTIMATE, lo_open=False)
@@ -156,12 +158,15 @@ class Clutch:
         "r2, outer friction radius (must exceed r1)",
         f"{ESTIMATE}: fixed; the calibration fits r1 and the friction coefficients against it",
     )
-    mu_static: Any = _field(0.308, "-", 0.0, 2.0, "u_s, static friction coefficient (zero slip)", f"{CALIBRATION}, bounds 0.15–0.6 (copper-based sintered on steel, dry: 0.2–0.5)"
+    mu_static: Any = _field(
+        0.308, "-", 0.0, 2.0, "u_s, static friction coefficient (zero slip)", f"{CALIBRATION}, bounds 0.15–0.6 (copper-based sintered on steel, dry: 0.2–0.5)"
     )
-    mu_coulomb: Any = _field(0.2449, "-", 0.0, 2.0, "u_c, Coulomb (high-slip) friction coefficient", f"{CALIBRATION}, bounds 0.15–0.6 (copper-based sintered on steel, dry: 0.2–0.5)"
+    mu_coulomb: Any = _field(
+        0.2449, "-", 0.0, 2.0, "u_c, Coulomb (high-slip) friction coefficient", f"{CALIBRATION}, bounds 0.15–0.6 (copper-based sintered on steel, dry: 0.2–0.5)"
     )
     stribeck_speed_rad_s: Any = _field(24.9, "rad/s", 0.0, 1e4, "γ1, Stribeck velocity of Eq. 4", f"{CALIBRATION}, bounds 5–600 rad/s")
-    stribeck_exponent: Any = _field(1.0,
+    stribeck_exponent: Any = _field(
+        1.0,
         "-",
         1.0,
         4.0,
@@ -178,7 +183,8 @@ class Fan:
     """Lift fan (DOF ``v``) and its load curve, paper Eq. 6."""
 
     inertia_kg_m2: Any = _field(0.61, "kg·m²", 0.0, 1e4, "I_v, lift fan rotor inertia", f"{PAPER} (Sec. 2.3)")
-    damping_N_m_s: Any = _field(0.0003729, "N·m·s/rad", 0.0, 1e3, "c_v, fan absolute damping (aerodynamic load is in the load curve)", f"{CALIBRATION}, bounds 1e-4–0.05", lo_open=False
+    damping_N_m_s: Any = _field(
+        0.0003729, "N·m·s/rad", 0.0, 1e3, "c_v, fan absolute damping (aerodynamic load is in the load curve)", f"{CALIBRATION}, bounds 1e-4–0.05", lo_open=False
     )
     reference_speed_rpm: Any = _field(
         8500.0, "r/min", 0.0, 1e5, "ω_0, fan reference speed of Eq. 6", f"{CALIBRATION}: Eq. 6 gives the paper's 526.45 N·m load at 6000 r/min (MODEL.md §9)"
@@ -200,13 +206,17 @@ class Thermal:
     """
 
     thickness_m: Any = _field(0.017, "m", 0.0, 0.5, "H_f, friction disc thickness", f"{CALIBRATION}, bounds 3–40 mm")
-    density_kg_m3: Any = _field(7455.0, "kg/m³", 0.0, 3e4, "ρ, disc density", f"{CALIBRATION}, bounds 5000–7500 (copper-based sintered friction material, porous to dense)"
+    density_kg_m3: Any = _field(
+        7455.0, "kg/m³", 0.0, 3e4, "ρ, disc density", f"{CALIBRATION}, bounds 5000–7500 (copper-based sintered friction material, porous to dense)"
     )
-    specific_heat_J_kg_K: Any = _field(548.0, "J/(kg·K)", 0.0, 1e4, "c, disc specific heat", f"{CALIBRATION}, bounds 380–550 (copper-based sintered friction material)"
+    specific_heat_J_kg_K: Any = _field(
+        548.0, "J/(kg·K)", 0.0, 1e4, "c, disc specific heat", f"{CALIBRATION}, bounds 380–550 (copper-based sintered friction material)"
     )
-    conductivity_W_m_K: Any = _field(59.19, "W/(m·K)", 0.0, 2000.0, "λ, disc thermal conductivity", f"{CALIBRATION}, bounds 15–60 (copper-based sintered friction material)"
+    conductivity_W_m_K: Any = _field(
+        59.19, "W/(m·K)", 0.0, 2000.0, "λ, disc thermal conductivity", f"{CALIBRATION}, bounds 15–60 (copper-based sintered friction material)"
     )
-    heat_partition: Any = _field(0.304,
+    heat_partition: Any = _field(
+        0.304,
         "-",
         0.0,
         1.0,

@@ -240,6 +240,8 @@ def reproduce(out=None, force=False, params: Params | None = None, config: SimCo
     summary["out"] = str(final)
     summary["cases"] = {
         c: {
+            "locked": bool(r.metrics.locked),
+            "final_fan_speed_rad_s": float(r.metrics.final_fan_speed_rad_s),
             "engagement_time_s": float(r.metrics.engagement_time_s),
             "friction_work_J": float(r.metrics.friction_work_J),
             "peak_jerk_rad_s3": float(r.metrics.peak_jerk_rad_s3),

@@ -61,7 +61,7 @@ def test_simulate_json_keys_and_lockup(capsys):
 
 def test_simulate_table_and_options(capsys, tmp_path):
     path = tmp_path / "p.json"
-    path.write_text('{"clutch": {"n_pairs": 3}}')
+    path.write_text('{"clutch": {"n_pairs": 4}}')
     rc, out, _ = run(
         capsys, "simulate", "--strategy", "linear", "--speed-rpm", "3000", "--params", str(path), "--engine", "ideal", "--dt", "5e-5", "--t-end", "1.0"
     )
