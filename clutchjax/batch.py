@@ -31,7 +31,7 @@ from .config import SimConfig, ThermalPlan, check_step, thermal_plan
 from .files import atomic_save_npz, params_to_dict
 from .params import SUBSYSTEMS, ParameterError, Params, validate
 from .pressure import as_profile
-from .simulate import Metrics, ThermalMetrics, rollout
+from .simulate import Metrics, ThermalMetrics, plain_value, rollout
 
 __all__ = ["run_batch", "BatchResult", "set_leaf", "get_leaf", "metric_unit", "METRIC_NAMES"]
 
@@ -89,8 +89,7 @@ class BatchResult:
         for i in range(n):
             row = {k: float(v[i]) for k, v in self.samples.items()}
             for k, v in self.metrics.items():
-                x = v[i]
-                row[k] = bool(x) if v.dtype == bool else (None if not math.isfinite(float(x)) else float(x))
+                row[k] = plain_value(v[i])
             out.append(row)
         return out
 

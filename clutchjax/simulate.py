@@ -131,13 +131,18 @@ class Result:
         sources = [(self.metrics, Metrics)] + ([(self.thermal.metrics, ThermalMetrics)] if self.thermal is not None else [])
         for obj, f in ((o, f) for o, cls in sources for f in dataclasses.fields(cls)):
             v = np.asarray(getattr(obj, f.name))
-            if v.ndim:
-                out[f.name] = [None if (x.dtype.kind == "f" and not math.isfinite(x)) else x.item() for x in v.ravel()]
-            elif v.dtype == bool:
-                out[f.name] = bool(v)
-            else:
-                out[f.name] = None if not math.isfinite(float(v)) else float(v)
+            out[f.name] = [plain_value(x) for x in v.ravel()] if v.ndim else plain_value(v)
         return out
+
+
+def plain_value(x):
+    """A scalar metric as a plain Python value for JSON and CSV: bools stay bools, numbers
+    become floats, NaN and infinities become None."""
+    x = np.asarray(x)
+    if x.dtype == bool:
+        return bool(x)
+    x = float(x)
+    return x if math.isfinite(x) else None
 
 
 def _record(params, y, acc):
