@@ -1,4 +1,5 @@
-"""Command line: ``clutchjax params`` and ``clutchjax simulate``.
+"""Command line: ``clutchjax params``, ``simulate``, ``reproduce``, ``calibrate``, ``optimize``,
+``sweep`` and ``sensitivity``.
 
 Bad input of any kind ends with exit status 2 and one line on stderr, without traceback.
 """
@@ -52,6 +53,7 @@ def _build_parser():
 
     s = sub.add_parser("simulate", help="simulate one engagement and print its metrics")
     s.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid", help="pressure loading strategy (paper Eq. 20)")
+    s.add_argument("--profile", metavar="FILE", help="pressure profile file (JSON, e.g. from clutchjax optimize) instead of --strategy")
     s.add_argument("--speed-rpm", type=_positive_float("--speed-rpm"), default=None, help="input speed [r/min] (default: the parameter set's, 6000)")
     s.add_argument("--params", metavar="FILE", help="parameter file (.toml or .json) over the defaults")
     s.add_argument("--engine", choices=ENGINE_MODELS, default=None, help="engine model (default: the parameter set's, governed)")
@@ -66,6 +68,7 @@ def _build_parser():
     r.add_argument("--params", metavar="FILE", help="parameter file over the defaults")
 
     sub.add_parser("calibrate", help="fit the unknown parameters to the paper (python -m optimize.calibrate --help)")
+    sub.add_parser("optimize", help="optimise the pressure profile against the paper's strategies (clutchjax optimize --help)")
 
     w = sub.add_parser("sweep", help="simulate a range of input speeds in one batched call")
     w.add_argument("--strategy", choices=tuple(STRATEGIES), default="linear")
@@ -128,7 +131,7 @@ def _cmd_simulate(args):
 
     jax.config.update("jax_enable_x64", True)
     from .config import SimConfig, check_step, thermal_plan
-    from .files import load_params
+    from .files import load_params, load_profile
     from .params import ParameterError, default_params, validate
     from .pressure import strategy
     from .simulate import Result, _rollout
@@ -149,7 +152,7 @@ def _cmd_simulate(args):
         overrides["save_dt_s"] = max(SimConfig.save_dt_s, args.dt)
     config = SimConfig(**overrides)
     check_step(params, config)
-    profile = strategy(args.strategy)
+    profile = load_profile(args.profile) if args.profile else strategy(args.strategy)
     plan = thermal_plan(params, config) if config.thermal else None
 
     t0 = time.perf_counter()
@@ -161,7 +164,8 @@ def _cmd_simulate(args):
     if not metrics["finite"]:
         raise ParameterError("the simulation produced non-finite values; check the parameters and the time step")
     out = {
-        "strategy": args.strategy,
+        "strategy": None if args.profile else args.strategy,
+        "profile_file": args.profile,
         "speed_rpm": float(params.engine.speed_rpm),
         "engine_model": params.engine.model,
         "dt_s": config.dt_s,
@@ -175,7 +179,7 @@ def _cmd_simulate(args):
         return 0
     grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {plan.dt_s:g} s" if config.thermal else ", no thermal field"
     print(
-        f"clutchjax simulate: strategy {args.strategy}, {out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
+        f"clutchjax simulate: {'profile ' + args.profile if args.profile else 'strategy ' + args.strategy}, {out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
         f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
     )
     print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")
@@ -351,6 +355,10 @@ def main(argv=None) -> int:
         from optimize.calibrate import main as calibrate_main
 
         return calibrate_main(argv[1:])
+    if argv[:1] == ["optimize"]:
+        from optimize.profiles import main as optimize_main
+
+        return optimize_main(argv[1:])
     try:
         args = _build_parser().parse_args(argv)
         if args.command == "params":

@@ -44,6 +44,11 @@ class SimConfig:
             (1/β)·log Σ exp(β·T) over the face nodes and thermal steps that gives the
             differentiable ``peak_temperature_smooth_C``; it exceeds the true peak by at
             most log(count)/β and converges to it as β grows.
+        jerk_sharpness_s3_per_rad: sharpness β_J [s³/rad] of the smooth maximum
+            (1/β_J)·log Σ exp(β_J·|J|) over all steps that gives the differentiable
+            ``peak_jerk_smooth_rad_s3``; it exceeds the true peak by at most
+            log(n_steps)/β_J (1030 rad/s³ for 3 s at 1e-4 s, 0.4 % of the paper's peak) and in
+            practice by log(steps near the peak)/β_J; it converges to the peak as β_J grows.
         axial_line_r_fraction: the axial line (the paper's node (398, :)) is at the radial
             node nearest r1 + fraction·(r2 − r1); default 398/400.
         radial_line_z_fraction: the radial line (the paper's node (:, 60)) is at the axial
@@ -62,6 +67,7 @@ class SimConfig:
     thermal_dt_s: float | None = None
     snapshot_times_s: tuple = (0.1, 0.4, 0.6, 1.0, 2.0, 3.0)
     peak_sharpness_per_K: float = 10.0
+    jerk_sharpness_s3_per_rad: float = 1e-2
     axial_line_r_fraction: float = 398 / 400
     radial_line_z_fraction: float = 1.0
 
@@ -76,6 +82,7 @@ class SimConfig:
         ]
         checks += [
             ("peak_sharpness_per_K", self.peak_sharpness_per_K, 0.0, 1e6, "1/K"),
+            ("jerk_sharpness_s3_per_rad", self.jerk_sharpness_s3_per_rad, 0.0, 1e3, "s³/rad"),
             ("axial_line_r_fraction", self.axial_line_r_fraction, -1e-12, 1.0, "-"),
             ("radial_line_z_fraction", self.radial_line_z_fraction, -1e-12, 1.0, "-"),
         ]

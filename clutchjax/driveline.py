@@ -30,6 +30,7 @@ As the corner width ε → 0 the step is the hard switch of Eq. 5.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from .engine import governor_torque_Nm, torque_limit_Nm
@@ -55,6 +56,9 @@ ACC = (
     "peak_raw_jerk_rad_s3",
     "engagement_time_s",
     "response_time_s",
+    # streaming log-sum-exp of |jerk| (the smooth peak jerk): running max and scaled sum
+    "jerk_smooth_shift",
+    "jerk_smooth_sum",
     # the last step's values, for the decimated histories
     "pressure_Pa",
     "friction_torque_Nm",
@@ -194,6 +198,11 @@ def step(params, config, y, acc, t, pressure, mu_scale=1.0):
 
     w_resp = config.response_speed_fraction * w_set
     rising = jnp.isnan(acc[A["response_time_s"]]) & (w_2 < w_resp) & (w_2_n >= w_resp)
+    beta_j = config.jerk_sharpness_s3_per_rad
+    # The shift only keeps exp in range; the log-sum-exp does not depend on it.
+    j_shift = jax.lax.stop_gradient(jnp.maximum(acc[A["jerk_smooth_shift"]], abs_jerk))
+    j_sum = acc[A["jerk_smooth_sum"]] * jnp.exp(beta_j * (acc[A["jerk_smooth_shift"]] - j_shift)) + jnp.exp(beta_j * (abs_jerk - j_shift))
+
     t_resp = jnp.where(rising, t + dt * (w_resp - w_2) / jnp.where(rising, w_2_n - w_2, 1.0), acc[A["response_time_s"]])
 
     acc_new = jnp.stack(
@@ -209,6 +218,8 @@ def step(params, config, y, acc, t, pressure, mu_scale=1.0):
             jnp.maximum(jnp.abs(raw_jerk), acc[A["peak_raw_jerk_rad_s3"]]),
             t_lock,
             t_resp,
+            j_shift,
+            j_sum,
             pressure,
             t_f,
             t_e,

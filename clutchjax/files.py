@@ -1,4 +1,4 @@
-"""Parameter files (TOML and JSON) and atomic writes.
+"""Parameter files (TOML and JSON), pressure profile files (JSON) and atomic writes.
 
 A parameter file has one table per subsystem (``[engine]``, ``[shafts]``, ``[clutch]``,
 ``[fan]``) with the field names of :mod:`clutchjax.params`. A file may set only some
@@ -18,7 +18,20 @@ from pathlib import Path
 
 from .params import SUBSYSTEMS, ParameterError, Params, default_params, validate
 
-__all__ = ["params_to_dict", "params_from_dict", "load_params", "save_params", "dumps_toml", "atomic_write_text", "atomic_save_npz", "output_folder"]
+__all__ = [
+    "params_to_dict",
+    "params_from_dict",
+    "load_params",
+    "save_params",
+    "dumps_toml",
+    "atomic_write_text",
+    "atomic_save_npz",
+    "output_folder",
+    "profile_to_dict",
+    "profile_from_dict",
+    "save_profile",
+    "load_profile",
+]
 
 
 def params_to_dict(params: Params) -> dict:
@@ -208,3 +221,105 @@ def output_folder(out, force: bool, prefix: str) -> Path:
     if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
         raise ParameterError(f"--out {str(out)!r} is not writable")
     return out
+
+
+# ---- pressure profile files ---------------------------------------------------------------
+
+PROFILE_FORMAT = "clutchjax-profile/1"
+
+# family name -> (class name in clutchjax.pressure, {field: kind}); kind "array" (list of
+# numbers), "number" or "number?" (a number or null).
+_PROFILE_FIELDS = {
+    "monotone": ("Monotone", {"theta": "array", "t_span_s": "number", "rate_limit_Pa_s": "number?"}),
+    "bernstein": ("Bernstein", {"theta": "array", "t_span_s": "number"}),
+    "tabulated": ("Tabulated", {"times_s": "array", "pressures_Pa": "array"}),
+    "linear": ("Linear", {"rate_Pa_s": "number"}),
+    "sigmoid": ("Sigmoid", {"rate_per_s": "number", "midpoint_s": "number"}),
+    "exponential": ("Exponential", {"rate_per_s": "number"}),
+    "quartic": ("Quartic", {"coef_Pa_s4": "number"}),
+}
+
+
+def profile_to_dict(profile, pressure_max_Pa=None, note: str = "", samples: int = 301, **extra) -> dict:
+    """A JSON-ready description of ``profile`` (one of the families in
+    :mod:`clutchjax.pressure` other than ``FunctionProfile``), with the curve sampled at
+    ``samples`` times for readers that do not use clutchjax (``pressure_max_Pa`` given)."""
+    import numpy as np
+
+    from . import pressure
+
+    for family, (cls_name, fields) in _PROFILE_FIELDS.items():
+        if type(profile) is getattr(pressure, cls_name):
+            break
+    else:
+        raise ParameterError(f"cannot write a profile of type {type(profile).__name__} to a file")
+    out = {"format": PROFILE_FORMAT, "family": family}
+    for name, kind in fields.items():
+        value = getattr(profile, name)
+        out[name] = None if value is None else (np.asarray(value, dtype=float).tolist() if kind == "array" else float(value))
+    if pressure_max_Pa is not None:
+        span = float(getattr(profile, "t_span_s", 0.0)) or 1.5
+        t = np.linspace(0.0, max(3.0, span), samples)
+        out["pressure_max_Pa"] = float(pressure_max_Pa)
+        out["samples"] = {"time_s": t.tolist(), "pressure_Pa": np.asarray(pressure.pressure_Pa(profile, t, float(pressure_max_Pa), np)).tolist()}
+    if note:
+        out["note"] = note
+    out.update(extra)
+    return out
+
+
+def profile_from_dict(data: dict, source: str = "profile"):
+    """The profile a :func:`profile_to_dict` dictionary describes (validated; extra keys
+    such as ``samples`` and ``note`` are ignored)."""
+    import numpy as np
+
+    from . import pressure
+
+    if not isinstance(data, dict):
+        raise ParameterError(f"{source}: a profile file must hold a JSON object, got {type(data).__name__}")
+    family = data.get("family")
+    if family not in _PROFILE_FIELDS:
+        raise ParameterError(f"{source}: 'family' = {family!r} must be one of {', '.join(_PROFILE_FIELDS)}")
+    cls_name, fields = _PROFILE_FIELDS[family]
+    kwargs = {}
+    for name, kind in fields.items():
+        if name not in data:
+            if kind == "number?":
+                continue
+            raise ParameterError(f"{source}: profile family {family!r} needs the key {name!r}")
+        value = data[name]
+        if kind == "number?" and value is None:
+            kwargs[name] = None
+            continue
+        if kind == "array":
+            if not isinstance(value, list) or not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+                raise ParameterError(f"{source}: {name!r} must be a non-empty list of numbers")
+            value = np.asarray(value, dtype=float)
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"{source}: {name!r} = {value!r} must be a number")
+            value = float(value)
+        if not np.all(np.isfinite(value)):
+            raise ParameterError(f"{source}: {name!r} must be finite")
+        kwargs[name] = value
+    try:
+        return getattr(pressure, cls_name)(**kwargs)
+    except ParameterError as e:
+        raise ParameterError(f"{source}: {e}") from None
+
+
+def save_profile(profile, path: str | os.PathLike, pressure_max_Pa=None, note: str = "", **extra) -> Path:
+    """Write ``profile`` to a JSON profile file, atomically."""
+    return atomic_write_text(path, json.dumps(profile_to_dict(profile, pressure_max_Pa, note, **extra), indent=1) + "\n")
+
+
+def load_profile(path: str | os.PathLike):
+    """Read a JSON profile file written by :func:`save_profile` (or by hand)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ParameterError(f"profile file {str(path)!r} does not exist or is not a file")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ParameterError(f"profile file {str(path)!r} is malformed: {e}".replace("\n", " ")) from None
+    return profile_from_dict(data, source=f"profile file {str(path)!r}")

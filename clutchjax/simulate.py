@@ -22,7 +22,7 @@ from ._pytree import pytree_dataclass
 from .config import SimConfig, check_step, thermal_plan
 from .fan import fan_load_Nm
 from .friction import sliding_torque_Nm
-from .metrics import N_TACC, TACC, line_delta, line_indices, uniformity
+from .metrics import N_TACC, TACC, edges, field_max, line_delta, line_indices, uniformity
 from .params import Params, rpm_to_rad_s, validate
 from .pressure import as_profile, pressure_Pa
 from .thermal import convection_coefficient, heat_content_J, make_grid
@@ -43,6 +43,8 @@ class Metrics:
         friction_work_J: W_f = ∫ T_f·|ω_rel| dt, Eq. 8 [J].
         peak_jerk_rad_s3, peak_jerk_time_s: largest |d²ω_c2/dt²| seen through the speed
             sensor of time constant ``config.jerk_filter_s`` (step-converged) [rad/s³, s].
+        peak_jerk_smooth_rad_s3: the smooth maximum of the sensor jerk over all steps
+            (sharpness ``config.jerk_sharpness_s3_per_rad``), for gradients; ≥ the true peak.
         peak_raw_jerk_rad_s3: largest step-wise second difference of ω_c2 [rad/s³]; grows
             like 1/dt at lock-up (MODEL.md §4), reported only to show that dependence.
         locked: True when the final slip is below the lock tolerance Δω.
@@ -63,6 +65,7 @@ class Metrics:
     friction_work_J: Any
     peak_jerk_rad_s3: Any
     peak_jerk_time_s: Any
+    peak_jerk_smooth_rad_s3: Any
     peak_raw_jerk_rad_s3: Any
     locked: Any
     final_slip_rad_s: Any
@@ -253,14 +256,18 @@ def _unroll(n: int) -> int:
     return max(d for d in range(1, 11) if n % d == 0 and (d < n or n == 1))
 
 
+# Inner loops this short are traced inline rather than as a scan.
+_INLINE_STEPS = 10
+
 _THERMAL_METRIC_NAMES = {f.name for f in dataclasses.fields(ThermalMetrics)}
 
 
-def _thermal_record(field, j_line, k_line):
-    axial, radial = field[j_line, :], field[:, k_line]
+def _thermal_record(field, j_line, k_line, peak=None, lines=None):
+    axial, radial = (field[j_line, :], field[:, k_line]) if lines is None else lines
+    peak = field_max(field) if peak is None else peak
     return jnp.concatenate(
         [
-            jnp.stack([jnp.max(field), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial)]),
+            jnp.stack([peak, line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial)]),
             radial,
             axial,
         ]
@@ -288,6 +295,34 @@ def _snapshot_blocks(config, n_blocks):
             slots[b - 1] = len(times)
             times.append(b * block_dt)
     return slots, times, initial
+
+
+def _checkpointed_scan(body, carry, xs, n):
+    """``lax.scan(body, carry, xs)`` (length ``n``) in segments of about √n iterations,
+    each under ``jax.checkpoint``. Reverse mode then keeps one carry per segment and, while
+    it works back through one segment, that segment's intermediates: about √n of each
+    instead of n, for one extra forward pass. (Checkpointing every iteration as well,
+    Griewank's two-level scheme, would cut memory further for a second extra pass; measured
+    slower and not needed within 4 GiB: ``benchmarks/gradient_memory.py``.)"""
+    seg = max(1, int(round(math.sqrt(n))))
+    n_outer = n // seg
+    head = n_outer * seg
+    if n_outer < 2:
+        return jax.lax.scan(jax.checkpoint(body), carry, xs)
+
+    @jax.checkpoint
+    def segment(c, xs_seg):
+        return jax.lax.scan(body, c, xs_seg)
+
+    def split(lo, hi, shape):
+        return jax.tree_util.tree_map(lambda a: a[lo:hi].reshape(shape + a.shape[1:]), xs)
+
+    carry, ys = jax.lax.scan(segment, carry, split(0, head, (n_outer, seg)))
+    ys = jax.tree_util.tree_map(lambda a: a.reshape((head,) + a.shape[2:]), ys)
+    if head < n:
+        carry, ys_tail = segment(carry, split(head, n, (n - head,)))
+        ys = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b], axis=0), ys, ys_tail)
+    return carry, ys
 
 
 @functools.partial(jax.jit, static_argnames=("config", "plan", "remat"))
@@ -340,14 +375,21 @@ def _rollout(params, profile, config, plan=None, remat=False):
         for _ in range(plan.substeps):
             field, q_in, q_out = thermal.step(grid, field, plan.dt_s, q_face, h_in, h_out, c.radius_inner_m, c.radius_outer_m, th.ambient_temperature_C)
             heat, loss = heat + q_in * plan.dt_s, loss + q_out * plan.dt_s
-        rec = _thermal_record(field, j_line, k_line)
+        # The running peak is taken over the two heated faces every thermal step (the
+        # hottest nodes while heat flows in: the flux enters there) and over the whole
+        # field at every saved point (block_peak): a full-field maximum every thermal step
+        # cost 40 % of the forward pass and more of the backward one.
+        face_0, face_1, axial, radial = edges(field, j_line, k_line)
+        faces = jnp.concatenate([face_0, face_1])
+        rec = _thermal_record(field, j_line, k_line, peak=field_max(faces), lines=(axial, radial))
         g = lambda k: tacc[TACC.index(k)]  # noqa: E731
         out = []
         for value, key in zip(rec[:5], ("peak_temperature_C", "max_axial_delta_C", "max_radial_delta_C", "uniformity_radial_max", "uniformity_axial_max")):
             better = value > g(key)
             out += [jnp.where(better, value, g(key)), jnp.where(better, t_end, g(key.removesuffix("_C") + "_time_s"))]
-        faces = jnp.concatenate([field[:, 0], field[:, -1]])
-        shift = jnp.maximum(g("smooth_shift_C"), jnp.max(faces))
+        # The log-sum-exp does not depend on the shift (it only keeps exp in range), so it
+        # carries no derivative: that saves differentiating a max over the faces.
+        shift = jax.lax.stop_gradient(jnp.maximum(g("smooth_shift_C"), jnp.max(faces)))
         total = g("smooth_sum") * jnp.exp(beta * (g("smooth_shift_C") - shift)) + jnp.sum(jnp.exp(beta * (faces - shift)))
         out += [shift, total, g("heat_in_J") + heat, g("convective_loss_J") + loss]
         return field, jnp.stack(out)
@@ -359,8 +401,16 @@ def _rollout(params, profile, config, plan=None, remat=False):
             mu_scale = jnp.interp(face_mean, temps, factors)
         else:
             mu_scale = 1.0
-        steps = n0 + jnp.arange(every, dtype=y0.dtype)
-        (y, acc, energy), _ = jax.lax.scan(lambda cr, n: driveline_step(cr, n, mu_scale), (y, acc, jnp.zeros((), dtype)), steps, unroll=_unroll(every))
+        inner = (y, acc, jnp.zeros((), dtype))
+        if every <= _INLINE_STEPS:
+            # A few steps are traced inline: a loop of two iterations cost more in its
+            # bookkeeping than its steps, and much more in reverse mode.
+            for i in range(every):
+                inner, _ = driveline_step(inner, n0 + i, mu_scale)
+        else:
+            steps = n0 + jnp.arange(every, dtype=y0.dtype)
+            inner, _ = jax.lax.scan(lambda cr, n: driveline_step(cr, n, mu_scale), inner, steps, unroll=_unroll(every))
+        y, acc, energy = inner
         if thermal_on:
             w_disc = y[dl.W_C2] if th.disc_speed == "driven" else y[dl.W_C1]
             field, tacc = thermal_update(field, tacc, energy / (every * dt), w_disc, (n0 + every) * dt)
@@ -374,16 +424,23 @@ def _rollout(params, profile, config, plan=None, remat=False):
         y, acc, field, tacc = state
         rec = _record(params, y, acc)
         if thermal_on:
-            rec = jnp.concatenate([rec, _thermal_record(field, j_line, k_line)])
+            trec = _thermal_record(field, j_line, k_line)
+            i_peak = TACC.index("peak_temperature_C")
+            hotter = trec[0] > tacc[i_peak]
+            tacc = tacc.at[i_peak].set(jnp.where(hotter, trec[0], tacc[i_peak]))
+            tacc = tacc.at[i_peak + 1].set(jnp.where(hotter, (b + 1) * n_block * dt, tacc[i_peak + 1]))
+            state = (y, acc, field, tacc)
+            rec = jnp.concatenate([rec, trec])
             if snaps.shape[0]:
                 snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
         return (state, snaps), rec
 
     state0 = (y0, acc0, field0, tacc0)
+    xs = (jnp.arange(n_blocks, dtype=y0.dtype), jnp.asarray(slots))
     if remat:
-        # Reverse mode keeps one carry per saved block and recomputes the steps inside it.
-        block = jax.checkpoint(block)
-    (state, snaps), rows = jax.lax.scan(block, (state0, snaps0), (jnp.arange(n_blocks, dtype=y0.dtype), jnp.asarray(slots)))
+        (state, snaps), rows = _checkpointed_scan(block, (state0, snaps0), xs, n_blocks)
+    else:
+        (state, snaps), rows = jax.lax.scan(block, (state0, snaps0), xs)
     if n_tail:
         state, _ = jax.lax.scan(macro, state, n_blocks * n_block + every * jnp.arange(n_tail, dtype=y0.dtype))
     y, acc, field, tacc = state
@@ -403,6 +460,7 @@ def _rollout(params, profile, config, plan=None, remat=False):
     metrics = Metrics(
         **carried,
         initial_torque_Nm=sliding_torque_Nm(c, pressure_Pa(profile, 0.0 * dt, p_max), w_in),
+        peak_jerk_smooth_rad_s3=g("jerk_smooth_shift") + jnp.log(g("jerk_smooth_sum")) / config.jerk_sharpness_s3_per_rad,
         locked=jnp.abs(y[dl.W_C1] - y[dl.W_C2]) < c.lock_tolerance_rad_s,
         final_slip_rad_s=y[dl.W_C1] - y[dl.W_C2],
         final_fan_speed_rad_s=y[dl.W_V],
@@ -446,8 +504,10 @@ def rollout(params: Params, profile, config: SimConfig, plan=None, remat: bool =
     :func:`~clutchjax.config.check_step`, and pass the static thermal ``plan`` from
     :func:`~clutchjax.config.thermal_plan` (``None``: driveline only). ``profile`` must be a
     profile pytree (see :func:`~clutchjax.pressure.as_profile`). ``remat=True`` checkpoints
-    each saved block (``jax.checkpoint``): reverse mode then stores one state per block
-    instead of one per step, for about one extra forward pass."""
+    the scan over saved blocks in segments of about √n blocks (``jax.checkpoint``):
+    reverse mode then stores about √n states and one segment's intermediates instead of
+    every step's, for one extra forward pass. Use it for gradients of long or
+    finely-gridded coupled runs (``benchmarks/gradient_memory.py`` measures both)."""
     return _rollout(params, profile, config, plan, remat)
 
 

@@ -1,0 +1,92 @@
+"""Figures of the profile optimisation: profiles against the paper's strategies, the loss
+per step, and the Pareto front's 2D projections. Each writes one PNG atomically."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+COLORS = {"linear": "tab:blue", "sigmoid": "tab:orange", "exponential": "tab:green", "quartic": "tab:red"}
+LABELS = {"friction_work_J": "friction work W_f [kJ]", "peak_jerk_rad_s3": "peak jerk [10³ rad/s³]", "peak_temperature_C": "peak temperature [°C]"}
+SCALE = {"friction_work_J": 1e-3, "peak_jerk_rad_s3": 1e-3, "peak_temperature_C": 1.0}
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def profiles(params, results, names, path):
+    """Pressure, driven-disc speed and sensor jerk of each paper strategy (dashed) and the
+    profile optimised against it (solid)."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    for name in names:
+        for key, style in ((name, "--"), (f"optimised vs {name}", "-")):
+            h = results[key].history
+            t = np.asarray(h.time_s)
+            label = name if style == "--" else f"optimised vs {name}"
+            axes[0].plot(t, np.asarray(h.pressure_Pa) / 1e6, style, color=COLORS[name], label=label)
+            axes[1].plot(t, np.asarray(h.speed_driven_rad_s) * 30 / np.pi, style, color=COLORS[name])
+            axes[2].plot(t, np.asarray(h.jerk_rad_s3) / 1e3, style, color=COLORS[name])
+    axes[0].set_ylabel("engagement pressure [MPa]")
+    axes[1].set_ylabel("driven disc speed [r/min]")
+    axes[2].set_ylabel("sensor jerk [10³ rad/s³]")
+    for ax in axes:
+        ax.set_xlabel("time [s]")
+        ax.set_xlim(0, 2.0)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Paper strategies (dashed) and the profiles optimised against them (solid), default grid")
+    return _save(fig, path)
+
+
+def progress(history, names, path):
+    """The penalised Chebyshev loss per step of each problem (below 0: every objective
+    beats the strategy)."""
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for i, name in enumerate(names):
+        ax.plot(np.arange(1, history.shape[0] + 1), history[:, i, 0], color=COLORS.get(name), label=f"against {name}")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("step")
+    ax.set_ylabel("loss (Chebyshev + penalties)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def pareto(front, strategies, path, title=""):
+    """2D projections of the front (points: metric dicts) with the four strategies."""
+    keys = list(LABELS)
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3))
+    for ax, (a, b) in zip(axes, pairs):
+        ka, kb = keys[a], keys[b]
+        xs = [p[ka] * SCALE[ka] for p in front]
+        ys = [p[kb] * SCALE[kb] for p in front]
+        ax.scatter(xs, ys, c="k", s=18, label="optimised (front)")
+        for name, m in strategies.items():
+            ax.scatter([m[ka] * SCALE[ka]], [m[kb] * SCALE[kb]], marker="*", s=160, color=COLORS.get(name), label=name, edgecolor="k")
+        ax.set_xlabel(LABELS[ka])
+        ax.set_ylabel(LABELS[kb])
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)

@@ -1,0 +1,453 @@
+"""Optimise the engagement pressure profile (issue 5), beyond the paper's four strategies.
+
+    clutchjax optimize [--family bernstein|monotone] [--knots K] [--steps N] [--out DIR] [--json]
+    python -m optimize.profiles [...]            # the same
+
+For each paper strategy S (linear, sigmoid, exponential, quartic) one problem is solved:
+
+    minimise   smoothmax_i (f_i / f_i(S) − 1),   f = (W_f, peak jerk, peak temperature)
+    subject to lock-up no later than S's own engagement time,
+               peak temperature ≤ 250 °C (the fade threshold), optional torque and rate caps,
+
+the smoothed augmented Chebyshev scalarisation (:func:`clutchjax.chebyshev`) with S's own
+values as the reference point, and the constraints as quadratic penalties
+(:func:`clutchjax.penalty`). It is negative exactly when every objective beats S: the
+problem looks for a profile that dominates S, with the margin shared equally. Each problem
+starts from the family member closest to S. The four problems run together as one
+``vmap``-ped, jit-compiled gradient step (optax adam with the parameters projected onto a
+box, or L-BFGS), on the reduced grid :data:`OPT_CONFIG`; every reported number is
+re-simulated on the default grid (401 × 61, 3 s).
+
+Outputs in ``--out`` (each written atomically): ``checkpoint.npz`` every few steps (a rerun
+with the same settings resumes from it), ``profile_<strategy>.json`` (files that
+``clutchjax simulate --profile`` reads), ``summary.json`` and ``summary.md`` (each
+strategy beside its optimised profile, margins), ``profiles.png`` (the curves and the
+driven-disc speeds) and ``progress.png`` (the loss per step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+import clutchjax as cj
+
+STRATEGY_NAMES = ("linear", "sigmoid", "exponential", "quartic")
+
+# Reduced setting for the optimisation loop: 21 radial nodes (the radial variation is
+# smooth; the paper's 61 axial nodes resolve the thin heated layer), 2 s (every paper
+# strategy locks by 1.62 s), histories every 10 ms. On the sigmoid case it reads the same
+# peak temperature as the default grid within 0.02 K and the same W_f within 1e-9
+# (tests/test_optimize.py checks both).
+OPT_CONFIG = cj.SimConfig(n_radial=21, n_axial=61, t_end_s=2.0, save_dt_s=1e-2, snapshot_times_s=())
+FINAL_CONFIG = cj.SimConfig(snapshot_times_s=())
+
+THETA_BOX = 12.0  # |θ| ≤ 12: σ(12) = 1 − 6e-6, beyond which the transforms stop responding
+PENALTY_WEIGHT = 1.0
+DEADLINE_SLACK = 1e-3  # the deadline is S's engagement time less 0.1 %
+DEFAULT_OUT = "clutchjax-optimize"
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """What defines an optimisation run (its fingerprint for resuming)."""
+
+    family: str = "bernstein"
+    knots: int = 16
+    steps: int = 150
+    optimizer: str = "adam"
+    lr: float = 0.05
+    temperature_limit_C: float = 250.0
+    torque_cap_Nm: float = math.inf
+    rate_limit_Pa_s: float = math.inf
+    span_factor: float = 1.25
+    patience: int = 40
+    checkpoint_every: int = 10
+
+
+def validate_settings(s: Settings) -> Settings:
+    """Clear errors before any computation (field, value, valid range)."""
+    if s.family not in cj.FAMILIES:
+        raise cj.ParameterError(f"--family = {s.family!r} must be one of {', '.join(cj.FAMILIES)}")
+    if s.optimizer not in ("adam", "lbfgs"):
+        raise cj.ParameterError(f"--optimizer = {s.optimizer!r} must be adam or lbfgs")
+    checks = [
+        ("--knots", s.knots, 2, 64),
+        ("--steps", s.steps, 1, 100000),
+        ("--patience", s.patience, 1, 100000),
+        ("--checkpoint-every", s.checkpoint_every, 1, 100000),
+    ]
+    for name, v, lo, hi in checks:
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise cj.ParameterError(f"{name} = {v!r} must be a whole number in [{lo}, {hi}]")
+    for name, v, lo, hi in [("--lr", s.lr, 0.0, 10.0), ("--temperature-limit", s.temperature_limit_C, 30.0, 2000.0), ("--span-factor", s.span_factor, 0.5, 3.0)]:
+        if not (math.isfinite(v) and lo < v <= hi):
+            raise cj.ParameterError(f"{name} = {v:g} is outside the valid range ({lo:g}, {hi:g}]")
+    for name, v in (("--torque-cap", s.torque_cap_Nm), ("--rate-limit", s.rate_limit_Pa_s)):
+        if math.isnan(v) or v <= 0:
+            raise cj.ParameterError(f"{name} = {v:g} must be a number > 0")
+    return s
+
+
+def make_profile(family, theta, t_span_s, rate_limit_Pa_s=None):
+    """The profile of ``family`` for parameters ``theta`` (the monotone family builds the
+    rate limit in; the Bernstein family gets it as a penalty)."""
+    if family == "monotone":
+        return cj.Monotone(theta, t_span_s, rate_limit_Pa_s)
+    return cj.Bernstein(theta, t_span_s)
+
+
+def start_theta(family, name, p_max, knots, t_span_s, rate_limit_Pa_s=None):
+    """The member of ``family`` closest to paper strategy ``name``."""
+    if family == "monotone":
+        prof = cj.Monotone.from_profile(name, p_max, knots, t_span_s, rate_limit_Pa_s)
+    else:
+        prof = cj.Bernstein.from_profile(name, p_max, knots, t_span_s)
+    return np.clip(np.asarray(prof.theta, dtype=float), -THETA_BOX, THETA_BOX)
+
+
+def strategy_objectives(params, config):
+    """The objectives of the four paper strategies on ``config`` (a dict name -> Objectives)."""
+    plan = cj.thermal_plan(params, config)
+    out = {}
+    for name in STRATEGY_NAMES:
+        prof = cj.strategy(name)
+        res = cj.rollout(params, prof, config, plan)
+        out[name] = jax.tree_util.tree_map(float, cj.objectives(res, params, prof, config))
+    return out
+
+
+def build_problem(params, settings, config=OPT_CONFIG):
+    """References, deadlines, spans and starting parameters of the four problems."""
+    p_max = float(params.clutch.pressure_max_Pa)
+    refs = strategy_objectives(params, config)
+    deadline = np.array([refs[n].engagement_time_s * (1 - DEADLINE_SLACK) for n in STRATEGY_NAMES])
+    span = np.minimum(settings.span_factor * np.array([refs[n].engagement_time_s for n in STRATEGY_NAMES]), config.t_end_s)
+    rate = None if settings.family != "monotone" or math.isinf(settings.rate_limit_Pa_s) else settings.rate_limit_Pa_s
+    theta0 = np.stack([start_theta(settings.family, n, p_max, settings.knots, float(t), rate) for n, t in zip(STRATEGY_NAMES, span)])
+    reference = np.array([[getattr(refs[n], k) for k in cj.MAIN_OBJECTIVES] for n in STRATEGY_NAMES])
+    return {"reference": reference, "deadline_s": deadline, "t_span_s": span, "theta0": theta0, "strategies": refs, "rate": rate}
+
+
+def make_loss(params, settings, config=OPT_CONFIG, rate=None):
+    """``loss(theta, t_span, reference, deadline) -> (loss, Objectives)`` for one problem."""
+    plan = cj.thermal_plan(params, config)
+    weights = jnp.ones(3)
+
+    def loss(theta, t_span, reference, deadline):
+        prof = make_profile(settings.family, theta, t_span, rate)
+        res = cj.rollout(params, prof, config, plan)
+        obj = cj.objectives(res, params, prof, config)
+        cons = cj.Constraints(deadline, settings.temperature_limit_C, settings.torque_cap_Nm, settings.rate_limit_Pa_s)
+        return cj.chebyshev(obj, weights, reference) + PENALTY_WEIGHT * cj.penalty(obj, cons), obj
+
+    return loss
+
+
+def feasible(obj, deadline, settings):
+    """Per problem: every constraint holds (numpy bools)."""
+    ok = (np.asarray(obj.engagement_time_s) <= deadline) & (np.asarray(obj.peak_temperature_C) <= settings.temperature_limit_C)
+    ok &= np.asarray(obj.peak_torque_Nm) <= settings.torque_cap_Nm
+    if settings.family == "bernstein":
+        ok &= np.asarray(obj.max_rate_Pa_s) <= settings.rate_limit_Pa_s
+    return ok
+
+
+def _fingerprint(params, settings):
+    s = dataclasses.asdict(settings)
+    for k in ("steps", "patience", "checkpoint_every"):  # a finished run can be extended
+        s.pop(k)
+    return json.dumps({"settings": s, "params": cj.params_to_dict(params), "config": repr(OPT_CONFIG)}, sort_keys=True, default=str)
+
+
+def optimise(params, settings: Settings, out: Path, restart=False, log=print):
+    """Run (or resume) the four problems; returns ``(best_theta, problem, history)``."""
+    out.mkdir(parents=True, exist_ok=True)
+    problem = build_problem(params, settings)
+    loss = make_loss(params, settings, rate=problem["rate"])
+    ref, dl_s, span = (jnp.asarray(problem[k]) for k in ("reference", "deadline_s", "t_span_s"))
+    theta = jnp.asarray(problem["theta0"])
+    n = theta.shape[0]
+
+    value_and_grad = jax.jit(jax.vmap(jax.value_and_grad(loss, has_aux=True)))
+    evaluate = jax.jit(jax.vmap(loss))
+    if settings.optimizer == "adam":
+        opt = optax.adam(settings.lr)
+        state = opt.init(theta)
+    else:
+        opt = optax.lbfgs()
+        state = jax.vmap(opt.init)(theta)
+
+        def lbfgs_step(th, st, t_span, reference, deadline):
+            fn = lambda x: loss(x, t_span, reference, deadline)[0]  # noqa: E731
+            value, grad = optax.value_and_grad_from_state(fn)(th, state=st)
+            updates, st = opt.update(grad, st, th, value=value, grad=grad, value_fn=fn)
+            return optax.apply_updates(th, updates), st, value
+
+        lbfgs_step = jax.jit(jax.vmap(lbfgs_step))
+
+    fingerprint = _fingerprint(params, settings)
+    ckpt = out / "checkpoint.npz"
+    step = 0
+    best_theta, best_loss = np.asarray(theta), np.full(n, np.inf)
+    best_feasible = np.zeros(n, dtype=bool)
+    history = []  # per step: loss (n,), then the three main objectives (n, 3)
+    if ckpt.exists() and not restart:
+        data = np.load(ckpt, allow_pickle=False)
+        if str(data["fingerprint"]) == fingerprint:
+            leaves, treedef = jax.tree_util.tree_flatten(state)
+            state = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(data[f"state_{i}"], leaf.dtype) for i, leaf in enumerate(leaves)])
+            theta, best_theta = jnp.asarray(data["theta"]), np.asarray(data["best_theta"])
+            best_loss, best_feasible, step = np.asarray(data["best_loss"]), np.asarray(data["best_feasible"]), int(data["step"])
+            history = [row for row in np.asarray(data["history"])]
+            log(f"resuming from {ckpt} at step {step}")
+        else:
+            log(f"{ckpt} belongs to other settings; starting afresh")
+
+    def save_checkpoint():
+        leaves = jax.tree_util.tree_leaves(state)
+        cj.atomic_save_npz(
+            ckpt,
+            fingerprint=np.asarray(fingerprint),
+            theta=np.asarray(theta),
+            best_theta=best_theta,
+            best_loss=best_loss,
+            best_feasible=best_feasible,
+            step=np.asarray(step),
+            history=np.asarray(history, dtype=float).reshape(len(history), n, 4),
+            **{f"state_{i}": np.asarray(x) for i, x in enumerate(leaves)},
+        )
+
+    t0 = time.perf_counter()
+    last_improvement = step
+    while step < settings.steps:
+        if settings.optimizer == "adam":
+            (value, obj), grad = value_and_grad(theta, span, ref, dl_s)
+            current = np.asarray(theta)
+            updates, state = opt.update(grad, state, theta)
+            theta = jnp.clip(optax.apply_updates(theta, updates), -THETA_BOX, THETA_BOX)  # projection onto the box
+        else:
+            current = np.asarray(theta)
+            value, obj = evaluate(theta, span, ref, dl_s)
+            theta, state, _ = lbfgs_step(theta, state, span, ref, dl_s)
+        value = np.asarray(value)
+        if not np.all(np.isfinite(value)):
+            raise RuntimeError(f"the optimisation loss became non-finite at step {step}: {value}")
+        ok = feasible(obj, np.asarray(dl_s), settings)
+        # The best iterate: feasible beats infeasible, then the lower loss.
+        better = (ok & ~best_feasible) | ((ok == best_feasible) & (value < best_loss - 1e-6))
+        if np.any(better & (value < best_loss - 1e-4)) or np.any(better & ok & ~best_feasible):
+            last_improvement = step
+        best_theta = np.where(better[:, None], current, best_theta)
+        best_loss = np.where(better, value, best_loss)
+        best_feasible = best_feasible | (better & ok)
+        history.append(np.concatenate([value[:, None], np.asarray(obj.main())], axis=1))
+        step += 1
+        log(
+            f"step {step:4d}/{settings.steps}  loss "
+            + " ".join(f"{v:+.4f}" for v in value)
+            + f"  best {' '.join(f'{v:+.4f}' for v in best_loss)}  feasible {int(best_feasible.sum())}/{n}  ({time.perf_counter() - t0:.0f} s)"
+        )
+        if step % settings.checkpoint_every == 0 or step == settings.steps:
+            save_checkpoint()
+        if step - last_improvement >= settings.patience:
+            log(f"no problem improved in {settings.patience} steps: stopping early")
+            save_checkpoint()
+            break
+    return best_theta, problem, np.asarray(history, dtype=float).reshape(len(history), n, 4)
+
+
+def resimulate(params, settings, best_theta, problem, config=FINAL_CONFIG):
+    """The strategies and the optimised profiles on the default grid: their metrics (dicts
+    of plain values) and results (for the plots)."""
+    plan = cj.thermal_plan(params, config)
+    rows, results = {}, {}
+    for name in STRATEGY_NAMES:
+        res = cj.rollout(params, cj.strategy(name), config, plan)
+        rows[name], results[name] = res.metrics_dict(), res
+    batched = jax.jit(jax.vmap(lambda th, sp: cj.rollout(params, make_profile(settings.family, th, sp, problem["rate"]), config, plan)))
+    res_opt = batched(jnp.asarray(best_theta), jnp.asarray(problem["t_span_s"]))
+    optimised = {}
+    for i, name in enumerate(STRATEGY_NAMES):
+        one = jax.tree_util.tree_map(lambda a: a[i], res_opt)
+        optimised[name] = one.metrics_dict()
+        results[f"optimised vs {name}"] = one
+    return rows, optimised, results
+
+
+KEYS = ("friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")
+
+
+def dominated(optimised, strategy):
+    """True when ``optimised`` beats ``strategy`` on W_f, peak jerk and peak temperature and
+    locks no later (all from the default-grid metrics)."""
+    if not optimised["locked"] or optimised["engagement_time_s"] is None:
+        return False
+    return all(optimised[k] < strategy[k] for k in KEYS) and optimised["engagement_time_s"] <= strategy["engagement_time_s"]
+
+
+def summarise(params, settings, best_theta, problem, history, out: Path, plots=True):
+    """Re-simulate on the default grid, write the profile files, the summary and the plots;
+    returns the summary dict."""
+    rows, optimised, results = resimulate(params, settings, best_theta, problem)
+    p_max = float(params.clutch.pressure_max_Pa)
+    entries = []
+    for i, name in enumerate(STRATEGY_NAMES):
+        m = optimised[name]
+        prof = make_profile(settings.family, best_theta[i], float(problem["t_span_s"][i]), problem["rate"])
+        beats = [s for s in STRATEGY_NAMES if dominated(m, rows[s])]
+        margins = {k: 100.0 * (m[k] - rows[name][k]) / rows[name][k] for k in KEYS}
+        fname = out / f"profile_{name}.json"
+        keep = ("engagement_time_s", "friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C", "peak_torque_Nm")
+        cj.save_profile(
+            prof,
+            fname,
+            p_max,
+            note=f"optimised against the paper's {name} strategy (clutchjax optimize, {settings.family}, {settings.knots} parameters)",
+            metrics_default_grid={k: m[k] for k in keep},
+        )
+        entries.append(
+            {
+                "against": name,
+                "profile_file": str(fname),
+                **{k: m[k] for k in keep},
+                "strategy": {k: rows[name][k] for k in keep},
+                "margins_pct": margins,
+                "engagement_time_margin_s": None if m["engagement_time_s"] is None else m["engagement_time_s"] - rows[name]["engagement_time_s"],
+                "dominates": beats,
+            }
+        )
+    best = max(entries, key=lambda e: (len(e["dominates"]), -max(e["margins_pct"].values())))
+    summary = {
+        "family": settings.family,
+        "knots": settings.knots,
+        "optimizer": settings.optimizer,
+        "steps_run": int(history.shape[0]),
+        "optimisation_grid": [OPT_CONFIG.n_radial, OPT_CONFIG.n_axial, OPT_CONFIG.t_end_s],
+        "final_grid": [FINAL_CONFIG.n_radial, FINAL_CONFIG.n_axial, FINAL_CONFIG.t_end_s],
+        "friction_work_J": best["friction_work_J"],
+        "peak_jerk_rad_s3": best["peak_jerk_rad_s3"],
+        "peak_temperature_C": best["peak_temperature_C"],
+        "engagement_time_s": best["engagement_time_s"],
+        "profile_file": best["profile_file"],
+        "dominates": best["dominates"],
+        "against": best["against"],
+        "profiles": entries,
+    }
+    cj.atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    cj.atomic_write_text(out / "summary.md", summary_markdown(summary))
+    if plots:
+        from . import plots as oplots
+
+        oplots.profiles(params, results, STRATEGY_NAMES, out / "profiles.png")
+        oplots.progress(history, STRATEGY_NAMES, out / "progress.png")
+    return summary
+
+
+def summary_markdown(s) -> str:
+    lines = [
+        f"# Optimised pressure profiles ({s['family']}, {s['knots']} parameters, {s['optimizer']}, {s['steps_run']} steps)",
+        "",
+        f"Optimised on the {s['optimisation_grid'][0]} × {s['optimisation_grid'][1]} grid over {s['optimisation_grid'][2]:g} s; "
+        f"every number below re-simulated on the default {s['final_grid'][0]} × {s['final_grid'][1]} grid over {s['final_grid'][2]:g} s. "
+        "Margins are (optimised − strategy)/strategy.",
+        "",
+        "| against | engagement [s] | W_f [kJ] | peak jerk [rad/s³] | peak temperature [°C] | margins W_f / jerk / T | dominates |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for e in s["profiles"]:
+        st, mg = e["strategy"], e["margins_pct"]
+        t_opt = "not locked" if e["engagement_time_s"] is None else f"{e['engagement_time_s']:.4f}"
+        lines.append(
+            f"| {e['against']} | {t_opt} (strategy {st['engagement_time_s']:.4f}) | {e['friction_work_J'] / 1e3:.2f} ({st['friction_work_J'] / 1e3:.2f}) | "
+            f"{e['peak_jerk_rad_s3']:.4g} ({st['peak_jerk_rad_s3']:.4g}) | {e['peak_temperature_C']:.2f} ({st['peak_temperature_C']:.2f}) | "
+            f"{mg['friction_work_J']:+.2f} % / {mg['peak_jerk_rad_s3']:+.1f} % / {mg['peak_temperature_C']:+.2f} % | {', '.join(e['dominates']) or 'none'} |"
+        )
+    lines += ["", "Strategy values in parentheses.", ""]
+    return "\n".join(lines)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        print(f"{self.prog}: error: {message}".replace("\n", " "), file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _float(text):
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def main(argv=None) -> int:
+    jax.config.update("jax_enable_x64", True)
+    parser = _Parser(prog="clutchjax optimize", description="Optimise the pressure profile against each of the paper's four strategies.")
+    d = Settings()
+    parser.add_argument("--family", default=d.family, help=f"profile family: {', '.join(cj.FAMILIES)} (default {d.family})")
+    parser.add_argument("--knots", type=int, default=d.knots, help=f"profile parameters K (default {d.knots})")
+    parser.add_argument("--steps", type=int, default=d.steps, help=f"optimiser steps (default {d.steps})")
+    parser.add_argument("--optimizer", default=d.optimizer, help="adam (default) or lbfgs")
+    parser.add_argument("--lr", type=_float, default=d.lr, help=f"adam learning rate (default {d.lr})")
+    parser.add_argument("--temperature-limit", type=_float, default=d.temperature_limit_C, help="peak temperature limit [°C] (default 250)")
+    parser.add_argument("--torque-cap", type=_float, default=d.torque_cap_Nm, help="peak friction torque cap [N·m] (default none)")
+    parser.add_argument("--rate-limit", type=_float, default=d.rate_limit_Pa_s, help="actuator limit on dP/dt [Pa/s] (default none)")
+    parser.add_argument("--patience", type=int, default=d.patience, help=f"stop after this many steps without improvement (default {d.patience})")
+    parser.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="steps between checkpoints (default 10)")
+    parser.add_argument("--params", type=Path, help="parameter file over the defaults")
+    parser.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), help=f"output folder (default ./{DEFAULT_OUT}); a rerun resumes there")
+    parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
+    parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.add_argument("--json", action="store_true", help="print one JSON object (the profile that dominates the most strategies)")
+    args = parser.parse_args(argv)
+    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    try:
+        settings = validate_settings(
+            Settings(
+                args.family,
+                args.knots,
+                args.steps,
+                args.optimizer,
+                args.lr,
+                args.temperature_limit,
+                args.torque_cap,
+                args.rate_limit,
+                d.span_factor,
+                args.patience,
+                args.checkpoint_every,
+            )
+        )
+        params = cj.load_params(args.params) if args.params else cj.default_params()
+        out = args.out
+        if out.exists() and not out.is_dir():
+            raise cj.ParameterError(f"--out {str(out)!r} exists and is not a folder")
+        cj.check_step(params, FINAL_CONFIG)
+        best_theta, problem, history = optimise(params, settings, out, args.restart, log)
+        summary = summarise(params, settings, best_theta, problem, history, out, plots=not args.no_plots)
+    except (cj.ParameterError, OSError) as e:
+        print(f"clutchjax optimize: error: {e}".replace("\n", " "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("clutchjax optimize: interrupted (rerun the same command to resume from the last checkpoint)", file=sys.stderr)
+        return 130
+    if args.json:
+        keys = ("friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C", "engagement_time_s", "profile_file", "dominates", "against")
+        print(json.dumps({**{k: summary[k] for k in keys}, "profiles": summary["profiles"]}))
+    else:
+        print(summary_markdown(summary))
+        print(f"wrote {out}/ (profile_*.json, summary.json, summary.md" + ("" if args.no_plots else ", profiles.png, progress.png") + ")")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
