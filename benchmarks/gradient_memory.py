@@ -56,6 +56,7 @@ def child(t_end, remat, n_radial, n_axial, wrt):
     theta = jnp.concatenate([jnp.asarray(start.theta), jnp.asarray([float(params.thermal.conductivity_W_m_K)])])
     fwd = jax.jit(objective)
     vg = jax.jit(jax.value_and_grad(objective))
+
     def best_of(fn, repeats):
         fn()
         times = []
@@ -71,17 +72,34 @@ def child(t_end, remat, n_radial, n_axial, wrt):
     t_grad, (v2, g) = best_of(lambda: jax.block_until_ready(vg(theta + 1e-3)), repeats)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     ok = bool(jnp.all(jnp.isfinite(g))) and abs(float(v2) - float(value)) <= 1e-9 * abs(float(value))
-    print(json.dumps({"t_end_s": t_end, "remat": remat, "wrt": wrt, "grid": [n_radial, n_axial], "forward_s": t_fwd, "gradient_s": t_grad,
-                      "gradient_over_forward": t_grad / t_fwd, "peak_rss_GiB": rss, "peak_rss_forward_only_GiB": rss_fwd,
-                      "gradient_norm": float(jnp.linalg.norm(g)), "finite_and_consistent": ok}))
+    print(
+        json.dumps(
+            {
+                "t_end_s": t_end,
+                "remat": remat,
+                "wrt": wrt,
+                "grid": [n_radial, n_axial],
+                "forward_s": t_fwd,
+                "gradient_s": t_grad,
+                "gradient_over_forward": t_grad / t_fwd,
+                "peak_rss_GiB": rss,
+                "peak_rss_forward_only_GiB": rss_fwd,
+                "gradient_norm": float(jnp.linalg.norm(g)),
+                "finite_and_consistent": ok,
+            }
+        )
+    )
 
 
 def run_case(*args):
     # A separate process per case, so that ru_maxrss is that case's peak.
     out = subprocess.run([sys.executable, __file__, "--child", *map(str, args)], capture_output=True, text=True, check=True)
     row = json.loads(out.stdout.strip().splitlines()[-1])
-    print(f"t_end {row['t_end_s']:.2f} s, grid {row['grid']}, remat {row['remat']}: forward {row['forward_s']:.2f} s, gradient {row['gradient_s']:.2f} s "
-          f"(ratio {row['gradient_over_forward']:.2f}), d/d {row['wrt']}, peak RSS {row['peak_rss_GiB']:.2f} GiB", flush=True)
+    print(
+        f"t_end {row['t_end_s']:.2f} s, grid {row['grid']}, remat {row['remat']}: forward {row['forward_s']:.2f} s, gradient {row['gradient_s']:.2f} s "
+        f"(ratio {row['gradient_over_forward']:.2f}), d/d {row['wrt']}, peak RSS {row['peak_rss_GiB']:.2f} GiB",
+        flush=True,
+    )
     return row
 
 

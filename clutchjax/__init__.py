@@ -19,12 +19,12 @@ from .files import atomic_save_npz as atomic_save_npz
 from .files import atomic_write_text as atomic_write_text
 from .files import load_params as load_params
 from .files import load_profile as load_profile
-from .files import profile_from_dict as profile_from_dict
-from .files import profile_to_dict as profile_to_dict
-from .files import save_profile as save_profile
 from .files import params_from_dict as params_from_dict
 from .files import params_to_dict as params_to_dict
+from .files import profile_from_dict as profile_from_dict
+from .files import profile_to_dict as profile_to_dict
 from .files import save_params as save_params
+from .files import save_profile as save_profile
 from .friction import capacity_Nm as capacity_Nm
 from .friction import sliding_torque_Nm as sliding_torque_Nm
 from .friction import stribeck_mu as stribeck_mu
@@ -49,10 +49,10 @@ from .params import validate as validate
 from .pressure import FAMILIES as FAMILIES
 from .pressure import STRATEGIES as STRATEGIES
 from .pressure import Bernstein as Bernstein
-from .pressure import Monotone as Monotone
 from .pressure import Exponential as Exponential
 from .pressure import FunctionProfile as FunctionProfile
 from .pressure import Linear as Linear
+from .pressure import Monotone as Monotone
 from .pressure import Quartic as Quartic
 from .pressure import Sigmoid as Sigmoid
 from .pressure import Tabulated as Tabulated

@@ -179,7 +179,8 @@ def _cmd_simulate(args):
         return 0
     grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {plan.dt_s:g} s" if config.thermal else ", no thermal field"
     print(
-        f"clutchjax simulate: {'profile ' + args.profile if args.profile else 'strategy ' + args.strategy}, {out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
+        f"clutchjax simulate: {'profile ' + args.profile if args.profile else 'strategy ' + args.strategy}, "
+        f"{out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
         f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
     )
     print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")

@@ -248,11 +248,10 @@ def profile_to_dict(profile, pressure_max_Pa=None, note: str = "", samples: int 
 
     from . import pressure
 
-    for family, (cls_name, fields) in _PROFILE_FIELDS.items():
-        if type(profile) is getattr(pressure, cls_name):
-            break
-    else:
+    found = [(fam, names) for fam, (cls_name, names) in _PROFILE_FIELDS.items() if type(profile) is getattr(pressure, cls_name)]
+    if not found:
         raise ParameterError(f"cannot write a profile of type {type(profile).__name__} to a file")
+    family, fields = found[0]
     out = {"format": PROFILE_FORMAT, "family": family}
     for name, kind in fields.items():
         value = getattr(profile, name)

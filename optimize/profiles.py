@@ -90,7 +90,8 @@ def validate_settings(s: Settings) -> Settings:
     for name, v, lo, hi in checks:
         if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
             raise cj.ParameterError(f"{name} = {v!r} must be a whole number in [{lo}, {hi}]")
-    for name, v, lo, hi in [("--lr", s.lr, 0.0, 10.0), ("--temperature-limit", s.temperature_limit_C, 30.0, 2000.0), ("--span-factor", s.span_factor, 0.5, 3.0)]:
+    ranges = [("--lr", s.lr, 0.0, 10.0), ("--temperature-limit", s.temperature_limit_C, 30.0, 2000.0), ("--span-factor", s.span_factor, 0.5, 3.0)]
+    for name, v, lo, hi in ranges:
         if not (math.isfinite(v) and lo < v <= hi):
             raise cj.ParameterError(f"{name} = {v:g} is outside the valid range ({lo:g}, {hi:g}]")
     for name, v in (("--torque-cap", s.torque_cap_Nm), ("--rate-limit", s.rate_limit_Pa_s)):
@@ -279,7 +280,7 @@ def resimulate(params, settings, best_theta, problem, config=FINAL_CONFIG):
     res_opt = batched(jnp.asarray(best_theta), jnp.asarray(problem["t_span_s"]))
     optimised = {}
     for i, name in enumerate(STRATEGY_NAMES):
-        one = jax.tree_util.tree_map(lambda a: a[i], res_opt)
+        one = jax.tree_util.tree_map(lambda a, i=i: a[i], res_opt)
         optimised[name] = one.metrics_dict()
         results[f"optimised vs {name}"] = one
     return rows, optimised, results
