@@ -53,7 +53,7 @@ def child(t_end, remat, n_radial, n_axial, wrt):
         res = cj.rollout(p, cj.Bernstein(theta, start.t_span_s), config, plan, remat)
         return res.metrics.friction_work_J / 1.4e5 + res.thermal.metrics.peak_temperature_smooth_C / 130.0 + res.metrics.peak_jerk_smooth_rad_s3 / 2.4e5
 
-    theta = jnp.concatenate([jnp.asarray(start.theta), jnp.asarray([float(params.thermal.conductivity_W_m_K)])])
+    theta = jnp.concatenate([jnp.asarray(start.coefficients), jnp.asarray([float(params.thermal.conductivity_W_m_K)])])
     fwd = jax.jit(objective)
     vg = jax.jit(jax.value_and_grad(objective))
 

@@ -230,8 +230,8 @@ PROFILE_FORMAT = "clutchjax-profile/1"
 # family name -> (class name in clutchjax.pressure, {field: kind}); kind "array" (list of
 # numbers), "number" or "number?" (a number or null).
 _PROFILE_FIELDS = {
-    "monotone": ("Monotone", {"theta": "array", "t_span_s": "number", "rate_limit_Pa_s": "number?"}),
-    "bernstein": ("Bernstein", {"theta": "array", "t_span_s": "number"}),
+    "monotone": ("Monotone", {"increments": "array", "t_span_s": "number", "rate_limit_Pa_s": "number?"}),
+    "bernstein": ("Bernstein", {"coefficients": "array", "t_span_s": "number"}),
     "tabulated": ("Tabulated", {"times_s": "array", "pressures_Pa": "array"}),
     "linear": ("Linear", {"rate_Pa_s": "number"}),
     "sigmoid": ("Sigmoid", {"rate_per_s": "number", "midpoint_s": "number"}),

@@ -63,7 +63,11 @@ def uniformity(values_C):
     """Uniformity coefficient U_T = T_std / T_ave of node temperatures in °C (Eq. 19), with
     the sample standard deviation (n − 1). Dimensionless; 0 for a uniform line."""
     mean = jnp.mean(values_C)
-    std = jnp.sqrt(jnp.sum((values_C - mean) ** 2) / (values_C.shape[0] - 1))
+    ss = jnp.sum((values_C - mean) ** 2) / (values_C.shape[0] - 1)
+    # sqrt has an infinite slope at 0 (a uniform line: no heat yet), which would turn the
+    # gradient into NaN; the guarded form has slope 0 there and is exact elsewhere.
+    positive = ss > 0
+    std = jnp.where(positive, jnp.sqrt(jnp.where(positive, ss, 1.0)), 0.0)
     return std / mean
 
 

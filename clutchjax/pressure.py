@@ -9,11 +9,11 @@ a :class:`Tabulated` curve (piecewise linear, differentiable in its values) or a
 callable ``t -> P`` wrapped in :class:`FunctionProfile` (a plain callable passed to
 ``simulate`` is wrapped automatically).
 
-Two families are made for optimisation (beyond the paper), each a function of an
-unconstrained parameter vector ``theta`` so that any real ``theta`` is a valid profile:
-:class:`Monotone`, a non-decreasing piecewise-linear curve with an optional actuator rate
-limit built in, and :class:`Bernstein`, a smooth polynomial bounded by ``[0, P_max]``.
-Both can be started from any other profile with ``from_profile``.
+Two families are made for optimisation (beyond the paper), each linear in a parameter
+vector kept in a box (``bounds()``, enforced by clipping, so an optimiser projects onto
+it): :class:`Monotone`, a non-decreasing piecewise-linear curve with an optional actuator
+rate limit built in, and :class:`Bernstein`, a smooth polynomial bounded by
+``[0, P_max]``. Both can be started from any other profile with ``from_profile``.
 """
 
 from __future__ import annotations
@@ -124,26 +124,18 @@ class FunctionProfile:
         return self.fn(t)
 
 
-def _softplus(x, xp):
-    return xp.logaddexp(0.0 * x, x)
-
-
-def _sigmoid(x, xp):
-    return 0.5 * (1.0 + xp.tanh(0.5 * x))
-
-
-def _check_family(name, theta, t_span_s, rate_limit=None):
-    if isinstance(theta, jax.core.Tracer) or isinstance(t_span_s, jax.core.Tracer):
+def _check_family(name, field, values, t_span_s, lo, rate_limit=None):
+    if isinstance(values, jax.core.Tracer) or isinstance(t_span_s, jax.core.Tracer):
         return
-    th = np.asarray(theta)
-    if th.ndim < 1 or th.shape[-1] < 1:
-        raise ParameterError(f"{name}.theta must be a 1-D array of at least 1 parameter, got shape {th.shape}")
-    if not np.all(np.isfinite(th)):
-        raise ParameterError(f"{name}.theta must be finite")
+    v = np.asarray(values)
+    if v.ndim < 1 or v.shape[-1] < 1:
+        raise ParameterError(f"{name}.{field} must be a 1-D array of at least 1 value, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ParameterError(f"{name}.{field} must be finite")
     ts = np.asarray(t_span_s)
     if not np.all(np.isfinite(ts)) or np.any(ts <= 0) or np.any(ts > 3600):
         raise ParameterError(f"{name}.t_span_s = {t_span_s} must be in (0, 3600] s")
-    if rate_limit is not None and not (math.isfinite(rate_limit) and rate_limit > 0):
+    if rate_limit is not None and not (isinstance(rate_limit, (int, float)) and math.isfinite(rate_limit) and rate_limit > 0):
         raise ParameterError(f"{name}.rate_limit_Pa_s = {rate_limit!r} must be a finite number > 0 Pa/s (or None: no limit)")
 
 
@@ -151,38 +143,43 @@ def _check_family(name, theta, t_span_s, rate_limit=None):
 class Monotone:
     """Non-decreasing piecewise-linear P(t), monotone by construction.
 
-    ``K = len(theta)`` knots at ``t_k = k·t_span_s/K`` (k = 1..K), P(0) = 0, held constant
-    after ``t_span_s``. The increments are positive functions of ``theta``:
-
-    - no rate limit: ΔP_k = (P_max/K)·softplus(θ_k)/ln 2, so θ = 0 is the linear ramp that
-      reaches P_max at ``t_span_s``; the sum is clipped to P_max (by :func:`pressure_Pa`);
-    - with an actuator limit r = ``rate_limit_Pa_s`` [Pa/s]: ΔP_k = r·Δt·σ(θ_k) < r·Δt, so
-      dP/dt < r everywhere.
+    ``K = len(increments)`` knots at ``t_k = k·t_span_s/K`` (k = 1..K), P(0) = 0, held
+    constant after ``t_span_s``: P(t_k) = P_max·Σ_{i≤k} Δ_i, linear in between, clipped to
+    P_max (by :func:`pressure_Pa`). The increments Δ_i [fractions of P_max] are clipped to
+    their box ``bounds()``: [0, ∞), or with an actuator rate limit r [Pa/s]
+    [0, r·Δt/P_max], so that dP/dt ≤ r everywhere. An optimiser keeps them in the box by
+    projection (clipping); a value outside is treated as its nearest bound.
 
     Attributes:
-        theta: unconstrained parameters, shape (K,) (differentiable).
+        increments: Δ_i, shape (K,) [fraction of P_max] (differentiable).
         t_span_s: time of the last knot [s].
         rate_limit_Pa_s: static actuator limit on dP/dt [Pa/s], or None.
     """
 
-    theta: Any
+    increments: Any
     t_span_s: Any = 1.5
     rate_limit_Pa_s: float | None = None
 
     def __post_init__(self):
-        _check_family("Monotone", self.theta, self.t_span_s, self.rate_limit_Pa_s)
+        _check_family("Monotone", "increments", self.increments, self.t_span_s, 0.0, self.rate_limit_Pa_s)
+
+    def bounds(self, p_max):
+        """(lower, upper) box of each increment [fractions of P_max]."""
+        k = np.shape(self.increments)[-1]
+        hi = math.inf if self.rate_limit_Pa_s is None else self.rate_limit_Pa_s * float(self.t_span_s) / k / float(p_max)
+        return 0.0, hi
 
     def knots(self, p_max, xp=jnp):
         """Knot times [s] and pressures [Pa], both of shape (K + 1,), t = 0 first."""
-        theta = xp.asarray(self.theta)
-        k = theta.shape[-1]
+        inc = xp.asarray(self.increments)
+        k = inc.shape[-1]
         h = self.t_span_s / k
         if self.rate_limit_Pa_s is None:
-            inc = (p_max / k) * _softplus(theta, xp) / math.log(2.0)
+            inc = xp.maximum(inc, 0.0)
         else:
-            inc = self.rate_limit_Pa_s * h * _sigmoid(theta, xp)
+            inc = xp.clip(inc, 0.0, self.rate_limit_Pa_s * h / p_max)
         times = h * xp.arange(k + 1)
-        return times, xp.concatenate([xp.zeros_like(inc[..., :1]), xp.cumsum(inc, axis=-1)], axis=-1)
+        return times, p_max * xp.concatenate([xp.zeros_like(inc[..., :1]), xp.cumsum(inc, axis=-1)], axis=-1)
 
     def raw(self, t, p_max, xp=jnp):
         times, values = self.knots(p_max, xp)
@@ -194,85 +191,83 @@ class Monotone:
         return xp.max(xp.diff(values) / (times[1] - times[0]))
 
     @classmethod
-    def from_profile(cls, profile, p_max, n_knots, t_span_s=1.5, rate_limit_Pa_s=None, floor=1e-3):
-        """The member that passes through ``profile`` at the knots (its running maximum, so
-        a falling curve is flattened); increments below ``floor`` of their range are raised
-        to it so every parameter keeps a gradient."""
+    def from_profile(cls, profile, p_max, n_knots, t_span_s=1.5, rate_limit_Pa_s=None):
+        """The member through ``profile`` at the knots (its running maximum, so a falling
+        curve is flattened; with a rate limit, the steepest increments are cut to it)."""
         profile = as_profile(profile)
         h = t_span_s / n_knots
         t = h * np.arange(n_knots + 1)
         p = np.maximum.accumulate(np.clip(np.asarray(profile.raw(t, p_max, np), dtype=float), 0.0, p_max))
-        inc = np.diff(np.concatenate([[0.0], p[1:]]))
-        if rate_limit_Pa_s is None:
-            scale = p_max / n_knots / math.log(2.0)
-            y = np.maximum(inc / scale, floor)
-            theta = np.where(y > 30, y, np.log(np.expm1(np.minimum(y, 30))))
-        else:
-            f = np.clip(inc / (rate_limit_Pa_s * h), floor, 1 - floor)
-            theta = np.log(f / (1 - f))
-        return cls(theta=theta, t_span_s=t_span_s, rate_limit_Pa_s=rate_limit_Pa_s)
+        inc = np.diff(np.concatenate([[0.0], p[1:]])) / p_max
+        if rate_limit_Pa_s is not None:
+            inc = np.minimum(inc, rate_limit_Pa_s * h / p_max)
+        return cls(increments=inc, t_span_s=t_span_s, rate_limit_Pa_s=rate_limit_Pa_s)
+
+
+def _bernstein_basis(s, n, xp):
+    k = np.arange(n + 1)
+    comb = np.array([math.comb(n, int(i)) for i in k], dtype=float)
+    return comb * s**k * (1.0 - s) ** (n - k)
 
 
 @pytree_dataclass
 class Bernstein:
     """Smooth P(t) = P_max·Σ_k b_k·C(n, k)·s^k·(1 − s)^(n−k), s = t/t_span_s ∈ [0, 1],
-    b_k = σ(θ_k) ∈ (0, 1), n = len(theta) − 1; held at P_max·b_n after ``t_span_s``.
+    n = len(coefficients) − 1; held at P_max·b_n after ``t_span_s``.
 
-    By the convex-hull property of the Bernstein basis the curve stays in (0, P_max); it
-    is smooth but not necessarily monotone (a dip in pressure before lock-up is allowed).
-    Its slope is bounded by ``max_rate_Pa_s``, which an optimiser can penalise to respect
-    an actuator rate limit.
+    The control values b_k are fractions of P_max, clipped to their box [0, 1], so by the
+    convex-hull property of the Bernstein basis the curve stays in [0, P_max]. It is
+    smooth but not necessarily monotone (a dip in pressure before lock-up is allowed). Its
+    slope is bounded by ``max_rate_Pa_s``, which an optimiser can penalise to respect an
+    actuator rate limit.
 
     Attributes:
-        theta: unconstrained parameters, shape (n + 1,) (differentiable).
+        coefficients: b_k, shape (n + 1,) [fraction of P_max] (differentiable).
         t_span_s: end of the polynomial [s].
     """
 
-    theta: Any
+    coefficients: Any
     t_span_s: Any = 1.5
 
     def __post_init__(self):
-        _check_family("Bernstein", self.theta, self.t_span_s)
+        _check_family("Bernstein", "coefficients", self.coefficients, self.t_span_s, 0.0)
 
-    def coefficients(self, xp=jnp):
-        """Control values b_k ∈ (0, 1), fractions of P_max."""
-        return _sigmoid(xp.asarray(self.theta), xp)
+    def bounds(self, p_max):
+        """(lower, upper) box of each coefficient [fractions of P_max]."""
+        return 0.0, 1.0
+
+    def control(self, xp=jnp):
+        """Control values b_k clipped to [0, 1]."""
+        return xp.clip(xp.asarray(self.coefficients), 0.0, 1.0)
 
     def raw(self, t, p_max, xp=jnp):
-        b = self.coefficients(xp)
-        n = b.shape[-1] - 1
+        b = self.control(xp)
         s = xp.clip(xp.asarray(t) / self.t_span_s, 0.0, 1.0)[..., None]
-        k = np.arange(n + 1)
-        comb = np.array([math.comb(n, int(i)) for i in k], dtype=float)
-        basis = comb * s**k * (1.0 - s) ** (n - k)
-        return p_max * xp.sum(basis * b, axis=-1)
+        return p_max * xp.sum(_bernstein_basis(s, b.shape[-1] - 1, xp) * b, axis=-1)
 
     def max_rate_Pa_s(self, p_max, xp=jnp):
         """Upper bound of |dP/dt| [Pa/s]: P_max·n·max|b_{k+1} − b_k|/t_span_s (the
         derivative of a Bernstein polynomial is one of degree n − 1 with those controls)."""
-        b = self.coefficients(xp)
+        b = self.control(xp)
         n = b.shape[-1] - 1
         return p_max * n * xp.max(xp.abs(xp.diff(b))) / self.t_span_s
 
     @classmethod
-    def from_profile(cls, profile, p_max, n_coefficients, t_span_s=1.5, samples=400, margin=1e-3, iterations=2000):
-        """A least-squares fit of ``profile`` on [0, t_span_s] with the coefficients kept in
-        [margin, 1 − margin] (projected gradient iterations, started from the curve's values
-        at the Greville points k/n, the shape-preserving Bernstein approximation)."""
+    def from_profile(cls, profile, p_max, n_coefficients, t_span_s=1.5, samples=400, iterations=2000):
+        """The least-squares fit of ``profile`` on [0, t_span_s] with the coefficients in
+        [0, 1] (projected gradient iterations, started from the curve's values at the
+        Greville points k/n, the shape-preserving Bernstein approximation)."""
         profile = as_profile(profile)
         n = n_coefficients - 1
         t = np.linspace(0.0, t_span_s, samples)
         p = np.clip(np.asarray(profile.raw(t, p_max, np), dtype=float), 0.0, p_max) / p_max
-        s = t[:, None] / t_span_s
-        k = np.arange(n + 1)
-        comb = np.array([math.comb(n, int(i)) for i in k], dtype=float)
-        basis = comb * s**k * (1.0 - s) ** (n - k)
-        greville = k / max(n, 1) * t_span_s
-        b = np.clip(np.clip(np.asarray(profile.raw(greville, p_max, np), dtype=float), 0.0, p_max) / p_max, margin, 1 - margin)
+        basis = _bernstein_basis(t[:, None] / t_span_s, n, np)
+        greville = np.arange(n + 1) / max(n, 1) * t_span_s
+        b = np.clip(np.asarray(profile.raw(greville, p_max, np), dtype=float) / p_max, 0.0, 1.0)
         step = 1.0 / np.linalg.norm(basis, 2) ** 2
         for _ in range(iterations):
-            b = np.clip(b + step * basis.T @ (p - basis @ b), margin, 1 - margin)
-        return cls(theta=np.log(b / (1 - b)), t_span_s=t_span_s)
+            b = np.clip(b + step * basis.T @ (p - basis @ b), 0.0, 1.0)
+        return cls(coefficients=b, t_span_s=t_span_s)
 
 
 FAMILIES = {"monotone": Monotone, "bernstein": Bernstein}

@@ -52,8 +52,19 @@ STRATEGY_NAMES = ("linear", "sigmoid", "exponential", "quartic")
 OPT_CONFIG = cj.SimConfig(n_radial=21, n_axial=61, t_end_s=2.0, save_dt_s=1e-2, snapshot_times_s=())
 FINAL_CONFIG = cj.SimConfig(snapshot_times_s=())
 
-THETA_BOX = 12.0  # |θ| ≤ 12: σ(12) = 1 − 6e-6, beyond which the transforms stop responding
-PENALTY_WEIGHT = 1.0
+# The loss, in per cent: with d_i = 100·(f_i/f_i(S) − 1) for f = (W_f, peak jerk, peak
+# temperature),
+#     DOMINANCE_WEIGHT·Σ w_i·max(0, d_i + MARGIN_PCT)² + MEAN_WEIGHT·Σ w_i·d_i + PENALTY_WEIGHT·penalty.
+# The quadratic term pushes every objective at least MARGIN_PCT below S (dominance); the
+# small linear term keeps improving them beyond it without letting the easy one (jerk,
+# which drops by 20–30 %) buy the others' losses; everything is C¹. (A hard or sharply
+# smoothed Chebyshev maximum was measured to oscillate under adam.) A penalty unit (10 ms
+# late, 1 K over the limit) costs as much as 10 %. The Pareto front (optimize/pareto.py)
+# uses the plain weighted sum instead (DOMINANCE_WEIGHT 0, MEAN_WEIGHT 1).
+MARGIN_PCT = 0.05
+DOMINANCE_WEIGHT = 10.0
+MEAN_WEIGHT = 0.01
+PENALTY_WEIGHT = 10.0
 DEADLINE_SLACK = 1e-3  # the deadline is S's engagement time less 0.1 %
 DEFAULT_OUT = "clutchjax-optimize"
 
@@ -66,7 +77,7 @@ class Settings:
     knots: int = 16
     steps: int = 150
     optimizer: str = "adam"
-    lr: float = 0.05
+    lr: float = 0.01
     temperature_limit_C: float = 250.0
     torque_cap_Nm: float = math.inf
     rate_limit_Pa_s: float = math.inf
@@ -101,8 +112,9 @@ def validate_settings(s: Settings) -> Settings:
 
 
 def make_profile(family, theta, t_span_s, rate_limit_Pa_s=None):
-    """The profile of ``family`` for parameters ``theta`` (the monotone family builds the
-    rate limit in; the Bernstein family gets it as a penalty)."""
+    """The profile of ``family`` for parameters ``theta`` (Bernstein coefficients or
+    monotone increments, fractions of P_max; the monotone family builds the rate limit in,
+    the Bernstein family gets it as a penalty)."""
     if family == "monotone":
         return cj.Monotone(theta, t_span_s, rate_limit_Pa_s)
     return cj.Bernstein(theta, t_span_s)
@@ -111,10 +123,17 @@ def make_profile(family, theta, t_span_s, rate_limit_Pa_s=None):
 def start_theta(family, name, p_max, knots, t_span_s, rate_limit_Pa_s=None):
     """The member of ``family`` closest to paper strategy ``name``."""
     if family == "monotone":
-        prof = cj.Monotone.from_profile(name, p_max, knots, t_span_s, rate_limit_Pa_s)
-    else:
-        prof = cj.Bernstein.from_profile(name, p_max, knots, t_span_s)
-    return np.clip(np.asarray(prof.theta, dtype=float), -THETA_BOX, THETA_BOX)
+        return np.asarray(cj.Monotone.from_profile(name, p_max, knots, t_span_s, rate_limit_Pa_s).increments, dtype=float)
+    return np.asarray(cj.Bernstein.from_profile(name, p_max, knots, t_span_s).coefficients, dtype=float)
+
+
+def box(family, knots, t_span_s, p_max, rate_limit_Pa_s=None):
+    """Per problem, the (lower, upper) box of the parameters (for the projection)."""
+    upper = []
+    for span in np.atleast_1d(t_span_s):
+        prof = make_profile(family, np.zeros(knots), float(span), rate_limit_Pa_s)
+        upper.append(np.full(knots, prof.bounds(p_max)[1]))
+    return np.zeros((len(upper), knots)), np.asarray(upper)
 
 
 def strategy_objectives(params, config):
@@ -137,20 +156,24 @@ def build_problem(params, settings, config=OPT_CONFIG):
     rate = None if settings.family != "monotone" or math.isinf(settings.rate_limit_Pa_s) else settings.rate_limit_Pa_s
     theta0 = np.stack([start_theta(settings.family, n, p_max, settings.knots, float(t), rate) for n, t in zip(STRATEGY_NAMES, span)])
     reference = np.array([[getattr(refs[n], k) for k in cj.MAIN_OBJECTIVES] for n in STRATEGY_NAMES])
-    return {"reference": reference, "deadline_s": deadline, "t_span_s": span, "theta0": theta0, "strategies": refs, "rate": rate}
+    lower, upper = box(settings.family, settings.knots, span, p_max, rate)
+    weights = np.ones_like(reference)
+    return {"weights": weights, "reference": reference, "deadline_s": deadline, "t_span_s": span, "theta0": theta0, "strategies": refs, "rate": rate, "lower": lower, "upper": upper}
 
 
-def make_loss(params, settings, config=OPT_CONFIG, rate=None):
-    """``loss(theta, t_span, reference, deadline) -> (loss, Objectives)`` for one problem."""
+def make_loss(params, settings, config=OPT_CONFIG, rate=None, dominance_weight=DOMINANCE_WEIGHT, mean_weight=MEAN_WEIGHT):
+    """``loss(theta, t_span, reference, deadline, weights) -> (loss, Objectives)`` for one
+    problem (see the comment on the loss above)."""
     plan = cj.thermal_plan(params, config)
-    weights = jnp.ones(3)
 
-    def loss(theta, t_span, reference, deadline):
+    def loss(theta, t_span, reference, deadline, weights):
         prof = make_profile(settings.family, theta, t_span, rate)
         res = cj.rollout(params, prof, config, plan)
         obj = cj.objectives(res, params, prof, config)
         cons = cj.Constraints(deadline, settings.temperature_limit_C, settings.torque_cap_Nm, settings.rate_limit_Pa_s)
-        return cj.chebyshev(obj, weights, reference) + PENALTY_WEIGHT * cj.penalty(obj, cons), obj
+        d = 100.0 * (obj.main() / reference - 1.0)
+        dominance = jnp.sum(weights * jnp.maximum(d + MARGIN_PCT, 0.0) ** 2)
+        return dominance_weight * dominance + mean_weight * jnp.sum(weights * d) + PENALTY_WEIGHT * cj.penalty(obj, cons), obj
 
     return loss
 
@@ -164,40 +187,62 @@ def feasible(obj, deadline, settings):
     return ok
 
 
-def _fingerprint(params, settings):
+def _fingerprint(params, settings, problem, loss_options, config):
+    # The step count is part of it: the learning-rate schedule depends on it.
     s = dataclasses.asdict(settings)
-    for k in ("steps", "patience", "checkpoint_every"):  # a finished run can be extended
+    for k in ("patience", "checkpoint_every"):
         s.pop(k)
-    return json.dumps({"settings": s, "params": cj.params_to_dict(params), "config": repr(OPT_CONFIG)}, sort_keys=True, default=str)
+    prob = {k: np.asarray(problem[k]).round(12).tolist() for k in ("weights", "reference", "deadline_s", "t_span_s", "theta0")}
+    return json.dumps(
+        {"settings": s, "params": cj.params_to_dict(params), "config": repr(config), "problem": prob, "loss": loss_options}, sort_keys=True, default=str
+    )
 
 
-def optimise(params, settings: Settings, out: Path, restart=False, log=print):
-    """Run (or resume) the four problems; returns ``(best_theta, problem, history)``."""
+_COMPILED = {}
+
+
+def _compiled(params, settings, config, rate, loss_options):
+    """The jit-compiled batched loss and its gradient, cached on everything they close
+    over, so that repeated runs in one process (resume, Pareto, tests) compile once."""
+    s = dataclasses.asdict(settings)
+    for k in ("steps", "lr", "patience", "checkpoint_every", "optimizer"):  # not in the loss
+        s.pop(k)
+    key = json.dumps({"p": cj.params_to_dict(params), "s": s, "c": repr(config), "r": rate, "o": loss_options}, sort_keys=True, default=str)
+    if key not in _COMPILED:
+        loss = make_loss(params, settings, config, rate=rate, **loss_options)
+        _COMPILED[key] = (jax.jit(jax.vmap(jax.value_and_grad(loss, has_aux=True))), jax.jit(jax.vmap(loss)), loss)
+    return _COMPILED[key]
+
+
+def optimise(params, settings: Settings, out: Path, restart=False, log=print, problem=None, names=STRATEGY_NAMES, config=OPT_CONFIG, **loss_options):
+    """Run (or resume) a batch of problems (default: one per paper strategy, from
+    :func:`build_problem`) on ``config``; returns ``(best_theta, problem, history)``."""
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    problem = build_problem(params, settings)
-    loss = make_loss(params, settings, rate=problem["rate"])
-    ref, dl_s, span = (jnp.asarray(problem[k]) for k in ("reference", "deadline_s", "t_span_s"))
+    problem = build_problem(params, settings, config) if problem is None else problem
+    value_and_grad, evaluate, loss = _compiled(params, settings, config, problem["rate"], loss_options)
+    ref, dl_s, span, wts = (jnp.asarray(problem[k]) for k in ("reference", "deadline_s", "t_span_s", "weights"))
     theta = jnp.asarray(problem["theta0"])
+    lower, upper = jnp.asarray(problem["lower"]), jnp.asarray(problem["upper"])
     n = theta.shape[0]
 
-    value_and_grad = jax.jit(jax.vmap(jax.value_and_grad(loss, has_aux=True)))
-    evaluate = jax.jit(jax.vmap(loss))
     if settings.optimizer == "adam":
-        opt = optax.adam(settings.lr)
+        # Cosine decay to 5 % of the rate: large moves first, then settling.
+        opt = optax.adam(optax.cosine_decay_schedule(settings.lr, settings.steps, 0.05))
         state = opt.init(theta)
     else:
         opt = optax.lbfgs()
         state = jax.vmap(opt.init)(theta)
 
-        def lbfgs_step(th, st, t_span, reference, deadline):
-            fn = lambda x: loss(x, t_span, reference, deadline)[0]  # noqa: E731
+        def lbfgs_step(th, st, t_span, reference, deadline, weights):
+            fn = lambda x: loss(x, t_span, reference, deadline, weights)[0]  # noqa: E731
             value, grad = optax.value_and_grad_from_state(fn)(th, state=st)
             updates, st = opt.update(grad, st, th, value=value, grad=grad, value_fn=fn)
             return optax.apply_updates(th, updates), st, value
 
         lbfgs_step = jax.jit(jax.vmap(lbfgs_step))
 
-    fingerprint = _fingerprint(params, settings)
+    fingerprint = _fingerprint(params, settings, problem, loss_options, config)
     ckpt = out / "checkpoint.npz"
     step = 0
     best_theta, best_loss = np.asarray(theta), np.full(n, np.inf)
@@ -233,14 +278,19 @@ def optimise(params, settings: Settings, out: Path, restart=False, log=print):
     last_improvement = step
     while step < settings.steps:
         if settings.optimizer == "adam":
-            (value, obj), grad = value_and_grad(theta, span, ref, dl_s)
+            (value, obj), grad = value_and_grad(theta, span, ref, dl_s, wts)
+            bad = ~np.all(np.isfinite(np.asarray(grad)), axis=1)
+            if np.any(bad):  # never step along a non-finite gradient; say so
+                log(f"step {step + 1}: non-finite gradient in problem(s) {[names[i] for i in np.flatnonzero(bad)]}; not moved")
+                grad = jnp.where(jnp.isfinite(grad), grad, 0.0)
             current = np.asarray(theta)
             updates, state = opt.update(grad, state, theta)
-            theta = jnp.clip(optax.apply_updates(theta, updates), -THETA_BOX, THETA_BOX)  # projection onto the box
+            theta = jnp.clip(optax.apply_updates(theta, updates), lower, upper)  # projection onto the box
         else:
             current = np.asarray(theta)
-            value, obj = evaluate(theta, span, ref, dl_s)
-            theta, state, _ = lbfgs_step(theta, state, span, ref, dl_s)
+            value, obj = evaluate(theta, span, ref, dl_s, wts)
+            theta, state, _ = lbfgs_step(theta, state, span, ref, dl_s, wts)
+            theta = jnp.clip(theta, lower, upper)
         value = np.asarray(value)
         if not np.all(np.isfinite(value)):
             raise RuntimeError(f"the optimisation loss became non-finite at step {step}: {value}")
@@ -268,6 +318,19 @@ def optimise(params, settings: Settings, out: Path, restart=False, log=print):
     return best_theta, problem, np.asarray(history, dtype=float).reshape(len(history), n, 4)
 
 
+def resimulate_profiles(params, settings, thetas, spans, rate=None, config=FINAL_CONFIG):
+    """Simulate a batch of family members on ``config`` (default: the default grid) in one
+    vmapped call; returns the batched :class:`clutchjax.Result`."""
+    plan = cj.thermal_plan(params, config)
+    batched = jax.jit(jax.vmap(lambda th, sp: cj.rollout(params, make_profile(settings.family, th, sp, rate), config, plan)))
+    return batched(jnp.asarray(thetas), jnp.asarray(spans))
+
+
+def member(batched, i):
+    """Member ``i`` of a batched result."""
+    return jax.tree_util.tree_map(lambda a: a[i], batched)
+
+
 def resimulate(params, settings, best_theta, problem, config=FINAL_CONFIG):
     """The strategies and the optimised profiles on the default grid: their metrics (dicts
     of plain values) and results (for the plots)."""
@@ -276,11 +339,10 @@ def resimulate(params, settings, best_theta, problem, config=FINAL_CONFIG):
     for name in STRATEGY_NAMES:
         res = cj.rollout(params, cj.strategy(name), config, plan)
         rows[name], results[name] = res.metrics_dict(), res
-    batched = jax.jit(jax.vmap(lambda th, sp: cj.rollout(params, make_profile(settings.family, th, sp, problem["rate"]), config, plan)))
-    res_opt = batched(jnp.asarray(best_theta), jnp.asarray(problem["t_span_s"]))
+    res_opt = resimulate_profiles(params, settings, best_theta, problem["t_span_s"], problem["rate"], config)
     optimised = {}
     for i, name in enumerate(STRATEGY_NAMES):
-        one = jax.tree_util.tree_map(lambda a, i=i: a[i], res_opt)
+        one = member(res_opt, i)
         optimised[name] = one.metrics_dict()
         results[f"optimised vs {name}"] = one
     return rows, optimised, results

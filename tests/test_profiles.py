@@ -14,16 +14,17 @@ from clutchjax.simulate import _rollout
 P_MAX = 1e6
 
 
-def _theta(k, seed=0, scale=3.0):
-    return np.random.default_rng(seed).normal(0.0, scale, k)
+def _random(k, seed=0, lo=-0.2, hi=1.2):
+    """Values partly outside the box [0, 1], to check the clipping too."""
+    return np.random.default_rng(seed).uniform(lo, hi, k)
 
 
 # ---- families ---------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("seed", range(5))
-def test_monotone_is_non_decreasing_and_bounded_for_any_theta(seed):
-    prof = cj.Monotone(_theta(12, seed), 1.2)
+def test_monotone_is_non_decreasing_and_bounded_for_any_increments(seed):
+    prof = cj.Monotone(_random(12, seed, -0.1, 0.3), 1.2)
     t = np.linspace(0, 3, 3001)
     p = np.asarray(cj.pressure_Pa(prof, t, P_MAX))
     assert p[0] == 0.0
@@ -32,8 +33,8 @@ def test_monotone_is_non_decreasing_and_bounded_for_any_theta(seed):
     assert np.all(p[t >= 1.2] == p[-1])  # held after the last knot
 
 
-def test_monotone_zero_theta_is_the_linear_ramp_to_p_max():
-    prof = cj.Monotone(np.zeros(8), 1.6)
+def test_monotone_equal_increments_are_a_linear_ramp():
+    prof = cj.Monotone(np.full(8, 1 / 8), 1.6)
     t = np.linspace(0, 1.6, 17)
     np.testing.assert_allclose(np.asarray(prof.raw(t, P_MAX)), P_MAX * t / 1.6, rtol=1e-12, atol=1e-6)
 
@@ -41,28 +42,28 @@ def test_monotone_zero_theta_is_the_linear_ramp_to_p_max():
 @pytest.mark.parametrize("seed", range(3))
 def test_monotone_rate_limit_holds_by_construction(seed):
     rate = 2e6
-    prof = cj.Monotone(_theta(10, seed, 5.0), 1.0, rate_limit_Pa_s=rate)
+    prof = cj.Monotone(_random(10, seed, 0.0, 1.0), 1.0, rate_limit_Pa_s=rate)
     t = np.linspace(0, 1.5, 15001)
     slope = np.diff(np.asarray(prof.raw(t, P_MAX))) / np.diff(t)
-    assert slope.max() < rate
+    assert slope.max() <= rate * (1 + 1e-9)
     assert float(prof.max_rate_Pa_s(P_MAX)) == pytest.approx(slope.max(), rel=1e-6)
+    assert prof.bounds(P_MAX) == (0.0, pytest.approx(rate * 0.1 / P_MAX))
 
 
 @pytest.mark.parametrize("name", ["linear", "sigmoid", "exponential"])
 def test_monotone_from_profile_passes_through_the_knots(name):
     prof = cj.Monotone.from_profile(name, P_MAX, 16, 1.6)
     times, values = prof.knots(P_MAX, np)
-    target = np.clip(np.asarray(cj.strategy(name).raw(times, P_MAX, np)), 0, P_MAX)
-    # exact except where an increment was raised to its floor (1e-3 of its range)
-    assert np.max(np.abs(values[1:] - target[1:])) <= 16 * 1e-3 * P_MAX / 16 / math.log(2) + 1e-6 * P_MAX
+    target = np.maximum.accumulate(np.clip(np.asarray(cj.strategy(name).raw(times, P_MAX, np)), 0, P_MAX))
+    np.testing.assert_allclose(values[1:], target[1:], rtol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(5))
 def test_bernstein_stays_inside_the_pressure_range_and_under_its_rate_bound(seed):
-    prof = cj.Bernstein(_theta(9, seed), 1.3)
+    prof = cj.Bernstein(_random(9, seed), 1.3)
     t = np.linspace(0, 3, 30001)
     p = np.asarray(prof.raw(t, P_MAX))
-    assert np.all((p > 0) & (p < P_MAX))
+    assert np.all((p >= 0) & (p <= P_MAX))
     slope = np.abs(np.diff(p) / np.diff(t))
     bound = float(prof.max_rate_Pa_s(P_MAX))
     assert slope.max() <= bound * (1 + 1e-9)
@@ -72,8 +73,7 @@ def test_bernstein_stays_inside_the_pressure_range_and_under_its_rate_bound(seed
 
 def test_bernstein_constant_coefficients_give_a_constant():
     prof = cj.Bernstein(np.full(6, 0.4), 1.0)
-    b = 1 / (1 + math.exp(-0.4))
-    np.testing.assert_allclose(np.asarray(prof.raw(np.linspace(0, 2, 11), P_MAX)), b * P_MAX, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(prof.raw(np.linspace(0, 2, 11), P_MAX)), 0.4 * P_MAX, rtol=1e-12)
 
 
 def test_bernstein_from_profile_fits_the_exponential_strategy():
@@ -81,11 +81,13 @@ def test_bernstein_from_profile_fits_the_exponential_strategy():
     t = np.linspace(0, 1.0, 101)
     err = np.abs(np.asarray(prof.raw(t, P_MAX)) - np.asarray(cj.strategy("exponential").raw(t, P_MAX))) / P_MAX
     assert err.max() < 0.01
+    lo, hi = prof.bounds(P_MAX)
+    assert np.all((np.asarray(prof.coefficients) >= lo) & (np.asarray(prof.coefficients) <= hi))
 
 
 def test_family_validation_names_the_field():
-    with pytest.raises(cj.ParameterError, match="Monotone.theta must be finite"):
-        cj.Monotone(np.array([1.0, np.nan]))
+    with pytest.raises(cj.ParameterError, match="Monotone.increments must be finite"):
+        cj.Monotone(np.array([0.1, np.nan]))
     with pytest.raises(cj.ParameterError, match="Bernstein.t_span_s"):
         cj.Bernstein(np.zeros(4), -1.0)
     with pytest.raises(cj.ParameterError, match="rate_limit_Pa_s"):
@@ -95,10 +97,10 @@ def test_family_validation_names_the_field():
 
 
 def test_families_are_pytrees_that_vmap():
-    thetas = jnp.asarray(np.stack([_theta(6, s) for s in range(3)]))
+    coefs = jnp.asarray(np.stack([_random(6, s) for s in range(3)]))
     spans = jnp.array([1.0, 1.2, 1.4])
-    batched = jax.vmap(lambda th, sp: cj.pressure_Pa(cj.Bernstein(th, sp), 0.5, P_MAX))(thetas, spans)
-    single = [float(cj.pressure_Pa(cj.Bernstein(thetas[i], spans[i]), 0.5, P_MAX)) for i in range(3)]
+    batched = jax.vmap(lambda b, sp: cj.pressure_Pa(cj.Bernstein(b, sp), 0.5, P_MAX))(coefs, spans)
+    single = [float(cj.pressure_Pa(cj.Bernstein(coefs[i], spans[i]), 0.5, P_MAX)) for i in range(3)]
     np.testing.assert_allclose(np.asarray(batched), single, rtol=1e-12)
 
 
@@ -108,9 +110,9 @@ def test_families_are_pytrees_that_vmap():
 @pytest.mark.parametrize(
     "prof",
     [
-        cj.Monotone(np.array([0.1, -0.3, 2.0]), 1.1),
-        cj.Monotone(np.array([0.1, -0.3, 2.0]), 1.1, rate_limit_Pa_s=3e6),
-        cj.Bernstein(np.array([-2.0, 0.0, 1.0, 3.0]), 0.9),
+        cj.Monotone(np.array([0.1, 0.3, 0.2]), 1.1),
+        cj.Monotone(np.array([0.1, 0.3, 2.0]), 1.1, rate_limit_Pa_s=3e6),
+        cj.Bernstein(np.array([0.0, 0.2, 1.0, 0.7]), 0.9),
         cj.Tabulated(np.array([0.0, 0.5, 1.0]), np.array([0.0, 4e5, 1e6])),
         cj.Sigmoid(9.0, 0.45),
         cj.Linear(),
@@ -135,10 +137,11 @@ def test_profile_file_round_trip(tmp_path, prof):
         ("{not json", "is malformed"),
         ("[1, 2]", "must hold a JSON object"),
         ('{"family": "cubic"}', "'family' = 'cubic' must be one of"),
-        ('{"family": "bernstein", "t_span_s": 1.0}', "needs the key 'theta'"),
-        ('{"family": "bernstein", "theta": [1, "a"], "t_span_s": 1.0}', "'theta' must be a non-empty list of numbers"),
-        ('{"family": "bernstein", "theta": [1, 2], "t_span_s": "long"}', "'t_span_s' = 'long' must be a number"),
-        ('{"family": "bernstein", "theta": [1, 2], "t_span_s": -2}', "t_span_s"),
+        ('{"family": "bernstein", "t_span_s": 1.0}', "needs the key 'coefficients'"),
+        ('{"family": "bernstein", "coefficients": [1, "a"], "t_span_s": 1.0}', "'coefficients' must be a non-empty list of numbers"),
+        ('{"family": "bernstein", "coefficients": [1, 0.5], "t_span_s": "long"}', "'t_span_s' = 'long' must be a number"),
+        ('{"family": "bernstein", "coefficients": [1, 0.5], "t_span_s": -2}', "t_span_s"),
+        ('{"family": "monotone", "increments": [0.1], "t_span_s": 1, "rate_limit_Pa_s": -1}', "rate_limit_Pa_s"),
         ('{"family": "tabulated", "times_s": [0, 1, 0.5], "pressures_Pa": [0, 1, 2]}', "strictly increasing"),
         ('{"family": "sigmoid", "rate_per_s": 1e999, "midpoint_s": 0.5}', "must be finite"),
     ],
@@ -233,7 +236,7 @@ def _objective_fn(params, cfg, key):
     base = cj.Bernstein.from_profile("sigmoid", P_MAX, 8, 1.4)
 
     def f(x):
-        theta = jnp.asarray(base.theta).at[3].add(x)
+        theta = jnp.asarray(base.coefficients).at[3].add(x)
         prof = cj.Bernstein(theta, 1.4)
         return getattr(cj.objectives(_rollout(params, prof, cfg, plan), params, prof, cfg), key)
 
@@ -273,7 +276,7 @@ def test_gradient_near_lock_up(params, key, h, coarse_rel):
 def test_checkpointed_gradient_equals_the_plain_one(params):
     cfg = _small(t_end_s=0.5, save_dt_s=1e-3)
     plan = cj.thermal_plan(params, cfg)
-    base = jnp.asarray(cj.Bernstein.from_profile("sigmoid", P_MAX, 6, 1.2).theta)
+    base = jnp.asarray(cj.Bernstein.from_profile("sigmoid", P_MAX, 6, 1.2).coefficients)
 
     def f(theta, remat):
         res = _rollout(params, cj.Bernstein(theta, 1.2), cfg, plan, remat)
@@ -282,3 +285,19 @@ def test_checkpointed_gradient_equals_the_plain_one(params):
     g0 = np.asarray(jax.grad(f)(base, False))
     g1 = np.asarray(jax.grad(f)(base, True))
     np.testing.assert_allclose(g1, g0, rtol=1e-10)
+
+
+def test_gradients_stay_finite_when_the_pressure_starts_at_zero(params):
+    """A profile that applies no pressure for a while leaves the disc exactly uniform; the
+    uniformity coefficient's sqrt must not turn the gradient into NaN there (found by the
+    optimiser: Bernstein coefficients projected onto 0)."""
+    cfg = _small(t_end_s=0.6)
+    plan = cj.thermal_plan(params, cfg)
+    b = jnp.array([0.0, 0.0, 0.0, 0.02, 0.5, 1.0, 1.0])
+
+    def f(b):
+        res = _rollout(params, cj.Bernstein(b, 1.0), cfg, plan)
+        return res.thermal.metrics.uniformity_axial_max + res.thermal.metrics.peak_temperature_smooth_C + res.metrics.friction_work_J / 1e5
+
+    g = np.asarray(jax.grad(f)(b))
+    assert np.all(np.isfinite(g)) and np.any(g != 0)
