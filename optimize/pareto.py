@@ -67,7 +67,9 @@ def front(params, settings, deadline_strategy="sigmoid", levels=3, out=DEFAULT_O
     for name in STRATEGY_NAMES:
         m = cj.rollout(params, cj.strategy(name), cj.SimConfig(snapshot_times_s=()), plan).metrics_dict()
         strategies[name] = {k: m[k] for k in (*KEYS, "engagement_time_s")}
-    feasible = [p for p in points if p["locked"] and p["engagement_time_s"] is not None and p["engagement_time_s"] <= strategies[deadline_strategy]["engagement_time_s"]]
+    feasible = [
+        p for p in points if p["locked"] and p["engagement_time_s"] is not None and p["engagement_time_s"] <= strategies[deadline_strategy]["engagement_time_s"]
+    ]
     nd = non_dominated(feasible)
     result = {
         "deadline_strategy": deadline_strategy,
@@ -99,14 +101,20 @@ def front(params, settings, deadline_strategy="sigmoid", levels=3, out=DEFAULT_O
             f"| {', '.join(f'{x:.2f}' for x in p['weights'])} | {t} | {p['friction_work_J'] / 1e3:.2f} | {p['peak_jerk_rad_s3']:.4g} | "
             f"{p['peak_temperature_C']:.2f} | {'yes' if id(p) in nd_ids else ''} |"
         )
-    lines += ["", "| strategy | engagement [s] | W_f [kJ] | peak jerk [rad/s³] | peak temperature [°C] | dominated by front points |", "|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "| strategy | engagement [s] | W_f [kJ] | peak jerk [rad/s³] | peak temperature [°C] | dominated by front points |",
+        "|---|---|---|---|---|---|",
+    ]
     for s, m in strategies.items():
         lines.append(
             f"| {s} | {m['engagement_time_s']:.4f} | {m['friction_work_J'] / 1e3:.2f} | {m['peak_jerk_rad_s3']:.4g} | {m['peak_temperature_C']:.2f} | "
             f"{len(result['dominated_strategies'][s])} |"
         )
     cj.atomic_write_text(out / "front.md", "\n".join(lines) + "\n")
-    plots.pareto([feasible[j] for j in nd], strategies, out / "pareto.png", title=f"Pareto front (lock-up by {result['deadline_s']:.3f} s) and the paper's strategies")
+    plots.pareto(
+        [feasible[j] for j in nd], strategies, out / "pareto.png", title=f"Pareto front (lock-up by {result['deadline_s']:.3f} s) and the paper's strategies"
+    )
     return result
 
 
@@ -126,7 +134,7 @@ def main(argv=None) -> int:
         if not 1 <= a.levels <= 10:
             raise cj.ParameterError(f"--levels = {a.levels} must be in [1, 10]")
         settings = validate_settings(Settings(family=a.family, knots=a.knots, steps=a.steps, lr=a.lr))
-        r = front(cj.default_params(), settings, a.deadline_strategy, a.levels, a.out, a.restart, log=lambda m: print(m, file=sys.stderr, flush=True))
+        front(cj.default_params(), settings, a.deadline_strategy, a.levels, a.out, a.restart, log=lambda m: print(m, file=sys.stderr, flush=True))
     except (cj.ParameterError, OSError) as e:
         print(f"optimize.pareto: error: {e}", file=sys.stderr)
         return 2

@@ -85,6 +85,11 @@ def pareto(front, strategies, path, title=""):
             ax.scatter([m[ka] * SCALE[ka]], [m[kb] * SCALE[kb]], marker="*", s=160, color=COLORS.get(name), label=name, edgecolor="k")
         ax.set_xlabel(LABELS[ka])
         ax.set_ylabel(LABELS[kb])
+        # the jerk spans decades across the front (a weight of 0 on it lets it grow 30-fold)
+        if ka == "peak_jerk_rad_s3":
+            ax.set_xscale("log")
+        if kb == "peak_jerk_rad_s3":
+            ax.set_yscale("log")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     if title:

@@ -74,14 +74,14 @@ class Settings:
     """What defines an optimisation run (its fingerprint for resuming)."""
 
     family: str = "bernstein"
-    knots: int = 16
-    steps: int = 150
+    knots: int = 32
+    steps: int = 200
     optimizer: str = "adam"
     lr: float = 0.01
     temperature_limit_C: float = 250.0
     torque_cap_Nm: float = math.inf
     rate_limit_Pa_s: float = math.inf
-    span_factor: float = 1.25
+    span_factor: float = 1.05
     patience: int = 40
     checkpoint_every: int = 10
 
@@ -158,7 +158,17 @@ def build_problem(params, settings, config=OPT_CONFIG):
     reference = np.array([[getattr(refs[n], k) for k in cj.MAIN_OBJECTIVES] for n in STRATEGY_NAMES])
     lower, upper = box(settings.family, settings.knots, span, p_max, rate)
     weights = np.ones_like(reference)
-    return {"weights": weights, "reference": reference, "deadline_s": deadline, "t_span_s": span, "theta0": theta0, "strategies": refs, "rate": rate, "lower": lower, "upper": upper}
+    return {
+        "weights": weights,
+        "reference": reference,
+        "deadline_s": deadline,
+        "t_span_s": span,
+        "theta0": theta0,
+        "strategies": refs,
+        "rate": rate,
+        "lower": lower,
+        "upper": upper,
+    }
 
 
 def make_loss(params, settings, config=OPT_CONFIG, rate=None, dominance_weight=DOMINANCE_WEIGHT, mean_weight=MEAN_WEIGHT):

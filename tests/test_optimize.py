@@ -132,3 +132,17 @@ def test_cli_optimize_then_simulate_the_profile(tmp_path):
     for key in ("friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C", "engagement_time_s"):
         assert m[key] == pytest.approx(summary[key], rel=1e-9)
     jax.clear_caches()
+
+
+def test_simplex_weights_and_the_non_dominated_filter():
+    from optimize.pareto import non_dominated, simplex
+
+    w = simplex(3)
+    assert w.shape == (10, 3) and np.allclose(w.sum(axis=1), 1.0) and np.all(w >= 0)
+    pts = [
+        {"friction_work_J": 1.0, "peak_jerk_rad_s3": 5.0, "peak_temperature_C": 3.0},
+        {"friction_work_J": 2.0, "peak_jerk_rad_s3": 1.0, "peak_temperature_C": 3.0},
+        {"friction_work_J": 2.0, "peak_jerk_rad_s3": 5.0, "peak_temperature_C": 3.0},  # beaten by the first
+        {"friction_work_J": 1.0, "peak_jerk_rad_s3": 5.0, "peak_temperature_C": 3.0},  # equal to the first: kept
+    ]
+    assert non_dominated(pts) == [0, 1, 3]

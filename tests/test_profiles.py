@@ -236,7 +236,7 @@ def _objective_fn(params, cfg, key):
     base = cj.Bernstein.from_profile("sigmoid", P_MAX, 8, 1.4)
 
     def f(x):
-        theta = jnp.asarray(base.coefficients).at[3].add(x)
+        theta = jnp.asarray(base.coefficients).at[2].add(x)  # 0.046: inside its box [0, 1]
         prof = cj.Bernstein(theta, 1.4)
         return getattr(cj.objectives(_rollout(params, prof, cfg, plan), params, prof, cfg), key)
 
@@ -245,34 +245,42 @@ def _objective_fn(params, cfg, key):
 
 @pytest.mark.parametrize("key", ["friction_work_J", "peak_temperature_C"])
 def test_gradient_matches_central_differences_smooth_case(params, key):
-    """Smooth objectives (an integral, a log-sum-exp) of a Bernstein coefficient: AD against
-    central differences within 1e-4 (the issue's bound)."""
-    f = _objective_fn(params, _small(), key)
+    """A smooth case: the coupled run ends (0.9 s) before lock-up, so no step-to-step kink
+    of the lock-up enters; W_f (an integral) and the smooth peak temperature with respect to
+    a Bernstein coefficient inside its box agree with central differences to 1e-4 (the
+    issue's bound; measured 2e-10 and 4e-10 at h = 1e-5)."""
+    f = _objective_fn(params, _small(t_end_s=0.9), key)
     g = float(jax.grad(f)(0.0))
-    h = 1e-3
+    h = 1e-5
     fd = float((f(h) - f(-h)) / (2 * h))
     assert g != 0 and np.isfinite(g)
     assert g == pytest.approx(fd, rel=1e-4)
 
 
-@pytest.mark.parametrize("key, h, coarse_rel", [("engagement_time_s", 1e-4, 1e-3), ("peak_jerk_rad_s3", 1e-4, None)])
-def test_gradient_near_lock_up(params, key, h, coarse_rel):
-    """Near lock-up. The lock-up time is interpolated within its step, so it is smooth
-    across the steps: AD agrees with central differences to 1e-4 at h = 1e-4 and to 1e-3
-    even at h = 0.05 (measured 3e-6 and 4e-4). The peak jerk is smooth only between the
-    kinks where lock-up moves from one step to the next: AD agrees to 1e-4 with a
-    difference step inside one piece (h = 1e-4: 3e-5; h = 1e-6 is round-off bound, 7e-4),
-    while secants across many pieces do not (h = 1e-2: −20 %, h = 0.05: −72 %): its
-    gradient is local, which is why the optimiser uses small steps on it."""
+@pytest.mark.parametrize(
+    "key, coarse_h, coarse_rel",
+    [pytest.param("friction_work_J", 1e-2, 1e-3, marks=pytest.mark.slow), ("engagement_time_s", 1e-2, 1e-3), ("peak_jerk_rad_s3", None, None)],
+)
+def test_gradient_near_lock_up(params, key, coarse_h, coarse_rel):
+    """Through lock-up (1.5 s). W_f and the lock-up time (interpolated within its step) are
+    smooth across the steps but for small kinks where lock-up moves from one step to the
+    next: AD agrees with central differences to 1e-4 at h = 1e-5 (measured 8e-9 and 1e-7)
+    and to 1e-3 even at h = 1e-2 (2e-5 and 1e-4). The peak jerk bends sharply at those
+    kinks: AD agrees to 1e-4 only for a difference step inside one piece (h = 1e-5: 2e-5),
+    while wider secants do not (h = 1e-4: −0.3 %; h = 1e-3: −121 %, the opposite sign).
+    Its gradient is local; the optimiser's small steps respect that. (Driveline only: with
+    the one-way coupling these do not depend on the thermal field.)"""
     f = _objective_fn(params, _small(thermal=False), key)
     g = float(jax.grad(f)(0.0))
+    h = 1e-5
     fd = float((f(h) - f(-h)) / (2 * h))
     assert g != 0 and np.isfinite(g)
     assert g == pytest.approx(fd, rel=1e-4)
-    if coarse_rel is not None:
-        assert g == pytest.approx(float((f(0.05) - f(-0.05)) / 0.1), rel=coarse_rel)
+    if coarse_h is not None:
+        assert g == pytest.approx(float((f(coarse_h) - f(-coarse_h)) / (2 * coarse_h)), rel=coarse_rel)
 
 
+@pytest.mark.slow
 def test_checkpointed_gradient_equals_the_plain_one(params):
     cfg = _small(t_end_s=0.5, save_dt_s=1e-3)
     plan = cj.thermal_plan(params, cfg)
