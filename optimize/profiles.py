@@ -4,19 +4,19 @@
     python -m optimize.profiles [...]            # the same
 
 For each paper strategy S (linear, sigmoid, exponential, quartic) one problem is solved:
+with d_i = 100·(f_i/f_i(S) − 1) for f = (W_f, peak jerk, peak temperature),
 
-    minimise   smoothmax_i (f_i / f_i(S) − 1),   f = (W_f, peak jerk, peak temperature)
-    subject to lock-up no later than S's own engagement time,
-               peak temperature ≤ 250 °C (the fade threshold), optional torque and rate caps,
+    minimise   10·Σ max(0, d_i + 0.05)² + 0.01·Σ d_i + 10·penalty
+    penalty:   lock-up no later than 0.999 × S's own engagement time, peak temperature
+               ≤ 250 °C (the fade threshold), optional torque and rate caps
+               (:func:`clutchjax.penalty`, quadratic, C¹),
 
-the smoothed augmented Chebyshev scalarisation (:func:`clutchjax.chebyshev`) with S's own
-values as the reference point, and the constraints as quadratic penalties
-(:func:`clutchjax.penalty`). It is negative exactly when every objective beats S: the
-problem looks for a profile that dominates S, with the margin shared equally. Each problem
-starts from the family member closest to S. The four problems run together as one
-``vmap``-ped, jit-compiled gradient step (optax adam with the parameters projected onto a
-box, or L-BFGS), on the reduced grid :data:`OPT_CONFIG`; every reported number is
-re-simulated on the default grid (401 × 61, 3 s).
+which is near zero exactly when every objective is at least 0.05 % better than S: the
+problem looks for a profile that dominates S (see the comment on the loss below). Each
+problem starts from the family member closest to S. The four problems run together as one
+``vmap``-ped, jit-compiled gradient step (optax adam with a cosine schedule and the
+parameters projected onto their box, or L-BFGS), on the reduced grid :data:`OPT_CONFIG`;
+every reported number is re-simulated on the default grid (401 × 61, 3 s).
 
 Outputs in ``--out`` (each written atomically): ``checkpoint.npz`` every few steps (a rerun
 with the same settings resumes from it), ``profile_<strategy>.json`` (files that
