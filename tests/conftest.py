@@ -11,3 +11,18 @@ def params():
     import clutchjax as cj
 
     return cj.default_params()
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _fresh_compilation_caches():
+    """Each test module starts with empty compilation caches, so the suite's one process
+    does not accumulate hundreds of compiled scans (the suite crashed in XLA's compiler
+    once they piled up)."""
+    yield
+    try:
+        from optimize import profiles
+
+        profiles._COMPILED.clear()
+    except ImportError:
+        pass
+    jax.clear_caches()

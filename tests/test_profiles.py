@@ -243,7 +243,7 @@ def _objective_fn(params, cfg, key):
     return f
 
 
-@pytest.mark.parametrize("key", ["friction_work_J", "peak_temperature_C"])
+@pytest.mark.parametrize("key", ["friction_work_J", pytest.param("peak_temperature_C", marks=pytest.mark.slow)])
 def test_gradient_matches_central_differences_smooth_case(params, key):
     """A smooth case: the coupled run ends (0.9 s) before lock-up, so no step-to-step kink
     of the lock-up enters; W_f (an integral) and the smooth peak temperature with respect to
