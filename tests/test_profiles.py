@@ -167,6 +167,7 @@ def _small(**kw):
     return cj.SimConfig(**base)
 
 
+@pytest.mark.slow
 def test_smooth_peak_jerk_bounds_and_converges_to_the_peak(params):
     gaps = []
     for beta in (1e-3, 1e-2, 1e-1):
@@ -191,6 +192,7 @@ def test_objectives_of_a_run(params):
     np.testing.assert_allclose(np.asarray(obj.main()), [float(obj.friction_work_J), float(obj.peak_jerk_rad_s3), float(obj.peak_temperature_C)])
 
 
+@pytest.mark.slow
 def test_engagement_time_continues_past_t_end_when_not_locked(params):
     cfg = _small(thermal=False, t_end_s=0.8)
     prof = cj.strategy("sigmoid")  # locks at 1.11 s
