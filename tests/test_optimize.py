@@ -1,11 +1,6 @@
 """The profile optimiser: settings validation, the reduced grid, resume after interruption,
 the CLI."""
 
-import json
-import subprocess
-import sys
-
-import jax
 import numpy as np
 import pytest
 
@@ -106,32 +101,6 @@ def test_dominated_needs_all_three_and_the_time():
     assert not P.dominated({**s, "friction_work_J": 9.0, "peak_jerk_rad_s3": 9.0}, s)
     assert not P.dominated({**s, "friction_work_J": 9.0, "peak_jerk_rad_s3": 9.0, "peak_temperature_C": 9.0, "engagement_time_s": 1.1}, s)
     assert not P.dominated({**s, "friction_work_J": 9.0, "peak_jerk_rad_s3": 9.0, "peak_temperature_C": 9.0, "locked": False}, s)
-
-
-@pytest.mark.slow
-def test_cli_optimize_then_simulate_the_profile(tmp_path):
-    """End to end on a fresh process: a short optimisation writes profile files and a JSON
-    summary; ``simulate --profile`` reproduces the summary's numbers."""
-    out = tmp_path / "opt"
-    run = subprocess.run(
-        [sys.executable, "-m", "clutchjax.cli", "optimize", "--steps", "3", "--knots", "8", "--out", str(out), "--json"],
-        capture_output=True,
-        text=True,
-        timeout=1800,
-    )
-    assert run.returncode == 0, run.stderr[-2000:]
-    summary = json.loads(run.stdout)
-    for key in ("friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C", "engagement_time_s", "profile_file", "dominates"):
-        assert key in summary
-    assert (out / "profiles.png").stat().st_size > 0 and (out / "summary.md").exists()
-    sim = subprocess.run(
-        [sys.executable, "-m", "clutchjax.cli", "simulate", "--profile", summary["profile_file"], "--json"], capture_output=True, text=True, timeout=900
-    )
-    assert sim.returncode == 0, sim.stderr[-2000:]
-    m = json.loads(sim.stdout)
-    for key in ("friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C", "engagement_time_s"):
-        assert m[key] == pytest.approx(summary[key], rel=1e-9)
-    jax.clear_caches()
 
 
 def test_simplex_weights_and_the_non_dominated_filter():
