@@ -97,8 +97,7 @@ class Tabulated:
     pressures_Pa: Any
 
     def __post_init__(self):
-        t = np.asarray(self.times_s) if not isinstance(self.times_s, jax.core.Tracer) else None
-        p = np.asarray(self.pressures_Pa) if not isinstance(self.pressures_Pa, jax.core.Tracer) else None
+        t, p = _concrete(self.times_s), _concrete(self.pressures_Pa)
         if t is not None:
             if t.ndim != 1 or t.size < 2:
                 raise ParameterError(f"Tabulated.times_s must be a 1-D array of at least 2 times, got shape {t.shape}")
@@ -124,8 +123,16 @@ class FunctionProfile:
         return self.fn(t)
 
 
+def _concrete(x):
+    """``x`` as a NumPy array when it is a concrete number or array; None for tracers and
+    for the placeholders JAX puts in the leaves when it rebuilds a pytree (lowering)."""
+    if isinstance(x, jax.core.Tracer) or not isinstance(x, (np.ndarray, jax.Array, list, tuple, int, float, np.number)) or isinstance(x, bool):
+        return None
+    return np.asarray(x)
+
+
 def _check_family(name, field, values, t_span_s, lo, rate_limit=None):
-    if isinstance(values, jax.core.Tracer) or isinstance(t_span_s, jax.core.Tracer):
+    if _concrete(values) is None or _concrete(t_span_s) is None:
         return
     v = np.asarray(values)
     if v.ndim < 1 or v.shape[-1] < 1:

@@ -115,3 +115,26 @@ def test_simplex_weights_and_the_non_dominated_filter():
         {"friction_work_J": 1.0, "peak_jerk_rad_s3": 5.0, "peak_temperature_C": 3.0},  # equal to the first: kept
     ]
     assert non_dominated(pts) == [0, 1, 3]
+
+
+@pytest.mark.parametrize("family", ["bernstein", "monotone"])
+def test_cli_simulates_a_profile_file(capsys, tmp_path, family):
+    """Regression: lowering the compiled rollout rebuilds the profile pytree with
+    placeholder leaves, which the profile's validation must let through."""
+    import json
+
+    prof = cj.Bernstein(np.array([0.0, 0.5, 1.0, 1.0]), 0.6) if family == "bernstein" else cj.Monotone(np.full(4, 0.25), 0.6)
+    path = cj.save_profile(prof, tmp_path / "p.json", 1e6)
+    assert main(["simulate", "--profile", str(path), "--no-thermal", "--t-end", "0.3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["profile_file"] == str(path) and out["strategy"] is None
+    direct = cj.simulate(cj.default_params(), prof, cj.SimConfig(thermal=False, t_end_s=0.3)).metrics
+    assert out["friction_work_J"] == pytest.approx(float(direct.friction_work_J), rel=1e-12)
+
+
+def test_cli_bad_profile_file_exits_2(capsys, tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"family": "bernstein", "coefficients": [], "t_span_s": 1}')
+    assert main(["simulate", "--profile", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "coefficients" in err and "\n" not in err
