@@ -15,6 +15,7 @@ from .config import check_step as check_step
 from .config import natural_periods_s as natural_periods_s
 from .config import thermal_plan as thermal_plan
 from .fan import fan_load_Nm as fan_load_Nm
+from .files import atomic_save_figure as atomic_save_figure
 from .files import atomic_save_npz as atomic_save_npz
 from .files import atomic_write_text as atomic_write_text
 from .files import load_params as load_params

@@ -26,6 +26,7 @@ __all__ = [
     "dumps_toml",
     "atomic_write_text",
     "atomic_save_npz",
+    "atomic_save_figure",
     "output_folder",
     "profile_to_dict",
     "profile_from_dict",
@@ -199,6 +200,25 @@ def atomic_save_npz(path: str | os.PathLike, **arrays) -> Path:
         np.savez(tmp, **arrays)
         os.replace(tmp, path)
     finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def atomic_save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
+    """Save a matplotlib figure as PNG through a temporary file in the same folder and a
+    rename, then close it."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path

@@ -6,8 +6,6 @@ path. matplotlib runs with the non-interactive Agg backend.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -16,6 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .files import atomic_save_figure  # noqa: E402
+
 __all__ = ["dynamics", "field_snapshots", "node_histories", "gradients_uniformity", "strategies_dynamics", "strategies_thermal"]
 
 RPM = 30.0 / np.pi
@@ -23,18 +23,7 @@ COLORS = {"linear": "tab:blue", "sigmoid": "tab:orange", "exponential": "tab:gre
 
 
 def _save(fig, path) -> Path:
-    path = Path(path)
-    fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return atomic_save_figure(fig, path, dpi=120)
 
 
 def _a(x):

@@ -131,7 +131,7 @@ def _concrete(x):
     return np.asarray(x)
 
 
-def _check_family(name, field, values, t_span_s, lo, rate_limit=None):
+def _check_family(name, field, values, t_span_s, rate_limit=None):
     if _concrete(values) is None or _concrete(t_span_s) is None:
         return
     v = np.asarray(values)
@@ -168,7 +168,7 @@ class Monotone:
     rate_limit_Pa_s: float | None = None
 
     def __post_init__(self):
-        _check_family("Monotone", "increments", self.increments, self.t_span_s, 0.0, self.rate_limit_Pa_s)
+        _check_family("Monotone", "increments", self.increments, self.t_span_s, self.rate_limit_Pa_s)
 
     def bounds(self, p_max):
         """(lower, upper) box of each increment [fractions of P_max]."""
@@ -237,7 +237,7 @@ class Bernstein:
     t_span_s: Any = 1.5
 
     def __post_init__(self):
-        _check_family("Bernstein", "coefficients", self.coefficients, self.t_span_s, 0.0)
+        _check_family("Bernstein", "coefficients", self.coefficients, self.t_span_s)
 
     def bounds(self, p_max):
         """(lower, upper) box of each coefficient [fractions of P_max]."""

@@ -3,8 +3,6 @@ per step, and the Pareto front's 2D projections. Each writes one PNG atomically.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -13,24 +11,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from clutchjax import atomic_save_figure  # noqa: E402
+
 COLORS = {"linear": "tab:blue", "sigmoid": "tab:orange", "exponential": "tab:green", "quartic": "tab:red"}
 LABELS = {"friction_work_J": "friction work W_f [kJ]", "peak_jerk_rad_s3": "peak jerk [10³ rad/s³]", "peak_temperature_C": "peak temperature [°C]"}
 SCALE = {"friction_work_J": 1e-3, "peak_jerk_rad_s3": 1e-3, "peak_temperature_C": 1.0}
 
 
 def _save(fig, path) -> Path:
-    path = Path(path)
-    fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return atomic_save_figure(fig, path, dpi=110)
 
 
 def profiles(params, results, names, path):
