@@ -98,8 +98,15 @@ def saltelli_design(ranges: dict, n: int, seed: int = 0):
 
 
 def sobol_indices(f_a, f_b, f_ab):
-    """First-order and total indices from model outputs on A (n,), B (n,), AB (d, n)."""
+    """First-order and total indices from model outputs on A (n,), B (n,), AB (d, n).
+
+    The outputs are centred on the mean of A and B first. That leaves both estimators'
+    expectations unchanged, but without it the first-order estimator's variance grows with
+    the square of the output's mean: a metric such as W_f ≈ 1.4e5 J that varies by ±20 %
+    gave first-order indices of −3.7 from 16 base samples."""
     f_a, f_b, f_ab = np.asarray(f_a), np.asarray(f_b), np.asarray(f_ab)
+    mean = np.mean(np.concatenate([f_a, f_b]))
+    f_a, f_b, f_ab = f_a - mean, f_b - mean, f_ab - mean
     var = np.var(np.concatenate([f_a, f_b]), ddof=1)
     first = np.mean(f_b[None] * (f_ab - f_a[None]), axis=1) / var
     total = 0.5 * np.mean((f_a[None] - f_ab) ** 2, axis=1) / var

@@ -114,6 +114,21 @@ def test_elasticities_match_finite_differences(params):
     assert table["peak_temperature_C"]["thermal.heat_partition"] > 0
 
 
+def test_sobol_indices_do_not_depend_on_the_output_offset():
+    """Sobol' indices are shift-invariant; the estimator must be too. (Regression: without
+    centring, Ishigami + 1000 gave first-order errors of about 23 from 256 samples, where
+    Ishigami itself gave 0.1, and the engagement metrics, whose means dwarf their spread,
+    gave indices of -3.7.)"""
+    ranges = {f"x{i}": (-np.pi, np.pi, "") for i in range(3)}
+    a, b, ab = saltelli_design(ranges, 256, seed=3)
+    f = lambda x: np.asarray(ishigami(x))  # noqa: E731
+    base = sobol_indices(f(a), f(b), np.stack([f(ab[i]) for i in range(3)]))
+    shifted = sobol_indices(f(a) + 1e3, f(b) + 1e3, np.stack([f(ab[i]) + 1e3 for i in range(3)]))
+    for x, y in zip(base, shifted):
+        assert np.allclose(x, y, atol=1e-9), (x, y)
+    assert np.abs(base[0] - ishigami_indices()[0]).max() < 0.3
+
+
 def test_sobol_estimator_on_ishigami():
     ranges = {f"x{i}": (-np.pi, np.pi, "") for i in range(3)}
     n = 2**14
