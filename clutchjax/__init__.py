@@ -24,6 +24,7 @@ from .files import params_from_dict as params_from_dict
 from .files import params_to_dict as params_to_dict
 from .files import profile_from_dict as profile_from_dict
 from .files import profile_to_dict as profile_to_dict
+from .files import remove_stale_temporaries as remove_stale_temporaries
 from .files import save_params as save_params
 from .files import save_profile as save_profile
 from .friction import capacity_Nm as capacity_Nm
@@ -44,6 +45,7 @@ from .params import Params as Params
 from .params import Shafts as Shafts
 from .params import Thermal as Thermal
 from .params import default_params as default_params
+from .params import parameter_ranges as parameter_ranges
 from .params import parameter_table as parameter_table
 from .params import rpm_to_rad_s as rpm_to_rad_s
 from .params import validate as validate

@@ -28,7 +28,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .config import SimConfig, ThermalPlan, check_step, thermal_plan
-from .files import atomic_save_npz, params_to_dict
+from .files import atomic_save_npz, params_to_dict, remove_stale_temporaries
 from .params import SUBSYSTEMS, ParameterError, Params, validate
 from .pressure import as_profile
 from .simulate import Metrics, ThermalMetrics, plain_value, rollout
@@ -199,6 +199,7 @@ def run_batch(
     out_dir = Path(out) if out is not None else None
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(out_dir)  # what a killed run was writing; its finished chunks stay
         tag = _fingerprint(params, profile, config, plan, paths, chunk)
     matrix = np.stack([arrays[p] for p in paths], axis=1)
     results, compile_s, run_s = [], 0.0, 0.0

@@ -1,5 +1,5 @@
 """Command line: ``clutchjax params``, ``simulate``, ``reproduce``, ``calibrate``, ``optimize``,
-``sweep`` and ``sensitivity``.
+``sweep``, ``sensitivity`` and ``doctor``.
 
 Bad input of any kind ends with exit status 2 and one line on stderr, without traceback.
 """
@@ -60,6 +60,11 @@ def _build_parser():
     s.add_argument("--dt", type=_positive_float("--dt"), default=None, metavar="SECONDS", help="driveline time step [s] (default 1e-4)")
     s.add_argument("--t-end", type=_positive_float("--t-end"), default=None, metavar="SECONDS", help="simulated duration [s] (default 3)")
     s.add_argument("--no-thermal", action="store_true", help="skip the friction disc's temperature field (driveline only)")
+    s.add_argument("--n-radial", type=int, default=None, metavar="N", help="thermal grid nodes in r (default 401)")
+    s.add_argument("--n-axial", type=int, default=None, metavar="N", help="thermal grid nodes in z (default 61)")
+    s.add_argument(
+        "--thermal-dt", type=_positive_float("--thermal-dt"), default=None, metavar="SECONDS", help="thermal step [s] (default: the largest stable one)"
+    )
     s.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
     r = sub.add_parser("reproduce", help="run the paper's cases; write Table 2, every reported number beside ours, Figures 6-11")
@@ -79,6 +84,8 @@ def _build_parser():
     w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects")
     w.add_argument("--out", metavar="DIR", help="write sweep.csv and figures; per-chunk results there let a rerun resume")
     w.add_argument("--force", action="store_true", help="write into an existing --out folder (resuming what is there)")
+
+    sub.add_parser("doctor", help="print versions, devices and precision, and run a short self-check (for bug reports)")
 
     n = sub.add_parser("sensitivity", help="elasticities (reverse mode) and Sobol' indices (batched) of the main metrics")
     n.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid")
@@ -139,13 +146,14 @@ def _cmd_simulate(args):
     params = load_params(args.params) if args.params else default_params()
     engine = params.engine
     if args.speed_rpm is not None:
-        if args.speed_rpm > 20000:
-            raise ParameterError(f"--speed-rpm = {args.speed_rpm:g} is outside the valid range (0, 20000] r/min")
+        if args.speed_rpm > _MAX_SPEED_RPM():
+            raise ParameterError(f"--speed-rpm = {args.speed_rpm:g} is outside the valid range (0, {_MAX_SPEED_RPM():g}] r/min")
         engine = dataclasses.replace(engine, speed_rpm=args.speed_rpm)
     if args.engine is not None:
         engine = dataclasses.replace(engine, model=args.engine)
     params = validate(dataclasses.replace(params, engine=engine))
-    overrides = {k: v for k, v in (("dt_s", args.dt), ("t_end_s", args.t_end)) if v is not None}
+    options = (("dt_s", args.dt), ("t_end_s", args.t_end), ("n_radial", args.n_radial), ("n_axial", args.n_axial), ("thermal_dt_s", args.thermal_dt))
+    overrides = {k: v for k, v in options if v is not None}
     overrides["thermal"] = not args.no_thermal
     if args.dt is not None:
         check_step(params, args.dt)  # the physical reason first, before the derived settings
@@ -215,6 +223,13 @@ def _cmd_reproduce(args):
     return 0
 
 
+def _MAX_SPEED_RPM():
+    """The upper end of engine.speed_rpm's documented range (clutchjax/params.py)."""
+    from .params import Engine
+
+    return next(f for f in dataclasses.fields(Engine) if f.name == "speed_rpm").metadata["hi"]
+
+
 def _speed_range(text):
     from .params import ParameterError
 
@@ -230,18 +245,19 @@ def _speed_range(text):
     speeds = np.arange(start, stop + 0.5 * step, step)
     if speeds.size == 0:
         raise ParameterError(f"--speed-rpm = {text!r} is empty")
-    if speeds[0] <= 0 or speeds[-1] > 20000:
-        raise ParameterError(f"--speed-rpm = {text!r} leaves the valid range (0, 20000] r/min")
+    if speeds[0] <= 0 or speeds[-1] > _MAX_SPEED_RPM():
+        raise ParameterError(f"--speed-rpm = {text!r} leaves the valid range (0, {_MAX_SPEED_RPM():g}] r/min")
     if speeds.size > 10000:
         raise ParameterError(f"--speed-rpm = {text!r} has {speeds.size} speeds; at most 10000")
     return speeds
 
 
 def _out_folder(out, force, prefix):
-    from .files import output_folder
+    from .files import output_folder, remove_stale_temporaries
 
     out = output_folder(out, force, prefix)
     out.mkdir(exist_ok=True)
+    remove_stale_temporaries(out)  # left by a run that was killed while writing
     return out
 
 
@@ -347,6 +363,52 @@ def _cmd_sensitivity(args):
     return 0
 
 
+# The self-check case: the paper's sigmoid engagement at 6000 r/min, thermal grid 21 x 11,
+# 1.5 s. Reference values measured in float64 on x86-64 CPU with jax 0.10 (2026-12-13).
+_SELF_CHECK = {"friction_work_J": 141148.3757, "engagement_time_s": 1.1106535, "peak_temperature_C": 130.30550}
+
+
+def _cmd_doctor(args):
+    import importlib.metadata
+    import platform
+
+    import jax
+
+    x64_before = bool(jax.config.jax_enable_x64)
+    print(f"clutchjax {importlib.metadata.version('clutchjax')}  python {platform.python_version()}  {platform.platform()}")
+    for pkg in ("jax", "jaxlib", "optax", "numpy", "matplotlib"):
+        try:
+            version = importlib.metadata.version(pkg)
+        except importlib.metadata.PackageNotFoundError:
+            version = "not installed"
+        print(f"  {pkg:<11} {version}")
+    print(f"  backend     {jax.default_backend()}; devices: {', '.join(str(d) for d in jax.devices())}")
+    hint = "the CLI turns it on; in scripts: jax.config.update('jax_enable_x64', True)"
+    print(f"  x64         {'on' if x64_before else 'off'} in this process before the check ({hint})")
+    jax.config.update("jax_enable_x64", True)
+    from .config import SimConfig
+    from .params import default_params
+    from .simulate import simulate
+
+    t0 = time.perf_counter()
+    res = jax.block_until_ready(simulate(default_params(), "sigmoid", SimConfig(n_radial=21, n_axial=11, t_end_s=1.5, save_dt_s=1e-2, snapshot_times_s=())))
+    elapsed = time.perf_counter() - t0
+    m = res.metrics_dict()
+    problems = [] if m["finite"] and m["locked"] else ["the self-check engagement did not lock up with finite values"]
+    for key, want in _SELF_CHECK.items():
+        got = m[key]
+        ok = got is not None and math.isclose(got, want, rel_tol=1e-5)
+        print(f"  self-check  {key:<20} {got!s:>20}  expected {want}  {'ok' if ok else 'MISMATCH'}")
+        if not ok:
+            problems.append(f"{key} = {got} differs from the expected {want:g}")
+    print(f"  self-check  {'time (with compilation)':<20} {elapsed:>19.1f} s")
+    if problems:
+        print("clutchjax doctor: " + "; ".join(problems), file=sys.stderr)
+        return 1
+    print("clutchjax doctor: all good")
+    return 0
+
+
 def main(argv=None) -> int:
     from .params import ParameterError
 
@@ -370,6 +432,8 @@ def main(argv=None) -> int:
             return _cmd_sweep(args)
         if args.command == "sensitivity":
             return _cmd_sensitivity(args)
+        if args.command == "doctor":
+            return _cmd_doctor(args)
         return _cmd_simulate(args)
     except (_UsageError, ParameterError) as e:
         print(f"clutchjax: error: {e}".replace("\n", " ") if not str(e).startswith("clutchjax") else str(e).replace("\n", " "), file=sys.stderr)

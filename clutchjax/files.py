@@ -171,14 +171,18 @@ def save_params(params: Params, path: str | os.PathLike) -> Path:
     return atomic_write_text(path, text)
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename,
-    so a reader never sees a half-written file."""
+TMP_SUFFIX = ".clutchjax-tmp"  # every temporary file is ".<name>.<random>.clutchjax-tmp" beside its target
+
+
+def _atomic_write(path: str | os.PathLike, write) -> Path:
+    """Call ``write(binary_file)`` on a temporary file in the target's folder, flush it to
+    disk, then rename it over ``path``: a reader (or a rerun after a kill) sees the old
+    file or the new one, never half of one. The temporary goes if anything fails."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TMP_SUFFIX)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -189,39 +193,39 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return path
 
 
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (a temporary file, then a rename)."""
+    return _atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+
+
 def atomic_save_npz(path: str | os.PathLike, **arrays) -> Path:
-    """``numpy.savez`` through a temporary file in the same folder and a rename."""
+    """``numpy.savez`` to ``path`` atomically (a temporary file, then a rename)."""
     import numpy as np
 
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return _atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
 
 def atomic_save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
-    """Save a matplotlib figure as PNG through a temporary file in the same folder and a
-    rename, then close it."""
+    """Save a matplotlib figure as PNG to ``path`` atomically, then close it."""
     import matplotlib.pyplot as plt
 
-    path = Path(path)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-        os.replace(tmp, path)
+        return _atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi, bbox_inches="tight"))
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+
+
+def remove_stale_temporaries(folder: str | os.PathLike) -> int:
+    """Delete the temporary files a killed run left in ``folder`` (never a finished file);
+    returns how many. A resumed run calls this first."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return 0
+    stale = [p for p in folder.glob(f".*{TMP_SUFFIX}") if p.is_file()]
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return len(stale)
 
 
 def output_folder(out, force: bool, prefix: str) -> Path:
@@ -321,6 +325,11 @@ def profile_from_dict(data: dict, source: str = "profile"):
         if not np.all(np.isfinite(value)):
             raise ParameterError(f"{source}: {name!r} must be finite")
         kwargs[name] = value
+    if family == "monotone" and np.any(kwargs["increments"] < 0):
+        # the class clips a negative increment to zero (what an optimiser's projection needs);
+        # in a file it is a mistake: the curve would not be the one written down
+        i = int(np.argmax(kwargs["increments"] < 0))
+        raise ParameterError(f"{source}: 'increments'[{i}] = {kwargs['increments'][i]:g} is negative; a monotone profile needs increments >= 0")
     try:
         return getattr(pressure, cls_name)(**kwargs)
     except ParameterError as e:

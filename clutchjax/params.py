@@ -35,6 +35,7 @@ __all__ = [
     "default_params",
     "validate",
     "parameter_table",
+    "parameter_ranges",
     "rpm_to_rad_s",
     "ENGINE_MODELS",
 ]
@@ -57,11 +58,13 @@ def rpm_to_rad_s(rpm):
     return rpm * (2.0 * math.pi / 60.0)
 
 
-def _field(default, unit, lo, hi, doc, source, *, lo_open=True, hi_open=False):
-    """A parameter field: ``default`` with its unit, valid range and provenance."""
+def _field(default, unit, lo, hi, doc, source, *, why, lo_open=None, hi_open=False):
+    """A parameter field: ``default`` with its unit, the range in which the model is meant
+    to work (and ``why``: physics, stability or the paper), a description and provenance."""
     return dataclasses.field(
         default=default,
-        metadata=dict(unit=unit, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open, doc=doc, source=source),
+        # a zero lower bound is excluded unless said otherwise (a zero inertia or radius has no meaning)
+        metadata=dict(unit=unit, lo=lo, hi=hi, lo_open=(lo == 0.0) if lo_open is None else lo_open, hi_open=hi_open, doc=doc, source=source, why=why),
     )
 
 
@@ -69,11 +72,11 @@ def _static(default, choices, doc, source):
     return dataclasses.field(default=default, metadata=dict(static=True, choices=choices, doc=doc, source=source, unit=""))
 
 
-def _table(default, unit, lo, hi, doc, source, *, increasing=False):
+def _table(default, unit, lo, hi, doc, source, *, why, increasing=False):
     """A short table of values (a tuple of floats, differentiable leaves)."""
     return dataclasses.field(
         default=default,
-        metadata=dict(unit=unit, lo=lo, hi=hi, lo_open=True, hi_open=False, doc=doc, source=source, table=True, increasing=increasing),
+        metadata=dict(unit=unit, lo=lo, hi=hi, lo_open=True, hi_open=False, doc=doc, source=source, why=why, table=True, increasing=increasing),
     )
 
 
@@ -93,28 +96,70 @@ class Engine:
         "engine model: PI-governed with a power limit, or ideal speed source",
         f"{ESTIMATE}: a real engine has finite power; the paper rates it at 600 kW",
     )
-    speed_rpm: Any = _field(6000.0, "r/min", 0.0, 20000.0, "governor set speed = clutch input speed", f"{PAPER} (Sec. 3.2)")
-    rated_speed_rpm: Any = _field(6000.0, "r/min", 0.0, 20000.0, "speed at which the rated power is reached", f"{PAPER} (Sec. 3.2: 600 kW at 6000 r/min)")
-    power_limit_W: Any = _field(600e3, "W", 0.0, 1e8, "rated (maximum) shaft power", f"{PAPER} (Sec. 3.2)")
+    speed_rpm: Any = _field(
+        6000.0,
+        "r/min",
+        0.0,
+        12000.0,
+        "governor set speed = clutch input speed",
+        f"{PAPER} (Sec. 3.2)",
+        why="idle to 2 × the paper's 6000 r/min; the fan load (Eq. 6) is an exponential fit near the paper's speeds, not to be trusted far beyond",
+    )
+    rated_speed_rpm: Any = _field(
+        6000.0,
+        "r/min",
+        0.0,
+        12000.0,
+        "speed at which the rated power is reached",
+        f"{PAPER} (Sec. 3.2: 600 kW at 6000 r/min)",
+        why="as the set speed",
+    )
+    power_limit_W: Any = _field(
+        600e3,
+        "W",
+        100000,
+        1e7,
+        "rated (maximum) shaft power",
+        f"{PAPER} (Sec. 3.2)",
+        why="0.1–10 MW, the class of shaft drive the model is built for (paper: 600 kW; the fan takes 330 kW at 6000 r/min)",
+    )
     inertia_kg_m2: Any = _field(
         1.5,
         "kg·m²",
-        0.0,
-        1e4,
+        0.1,
+        50.0,
         "I_e, engine low-pressure spool and drive train reflected to the clutch input",
         f"{ESTIMATE} (LP spool of a 600 kW-class turboshaft drive)",
+        why="a light turboshaft spool to a heavy drive train; with positive gains the PI governor is stable for any inertia, and dt·k_p/I_e stays < 0.1",
     )
-    damping_N_m_s: Any = _field(0.005, "N·m·s/rad", 0.0, 1e3, "c_e, engine absolute (bearing/windage) damping", f"{ESTIMATE}", lo_open=False)
+    damping_N_m_s: Any = _field(
+        0.005,
+        "N·m·s/rad",
+        0.0,
+        0.1,
+        "c_e, engine absolute (bearing/windage) damping",
+        f"{ESTIMATE}",
+        why="bearing and windage losses up to 40 kW at 6000 r/min (7 % of the rated power)",
+        lo_open=False,
+    )
     governor_kp_N_m_s: Any = _field(
-        75.0, "N·m·s/rad", 0.0, 1e7, "proportional gain of the speed governor", f"{ESTIMATE}: 2·ζ·ω_b·I_e with ζ = 1, ω_b = 25 rad/s", lo_open=False
+        75.0,
+        "N·m·s/rad",
+        0.0,
+        1000.0,
+        "proportional gain of the speed governor",
+        f"{ESTIMATE}: 2·ζ·ω_b·I_e with ζ = 1, ω_b = 25 rad/s",
+        why="0 to 13 × the default; the explicit update needs dt·k_p/I_e < 1 (checked with the step)",
+        lo_open=False,
     )
     governor_ki_N_m: Any = _field(
         940.0,
         "N·m/rad",
         0.0,
-        1e9,
+        100000,
         "integral gain of the speed governor (per rad of speed error integral)",
         f"{ESTIMATE}: ω_b²·I_e with ω_b = 25 rad/s",
+        why="0 to 100 × the default",
         lo_open=False,
     )
 
@@ -125,16 +170,42 @@ class Shafts:
     ``cv`` (driven discs to lift fan)."""
 
     input_stiffness_N_m_rad: Any = _field(
-        3.5e4, "N·m/rad", 0.0, 1e9, "k_ec, input shaft torsional stiffness", f"{ESTIMATE}: G·J/L of a hollow steel shaft 60/50 mm, 1.5 m"
+        3.5e4,
+        "N·m/rad",
+        1000.0,
+        1e9,
+        "k_ec, input shaft torsional stiffness",
+        f"{ESTIMATE}: G·J/L of a hollow steel shaft 60/50 mm, 1.5 m",
+        why="a flexible quill shaft (1e3) to a rigid coupling (1e9, the rigid limit); above about 2e5 N·m/rad the default 1e-4 s step no longer resolves the shaft mode, and check_step asks for a smaller dt_s",
     )
     input_damping_N_m_s: Any = _field(
-        1.7, "N·m·s/rad", 0.0, 1e5, "c_ec, input shaft equivalent damping", f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode", lo_open=False
+        1.7,
+        "N·m·s/rad",
+        0.0,
+        10000.0,
+        "c_ec, input shaft equivalent damping",
+        f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode",
+        why="0 to the critical damping 2·√(k·I) of the stiffest shaft on the lightest discs; the explicit step needs dt·c/I < 1 (check_step)",
+        lo_open=False,
     )
     output_stiffness_N_m_rad: Any = _field(
-        10710.0, "N·m/rad", 0.0, 1e9, "k_cv, output shaft torsional stiffness", f"{CALIBRATION}, bounds 1e4–2e5 (G·J/L of a hollow steel shaft 60/50 mm, 4.4 m)"
+        10710.0,
+        "N·m/rad",
+        1000.0,
+        1e9,
+        "k_cv, output shaft torsional stiffness",
+        f"{CALIBRATION}, bounds 1e4–2e5 (G·J/L of a hollow steel shaft 60/50 mm, 4.4 m)",
+        why="as the input shaft (the calibration's bounds are 1e4–2e5)",
     )
     output_damping_N_m_s: Any = _field(
-        1.7, "N·m·s/rad", 0.0, 1e5, "c_cv, output shaft equivalent damping", f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode", lo_open=False
+        1.7,
+        "N·m·s/rad",
+        0.0,
+        10000.0,
+        "c_cv, output shaft equivalent damping",
+        f"{ESTIMATE}: ≈ 2 % of critical for the shaft mode",
+        why="as the input shaft",
+        lo_open=False,
     )
 
 
@@ -142,29 +213,99 @@ class Shafts:
 class Clutch:
     """Clutch discs and friction law, paper Eq. 1, 3, 4, 5."""
 
-    inertia_driving_kg_m2: Any = _field(0.05, "kg·m²", 0.0, 1e3, "I_c1, clutch driving discs", f"{ESTIMATE}: steel plates and hub, r2 = 0.1 m")
-    inertia_driven_kg_m2: Any = _field(
-        0.02161, "kg·m²", 0.0, 1e3, "I_c2, clutch driven discs", f"{CALIBRATION}, bounds 0.02–0.3 (friction disc and hub, r2 = 0.1 m)"
+    inertia_driving_kg_m2: Any = _field(
+        0.05,
+        "kg·m²",
+        0.02,
+        1.0,
+        "I_c1, clutch driving discs",
+        f"{ESTIMATE}: steel plates and hub, r2 = 0.1 m",
+        why="steel plates and hub of 0.05–0.3 m radius; lighter discs would push the shaft modes past the default step",
     )
-    damping_driving_N_m_s: Any = _field(0.002, "N·m·s/rad", 0.0, 1e3, "c_c1, driving discs absolute damping", ESTIMATE, lo_open=False)
-    damping_driven_N_m_s: Any = _field(0.002, "N·m·s/rad", 0.0, 1e3, "c_c2, driven discs absolute damping", ESTIMATE, lo_open=False)
-    n_pairs: Any = _field(2.0, "-", 1.0, 64.0, "N, number of friction pairs (surfaces in contact)", f"{ESTIMATE}: one friction disc, two faces", lo_open=False)
-    radius_inner_m: Any = _field(0.05663, "m", 0.0, 2.0, "r1, inner friction radius", f"{CALIBRATION}, bounds 0.03–0.085 m")
+    inertia_driven_kg_m2: Any = _field(
+        0.02161,
+        "kg·m²",
+        0.02,
+        1.0,
+        "I_c2, clutch driven discs",
+        f"{CALIBRATION}, bounds 0.02–0.3 (friction disc and hub, r2 = 0.1 m)",
+        why="as the driving discs (the calibration's bounds are 0.02–0.3)",
+    )
+    damping_driving_N_m_s: Any = _field(
+        0.002,
+        "N·m·s/rad",
+        0.0,
+        0.1,
+        "c_c1, driving discs absolute damping",
+        ESTIMATE,
+        why="as the engine damping",
+        lo_open=False,
+    )
+    damping_driven_N_m_s: Any = _field(
+        0.002,
+        "N·m·s/rad",
+        0.0,
+        0.1,
+        "c_c2, driven discs absolute damping",
+        ESTIMATE,
+        why="as the engine damping",
+        lo_open=False,
+    )
+    n_pairs: Any = _field(
+        2.0,
+        "-",
+        1.0,
+        16.0,
+        "N, number of friction pairs (surfaces in contact)",
+        f"{ESTIMATE}: one friction disc, two faces",
+        why="one to eight friction discs; the thermal model needs an even number (both faces of each disc heated)",
+        lo_open=False,
+    )
+    radius_inner_m: Any = _field(
+        0.05663,
+        "m",
+        0.01,
+        0.5,
+        "r1, inner friction radius",
+        f"{CALIBRATION}, bounds 0.03–0.085 m",
+        why="small to the largest aircraft clutches; r1 > 0 because the radial conduction term of Eq. 9 has 1/r",
+    )
     radius_outer_m: Any = _field(
         0.10,
         "m",
-        0.0,
-        2.0,
+        0.02,
+        0.6,
         "r2, outer friction radius (must exceed r1)",
         f"{ESTIMATE}: fixed; the calibration fits r1 and the friction coefficients against it",
+        why="as r1; r2 > r1 is checked separately",
     )
     mu_static: Any = _field(
-        0.308, "-", 0.0, 2.0, "u_s, static friction coefficient (zero slip)", f"{CALIBRATION}, bounds 0.15–0.6 (copper-based sintered on steel, dry: 0.2–0.5)"
+        0.308,
+        "-",
+        0.05,
+        1.0,
+        "u_s, static friction coefficient (zero slip)",
+        f"{CALIBRATION}, bounds 0.15–0.6 (copper-based sintered on steel, dry: 0.2–0.5)",
+        why="dry friction pairs: 0.05 (contaminated) to 1.0 (sintered metal at its highest)",
     )
     mu_coulomb: Any = _field(
-        0.2449, "-", 0.0, 2.0, "u_c, Coulomb (high-slip) friction coefficient", f"{CALIBRATION}, bounds 0.15–0.6 (copper-based sintered on steel, dry: 0.2–0.5)"
+        0.2449,
+        "-",
+        0.05,
+        1.0,
+        "u_c, Coulomb (high-slip) friction coefficient",
+        f"{CALIBRATION}, bounds 0.15–0.6 (copper-based sintered on steel, dry: 0.2–0.5)",
+        why="as u_s",
     )
-    stribeck_speed_rad_s: Any = _field(24.9, "rad/s", 0.0, 1e4, "γ1, Stribeck velocity of Eq. 4", f"{CALIBRATION}, bounds 5–600 rad/s")
+    stribeck_speed_rad_s: Any = _field(
+        24.9,
+        "rad/s",
+        0.1,
+        1000.0,
+        "γ1, Stribeck velocity of Eq. 4",
+        f"{CALIBRATION}, bounds 5–600 rad/s",
+        why="the calibration's bounds are 5–600 rad/s; below 0.1 rad/s the Stribeck drop is sharper than the lock tolerance",
+    )
     stribeck_exponent: Any = _field(
         1.0,
         "-",
@@ -172,27 +313,100 @@ class Clutch:
         4.0,
         "γ2, Stribeck exponent of Eq. 4 (≥ 1: finite slope at zero slip)",
         f"{CALIBRATION}, bounds 1–3 (fit at the lower bound, 1.0004)",
+        why="≥ 1 keeps the slope of Eq. 4 finite at zero slip; 1–2 in the literature",
         lo_open=False,
     )
-    pressure_max_Pa: Any = _field(1.0e6, "Pa", 0.0, 1e8, "P_max, maximum engagement pressure (profiles are clipped to [0, P_max])", f"{PAPER} (Eq. 20)")
-    lock_tolerance_rad_s: Any = _field(0.01, "rad/s", 0.0, 10.0, "Δω, slip below which the clutch counts as locked (Eq. 5)", ESTIMATE)
+    pressure_max_Pa: Any = _field(
+        1.0e6,
+        "Pa",
+        10000.0,
+        1e7,
+        "P_max, maximum engagement pressure (profiles are clipped to [0, P_max])",
+        f"{PAPER} (Eq. 20)",
+        why="0.01–10 MPa: dry friction materials take a few MPa at most (paper: 1 MPa)",
+    )
+    lock_tolerance_rad_s: Any = _field(
+        0.01,
+        "rad/s",
+        0.0001,
+        1.0,
+        "Δω, slip below which the clutch counts as locked (Eq. 5)",
+        ESTIMATE,
+        why="well below any slip the friction law resolves, well above round-off",
+    )
 
 
 @pytree_dataclass
 class Fan:
     """Lift fan (DOF ``v``) and its load curve, paper Eq. 6."""
 
-    inertia_kg_m2: Any = _field(0.61, "kg·m²", 0.0, 1e4, "I_v, lift fan rotor inertia", f"{PAPER} (Sec. 2.3)")
+    inertia_kg_m2: Any = _field(
+        0.61,
+        "kg·m²",
+        0.05,
+        10.0,
+        "I_v, lift fan rotor inertia",
+        f"{PAPER} (Sec. 2.3)",
+        why="small to large lift-fan rotors (paper: 0.61 kg·m²)",
+    )
     damping_N_m_s: Any = _field(
-        0.0003729, "N·m·s/rad", 0.0, 1e3, "c_v, fan absolute damping (aerodynamic load is in the load curve)", f"{CALIBRATION}, bounds 1e-4–0.05", lo_open=False
+        0.0003729,
+        "N·m·s/rad",
+        0.0,
+        0.1,
+        "c_v, fan absolute damping (aerodynamic load is in the load curve)",
+        f"{CALIBRATION}, bounds 1e-4–0.05",
+        why="as the engine damping (the aerodynamic load is in Eq. 6)",
+        lo_open=False,
     )
     reference_speed_rpm: Any = _field(
-        8500.0, "r/min", 0.0, 1e5, "ω_0, fan reference speed of Eq. 6", f"{CALIBRATION}: Eq. 6 gives the paper's 526.45 N·m load at 6000 r/min (MODEL.md §9)"
+        8500.0,
+        "r/min",
+        2000.0,
+        30000.0,
+        "ω_0, fan reference speed of Eq. 6",
+        f"{CALIBRATION}: Eq. 6 gives the paper's 526.45 N·m load at 6000 r/min (MODEL.md §9)",
+        why="keeps the exponent of Eq. 6, ω/(b·ω_0), below 30 over the whole speed range",
     )
-    load_scale_N_m: Any = _field(92.14025, "N·m", 0.0, 1e6, "a in T_v = a·exp(ω/(b·ω_0)) − c", f"{PAPER} (Eq. 6)", lo_open=False)
-    load_rate: Any = _field(0.36064, "-", 0.0, 100.0, "b in T_v = a·exp(ω/(b·ω_0)) − c", f"{PAPER} (Eq. 6)")
-    load_offset_N_m: Any = _field(125.92074, "N·m", 0.0, 1e6, "c in T_v = a·exp(ω/(b·ω_0)) − c", f"{PAPER} (Eq. 6)", lo_open=False)
-    cut_in_ratio: Any = _field(0.1126, "-", 0.0, 1.0, "ω_v/ω_0 below which the fan load is zero", f"{PAPER} (Eq. 6)", lo_open=False)
+    load_scale_N_m: Any = _field(
+        92.14025,
+        "N·m",
+        0.0,
+        10000.0,
+        "a in T_v = a·exp(ω/(b·ω_0)) − c",
+        f"{PAPER} (Eq. 6)",
+        why="Eq. 6 fit constant: up to 100 × the paper's",
+        lo_open=False,
+    )
+    load_rate: Any = _field(
+        0.36064,
+        "-",
+        0.2,
+        5.0,
+        "b in T_v = a·exp(ω/(b·ω_0)) − c",
+        f"{PAPER} (Eq. 6)",
+        why="Eq. 6 fit constant: keeps the exponent below 30 (with ω_0 ≥ 2000 r/min)",
+    )
+    load_offset_N_m: Any = _field(
+        125.92074,
+        "N·m",
+        0.0,
+        10000.0,
+        "c in T_v = a·exp(ω/(b·ω_0)) − c",
+        f"{PAPER} (Eq. 6)",
+        why="Eq. 6 fit constant: up to 100 × the paper's",
+        lo_open=False,
+    )
+    cut_in_ratio: Any = _field(
+        0.1126,
+        "-",
+        0.0,
+        1.0,
+        "ω_v/ω_0 below which the fan load is zero",
+        f"{PAPER} (Eq. 6)",
+        why="a fraction of the reference speed",
+        lo_open=False,
+    )
 
 
 @pytree_dataclass
@@ -205,15 +419,41 @@ class Thermal:
     disc (``heat_partition = 1``); MODEL.md §9 explains why about one half is physical.
     """
 
-    thickness_m: Any = _field(0.017, "m", 0.0, 0.5, "H_f, friction disc thickness", f"{CALIBRATION}, bounds 3–40 mm")
+    thickness_m: Any = _field(
+        0.017,
+        "m",
+        0.001,
+        0.05,
+        "H_f, friction disc thickness",
+        f"{CALIBRATION}, bounds 3–40 mm",
+        why="1–50 mm friction discs (the calibration's bounds are 3–40 mm)",
+    )
     density_kg_m3: Any = _field(
-        7455.0, "kg/m³", 0.0, 3e4, "ρ, disc density", f"{CALIBRATION}, bounds 5000–7500 (copper-based sintered friction material, porous to dense)"
+        7455.0,
+        "kg/m³",
+        1000.0,
+        9000.0,
+        "ρ, disc density",
+        f"{CALIBRATION}, bounds 5000–7500 (copper-based sintered friction material, porous to dense)",
+        why="organic to copper-based sintered friction materials",
     )
     specific_heat_J_kg_K: Any = _field(
-        548.0, "J/(kg·K)", 0.0, 1e4, "c, disc specific heat", f"{CALIBRATION}, bounds 380–550 (copper-based sintered friction material)"
+        548.0,
+        "J/(kg·K)",
+        300.0,
+        2000.0,
+        "c, disc specific heat",
+        f"{CALIBRATION}, bounds 380–550 (copper-based sintered friction material)",
+        why="metals (≈ 400) to organic materials (≈ 1500)",
     )
     conductivity_W_m_K: Any = _field(
-        59.19, "W/(m·K)", 0.0, 2000.0, "λ, disc thermal conductivity", f"{CALIBRATION}, bounds 15–60 (copper-based sintered friction material)"
+        59.19,
+        "W/(m·K)",
+        1.0,
+        400.0,
+        "λ, disc thermal conductivity",
+        f"{CALIBRATION}, bounds 15–60 (copper-based sintered friction material)",
+        why="organic friction material (≈ 1) to copper (≈ 400); the stable thermal step (Eq. 18) shrinks as λ grows",
     )
     heat_partition: Any = _field(
         0.304,
@@ -222,15 +462,45 @@ class Thermal:
         1.0,
         "η, fraction of each interface's heat that enters the disc",
         f"{CALIBRATION}, bounds 0.3–1 (equal effusivities would give 0.5; the paper uses 1)",
+        why="a fraction of the interface heat",
     )
     initial_temperature_C: Any = _field(
-        30.0, "°C", 0.0, 500.0, "T_0, initial disc temperature (> 0 °C: U_T of Eq. 19 divides by the mean in °C)", f"{PAPER} (Sec. 3.2: about 30 °C)"
+        30.0,
+        "°C",
+        0.0,
+        500.0,
+        "T_0, initial disc temperature (> 0 °C: U_T of Eq. 19 divides by the mean in °C)",
+        f"{PAPER} (Sec. 3.2: about 30 °C)",
+        why="above 0 °C because U_T (Eq. 19) divides by the mean in °C; 500 °C is past any dry friction material's limit",
     )
     ambient_temperature_C: Any = _field(
-        30.0, "°C", 0.0, 500.0, "air temperature for convection at r1 and r2", f"{PAPER} (Sec. 2.5.3: environment = initial temperature)"
+        30.0,
+        "°C",
+        0.0,
+        500.0,
+        "air temperature for convection at r1 and r2",
+        f"{PAPER} (Sec. 2.5.3: environment = initial temperature)",
+        why="as the initial temperature",
     )
-    air_conductivity_W_m_K: Any = _field(0.0263, "W/(m·K)", 0.0, 1.0, "λ_air in Eq. 13 (0 switches convection off)", f"{ESTIMATE}: air at 300 K", lo_open=False)
-    air_viscosity_m2_s: Any = _field(1.59e-5, "m²/s", 0.0, 1e-2, "η_air, kinematic viscosity of air in Eq. 14", f"{ESTIMATE}: air at 300 K")
+    air_conductivity_W_m_K: Any = _field(
+        0.0263,
+        "W/(m·K)",
+        0.0,
+        0.1,
+        "λ_air in Eq. 13 (0 switches convection off)",
+        f"{ESTIMATE}: air at 300 K",
+        why="air from −50 to 700 °C; 0 switches convection off",
+        lo_open=False,
+    )
+    air_viscosity_m2_s: Any = _field(
+        1.59e-5,
+        "m²/s",
+        1e-06,
+        0.001,
+        "η_air, kinematic viscosity of air in Eq. 14",
+        f"{ESTIMATE}: air at 300 K",
+        why="air from sea level to 20 km, cold to hot",
+    )
     fade_temperatures_C: Any = _table(
         (0.0, 250.0, 300.0, 400.0),
         "°C",
@@ -238,9 +508,18 @@ class Thermal:
         2000.0,
         "temperatures of the μ(T) fade table (two-way coupling only)",
         f"{ESTIMATE}: fade above the 250–300 °C threshold the paper cites",
+        why="table of temperatures, strictly increasing",
         increasing=True,
     )
-    fade_factors: Any = _table((1.0, 1.0, 0.85, 0.6), "-", 0.0, 2.0, "friction multipliers at fade_temperatures_C (two-way coupling only)", ESTIMATE)
+    fade_factors: Any = _table(
+        (1.0, 1.0, 0.85, 0.6),
+        "-",
+        0.0,
+        2.0,
+        "friction multipliers at fade_temperatures_C (two-way coupling only)",
+        ESTIMATE,
+        why="friction multipliers: full fade (0) to doubling",
+    )
     disc_speed: str = _static(
         "driven",
         ("driven", "driving"),
@@ -344,10 +623,26 @@ def validate(params: Params) -> Params:
     return params
 
 
+def parameter_ranges() -> dict:
+    """The documented range of every parameter, ``{"subsystem.field": {...}}`` with ``kind``
+    ("scalar", "table" or "choice"), ``lo``, ``hi``, ``lo_open``, ``hi_open``, ``unit``,
+    ``why`` (for choices: ``choices``). The same ranges :func:`validate` enforces."""
+    out = {}
+    for name, cls in SUBSYSTEMS.items():
+        for f in dataclasses.fields(cls):
+            m = f.metadata
+            if m.get("static"):
+                out[f"{name}.{f.name}"] = {"kind": "choice", "choices": tuple(m["choices"]), "why": m["doc"]}
+                continue
+            keys = ("lo", "hi", "lo_open", "hi_open", "unit", "why")
+            out[f"{name}.{f.name}"] = {"kind": "table" if m.get("table") else "scalar", **{k: m[k] for k in keys}}
+    return out
+
+
 def parameter_table(params: Params | None = None) -> str:
     """A Markdown table of every parameter: value, unit, valid range, meaning, source."""
     params = params or default_params()
-    rows = ["| parameter | value | unit | valid range | meaning | source |", "|---|---|---|---|---|---|"]
+    rows = ["| parameter | value | unit | valid range | why this range | meaning | source |", "|---|---|---|---|---|---|---|"]
     for name in SUBSYSTEMS:
         sub = getattr(params, name)
         for f in dataclasses.fields(sub):
@@ -360,5 +655,5 @@ def parameter_table(params: Params | None = None) -> str:
                 shown = ", ".join(f"{float(v):g}" for v in value)
             else:
                 shown = f"{float(value):g}"
-            rows.append(f"| `{name}.{f.name}` | {shown} | {meta['unit']} | {rng} | {meta['doc']} | {meta['source']} |")
+            rows.append(f"| `{name}.{f.name}` | {shown} | {meta['unit']} | {rng} | {meta.get('why', '')} | {meta['doc']} | {meta['source']} |")
     return "\n".join(rows)

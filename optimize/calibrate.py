@@ -136,6 +136,7 @@ def calibrate(
     base = base or cj.load_params(START)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    cj.remove_stale_temporaries(out)
     plan = cj.thermal_plan(base, config)
     value_and_grad = make_loss(base, config, plan)
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
@@ -305,11 +306,16 @@ def main(argv=None) -> int:
             raise cj.ParameterError(f"--steps = {args.steps} must be at least 1")
         if not (0 < args.lr < 10):
             raise cj.ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
+        if args.out.exists() and not args.out.is_dir():
+            raise cj.ParameterError(f"--out {str(args.out)!r} exists and is not a folder")
         base = cj.load_params(args.params) if args.params else None
         report = calibrate(args.out, args.steps, args.lr, restart=args.restart, base=base, log=lambda m: print(m, file=sys.stderr, flush=True))
     except (cj.ParameterError, OSError) as e:
-        print(f"clutchjax calibrate: error: {e}", file=sys.stderr)
+        print(f"clutchjax calibrate: error: {e}".replace("\n", " "), file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("clutchjax calibrate: interrupted (rerun the same command to resume from the last checkpoint)", file=sys.stderr)
+        return 130
     s = report["summary_all"]
     print(f"calibrated: median |error| {s['median_abs_error_pct']:.1f} %, worst {s['worst_abs_error_pct']:.1f} % over {s['n']} numbers")
     return 0

@@ -229,6 +229,7 @@ def optimise(params, settings: Settings, out: Path, restart=False, log=print, pr
     :func:`build_problem`) on ``config``; returns ``(best_theta, problem, history)``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    cj.remove_stale_temporaries(out)
     problem = build_problem(params, settings, config) if problem is None else problem
     value_and_grad, evaluate, loss = _compiled(params, settings, config, problem["rate"], loss_options)
     ref, dl_s, span, wts = (jnp.asarray(problem[k]) for k in ("reference", "deadline_s", "t_span_s", "weights"))

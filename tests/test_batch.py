@@ -56,7 +56,7 @@ def test_interrupted_sweep_resumes_from_its_chunks(params, tmp_path):
     speeds = {"engine.speed_rpm": np.array([2000.0, 3000.0, 4000.0, 5000.0, 6000.0])}
     full = run_batch(params, "linear", DRIVELINE, speeds, chunk_size=2, out=tmp_path / "a")
     chunks = sorted(p.name for p in (tmp_path / "a").iterdir())
-    assert len(chunks) == 3 and not any(n.endswith(".tmp.npz") for n in chunks)
+    assert len(chunks) == 3 and not any(n.endswith(cj.files.TMP_SUFFIX) for n in chunks)
     os.unlink(tmp_path / "a" / chunks[1])  # as if interrupted before the second chunk was written
     lines = []
     again = run_batch(params, "linear", DRIVELINE, speeds, chunk_size=2, out=tmp_path / "a", progress=lines.append)
@@ -88,6 +88,7 @@ def test_sharded_over_two_cpu_devices_equals_unsharded():
         assert np.allclose(two, one, rtol=1e-10, atol=0)  # float reassociation: 2 samples per device vs 4
 
 
+@pytest.mark.slow
 def test_elasticities_match_finite_differences(params):
     cfg = cj.SimConfig(t_end_s=1.3, n_radial=41, n_axial=9, save_dt_s=1e-2, snapshot_times_s=())
     table = elasticities(params, "sigmoid", cfg, metrics=("friction_work_J", "peak_temperature_C"))

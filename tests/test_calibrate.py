@@ -1,9 +1,7 @@
 """The calibration machinery: bounded transform, residuals, checkpoint and resume."""
 
-import math
 
 import jax.numpy as jnp
-import numpy as np
 import pytest
 
 import clutchjax as cj
@@ -32,14 +30,4 @@ def test_every_reported_number_is_a_target():
     assert all(t.weight == 0 or not t.key.endswith("_time_s") or t.key == "engagement_time_s" for t in cj.paper.TARGETS)
 
 
-@pytest.mark.slow
-def test_interrupted_calibration_resumes_to_the_same_point(tmp_path):
-    cfg = cj.SimConfig(n_radial=21, n_axial=5, snapshot_times_s=())
-    kw = dict(lr=0.05, checkpoint_every=1, config=cfg, write_report=False, log=lambda m: None, patience=100)
-    cal.calibrate(tmp_path / "a", steps=2, **kw)
-    resumed = cal.calibrate(tmp_path / "a", steps=4, **kw)
-    straight = cal.calibrate(tmp_path / "b", steps=4, **kw)
-    assert resumed["steps"] == straight["steps"] == 4
-    assert np.allclose(resumed["last_u"], straight["last_u"], rtol=0, atol=1e-12)
-    assert math.isfinite(resumed["loss"]) and resumed["loss"] == pytest.approx(straight["loss"], rel=1e-12)
-    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["checkpoint.npz"]  # no temporary left behind
+# The kill-and-resume test of the calibration: tests/test_resume.py.

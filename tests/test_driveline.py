@@ -220,9 +220,10 @@ def test_convergence_at_fine_step(params):
 
 
 @pytest.mark.parametrize(
-    "sub,field,value",
-    [("clutch", "damping_driven_N_m_s", 1e3), ("shafts", "output_damping_N_m_s", 1e4), ("engine", "governor_kp_N_m_s", 2e4)],
+    "sub,field,value,dt",
+    [("shafts", "input_damping_N_m_s", 1e4, 1e-4), ("shafts", "output_damping_N_m_s", 1e4, 1e-4), ("engine", "governor_kp_N_m_s", 1e3, 2e-3)],
 )
-def test_damping_that_the_explicit_step_cannot_carry_is_an_error(params, sub, field, value):
-    with pytest.raises(cj.ParameterError, match=f"{sub}.{field} = {value:g} is too large for dt_s"):
-        cj.simulate(_replace(params, sub, **{field: value}), "sigmoid", cj.SimConfig(thermal=False, t_end_s=0.01))
+def test_damping_that_the_explicit_step_cannot_carry_is_an_error(params, sub, field, value, dt):
+    p = cj.validate(_replace(params, sub, **{field: value}))  # inside the valid range: only the step is wrong
+    with pytest.raises(cj.ParameterError, match=f"{sub}.{field} = {value:g} is too large for dt_s = {dt:g}"):
+        cj.simulate(p, "sigmoid", cj.SimConfig(thermal=False, t_end_s=0.01, dt_s=dt, save_dt_s=dt, jerk_filter_s=2 * dt))

@@ -71,6 +71,7 @@ class _Stop(Exception):
     pass
 
 
+@pytest.mark.slow  # tests/test_resume.py kills and resumes the same code in a subprocess
 def test_interrupted_run_resumes_to_the_uninterrupted_result_and_improves(params, tmp_path):
     settings = P.Settings(knots=4, steps=4, lr=0.002, checkpoint_every=1)
     full, _, hist_full = P.optimise(params, settings, tmp_path / "full", log=lambda m: None, config=TINY)
@@ -89,7 +90,7 @@ def test_interrupted_run_resumes_to_the_uninterrupted_result_and_improves(params
     assert messages[0].startswith("resuming from") and "at step 1" in messages[0]
     np.testing.assert_array_equal(resumed, full)
     np.testing.assert_array_equal(hist, hist_full)
-    assert not list((tmp_path / "cut").glob("*.tmp*"))  # no half-written files left
+    assert not list((tmp_path / "cut").glob(f".*{cj.files.TMP_SUFFIX}"))  # no half-written files left
     other = []
     P.optimise(params, P.Settings(knots=4, steps=5, lr=0.002, checkpoint_every=1), tmp_path / "cut", log=other.append, config=TINY)
     assert "belongs to other settings" in other[0]

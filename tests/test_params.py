@@ -31,7 +31,12 @@ def test_default_set_is_valid_and_documented(params):
     for name, f in list(_numeric_fields()) + list(_numeric_fields(tables=True)):
         meta = f.metadata
         assert meta["unit"] and meta["doc"] and meta["source"], f"{name}.{f.name} lacks unit/doc/source"
+        assert meta["why"].strip(), f"{name}.{f.name}: say why the valid range is what it is"
+        assert meta["lo"] < meta["hi"], f"{name}.{f.name}"
         assert meta["source"].split(" ")[0] in ("paper", "engineering", "calibration"), f"{name}.{f.name}: {meta['source']}"
+    ranges = cj.parameter_ranges()
+    assert set(ranges) == {f"{n}.{f.name}" for n, cls in SUBSYSTEMS.items() for f in dataclasses.fields(cls)}
+    assert all(r["why"] for r in ranges.values())
     table = cj.parameter_table()
     n_rows = len(list(_numeric_fields())) + len(list(_numeric_fields(tables=True))) + len(_static_fields())
     assert table.count("\n") == n_rows + 1  # + header and rule, less the last newline
@@ -93,8 +98,8 @@ def test_thermal_choices(params, field, value):
 
 
 def test_disc_thickness_must_make_sense(params):
-    with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0.49 is more than 10"):
-        cj.validate(_replace(params, "thermal", thickness_m=0.49))
+    with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0.017 is more than 10"):
+        cj.validate(_replace(params, "clutch", radius_inner_m=0.0999))  # a 0.1 mm wide ring
     with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0 is outside"):
         cj.validate(_replace(params, "thermal", thickness_m=0.0))
 

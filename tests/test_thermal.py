@@ -161,6 +161,7 @@ def test_paper_case_field_shape(params, paper_case):
     assert np.allclose(u, np.asarray(hist.uniformity_radial), rtol=1e-10)  # Eq. 19 with n − 1
 
 
+@pytest.mark.slow
 def test_grid_convergence_of_peak_temperature(params):
     """Peak temperature on 201×31, 401×61 (default) and 801×121 nodes, same thermal step."""
     peaks = []

@@ -1,0 +1,262 @@
+"""Inputs that are wrong on purpose, through the command line: each ends with exit status 2
+and one line on stderr naming the problem, before any computation, and writes nothing.
+
+(More cases of the same kind: tests/test_cli.py, test_batch.py::test_sweep_bad_ranges,
+test_optimize.py; this module covers the rest of the list in issue 8.) Also: the status
+flag for a run that goes non-finite, in the CLI and in a batch, and ``clutchjax doctor``.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import clutchjax as cj
+from clutchjax import cli
+
+
+def run(capsys, *argv):
+    try:
+        rc = cli.main([str(a) for a in argv])
+    except SystemExit as e:  # argparse's own errors in the optimize/calibrate parsers
+        rc = e.code
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def assert_one_line_error(rc, out, err, match):
+    assert rc == 2, (rc, err)
+    assert err.count("\n") == 1 and match in err, err
+    assert "Traceback" not in err
+
+
+PARAM_FILES = [
+    # unknown keys
+    ("[engine]\nspeed = 6000\n", ".toml", "unknown key engine.speed"),
+    ("[gearbox]\nratio = 2\n", ".toml", "unknown table [gearbox]"),
+    ('{"fan": {"inertia": 0.6}}', ".json", "unknown key fan.inertia"),
+    # wrong types
+    ('[fan]\ninertia_kg_m2 = "heavy"\n', ".toml", "fan.inertia_kg_m2 = 'heavy' must be a number"),
+    ("[clutch]\nn_pairs = true\n", ".toml", "clutch.n_pairs = True must be a number"),
+    ("[clutch]\nmu_static = [0.3]\n", ".toml", "clutch.mu_static = [0.3] must be a number"),
+    ("[engine]\nmodel = 3\n", ".toml", "engine.model = 3 must be a string"),
+    ('[engine]\nmodel = "diesel"\n', ".toml", "engine.model = 'diesel' is not valid"),
+    ('{"fan": 0.6}', ".json", "[fan] must be a table"),
+    ("[1, 2]", ".json", "expected a table of subsystems"),
+    ('[thermal]\nfade_factors = ["a", "b"]\n', ".toml", "thermal.fade_factors"),
+    # NaN / inf
+    ("[fan]\ninertia_kg_m2 = nan\n", ".toml", "fan.inertia_kg_m2 = nan is not finite"),
+    ("[engine]\npower_limit_W = inf\n", ".toml", "engine.power_limit_W = inf is not finite"),
+    ('{"clutch": {"mu_static": NaN}}', ".json", "clutch.mu_static = nan is not finite"),
+    ('{"clutch": {"mu_static": -Infinity}}', ".json", "clutch.mu_static = -inf is not finite"),
+    ("[clutch]\nmu_static = 1e999\n", ".toml", "clutch.mu_static = inf is not finite"),
+    # negative or zero
+    ("[fan]\ninertia_kg_m2 = -0.6\n", ".toml", "fan.inertia_kg_m2 = -0.6 is outside the valid range [0.05, 10]"),
+    ("[clutch]\ninertia_driven_kg_m2 = 0\n", ".toml", "clutch.inertia_driven_kg_m2 = 0 is outside the valid range"),
+    ("[engine]\nspeed_rpm = 0\n", ".toml", "engine.speed_rpm = 0 is outside the valid range (0, 12000]"),
+    ("[clutch]\npressure_max_Pa = -1e6\n", ".toml", "clutch.pressure_max_Pa = -1e+06 is outside"),
+    ("[thermal]\nconductivity_W_m_K = 0\n", ".toml", "thermal.conductivity_W_m_K = 0 is outside"),
+    ("[thermal]\ninitial_temperature_C = -5\n", ".toml", "thermal.initial_temperature_C = -5 is outside"),
+    # outside the documented range, above
+    ("[shafts]\ninput_stiffness_N_m_rad = 1e7\n", ".toml", "shafts.input_stiffness_N_m_rad = 1e+07 is outside the valid range [1000, 200000]"),
+    # swapped radii, and cross-field rules
+    ("[clutch]\nradius_inner_m = 0.1\nradius_outer_m = 0.05\n", ".toml", "clutch.radius_outer_m = 0.05 must be greater than clutch.radius_inner_m = 0.1"),
+    ("[thermal]\nfade_temperatures_C = [0, 300, 250, 400]\n", ".toml", "must be strictly increasing"),
+    ("[thermal]\nfade_factors = [1, 1, 0.8]\n", ".toml", "thermal.fade_factors has 3 values"),
+    ("[clutch]\nn_pairs = 3\n", ".toml", "clutch.n_pairs = 3 must be an even whole number"),
+    # malformed files
+    ("[engine\nspeed_rpm = 1\n", ".toml", "malformed"),
+    ('{"engine": {"speed_rpm": 1}', ".json", "malformed"),
+    (b"\xff\xfe[engine]", ".toml", "p.toml"),
+    ("", ".yaml", "unknown extension"),
+]
+
+
+@pytest.mark.parametrize("content,suffix,match", PARAM_FILES, ids=[m for _, _, m in PARAM_FILES])
+def test_bad_parameter_file(capsys, tmp_path, content, suffix, match):
+    path = tmp_path / f"p{suffix}"
+    path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    assert_one_line_error(*run(capsys, "simulate", "--params", path, "--t-end", "0.1"), match)
+
+
+def test_parameter_file_that_is_a_folder(capsys, tmp_path):
+    assert_one_line_error(*run(capsys, "simulate", "--params", tmp_path), "is not a file")
+
+
+@pytest.mark.parametrize(
+    "argv,match",
+    [
+        (["--n-radial", "2"], "config.n_radial = 2 must be an integer in [3, 20001]"),
+        (["--n-axial", "1"], "config.n_axial = 1 must be an integer in [3, 20001]"),
+        (["--n-radial", "ten"], "invalid int value: 'ten'"),
+        (["--thermal-dt", "0.01"], "thermal_dt_s = 0.01 s exceeds the stable explicit step"),
+        (["--thermal-dt", "-1"], "--thermal-dt = -1 must be a finite number > 0"),
+        (["--thermal-dt", "3.3e-4"], "whole multiple"),
+        (["--dt", "2e-3"], "does not resolve the shortest shaft period"),
+        (["--t-end", "inf"], "--t-end = inf must be a finite number > 0"),
+    ],
+)
+def test_bad_grid_and_steps(capsys, argv, match):
+    assert_one_line_error(*run(capsys, "simulate", *argv), match)
+
+
+PROFILES = [
+    ("{", "malformed"),
+    ("[]", "must hold a JSON object"),
+    ('{"family": "spline"}', "'family' = 'spline' must be one of"),
+    ('{"family": "bernstein", "t_span_s": 1}', "needs the key 'coefficients'"),
+    ('{"family": "bernstein", "coefficients": "0.5", "t_span_s": 1}', "'coefficients' must be a non-empty list of numbers"),
+    ('{"family": "bernstein", "coefficients": [0.5, NaN], "t_span_s": 1}', "'coefficients' must be finite"),
+    ('{"family": "bernstein", "coefficients": [0.5, 1], "t_span_s": -1}', "t_span_s = -1.0 must be in (0, 3600] s"),
+    ('{"family": "tabulated", "times_s": [0, 1, 0.5], "pressures_Pa": [0, 1e6, 1e6]}', "times_s must be finite and strictly increasing"),
+    ('{"family": "tabulated", "times_s": [0, 1], "pressures_Pa": [0, 1e6, 1e6]}', "pressures_Pa must have shape (2,)"),
+    ('{"family": "monotone", "increments": [0.5, -0.2, 0.7], "t_span_s": 1}', "'increments'[1] = -0.2 is negative"),
+    ('{"family": "monotone", "increments": [0.5], "t_span_s": 1, "rate_limit_Pa_s": 0}', "rate_limit_Pa_s = 0.0 must be a finite number > 0"),
+    ('{"family": "sigmoid", "rate_per_s": "fast", "midpoint_s": 0.5}', "'rate_per_s' = 'fast' must be a number"),
+]
+
+
+@pytest.mark.parametrize("content,match", PROFILES, ids=[m for _, m in PROFILES])
+def test_bad_profile_file(capsys, tmp_path, content, match):
+    path = tmp_path / "profile.json"
+    path.write_text(content)
+    assert_one_line_error(*run(capsys, "simulate", "--profile", path, "--no-thermal"), match)
+
+
+def test_missing_profile_file(capsys, tmp_path):
+    assert_one_line_error(*run(capsys, "simulate", "--profile", tmp_path / "nope.json"), "does not exist or is not a file")
+
+
+@pytest.mark.parametrize(
+    "rng,match",
+    [
+        ("", "START:STOP:STEP"),
+        ("1500:6000:0", "STEP must be a finite number > 0"),
+        ("1500:6000:nan", "STEP must be a finite number > 0"),
+        ("6000:1500:500", "is reversed"),
+        ("-1000:1500:500", "leaves the valid range (0, 12000]"),
+        ("1:100000:0.001", "leaves the valid range"),
+        ("1:12000:0.5", "at most 10000"),
+    ],
+)
+def test_bad_sweep_range(capsys, rng, match):
+    assert_one_line_error(*run(capsys, "sweep", f"--speed-rpm={rng}"), match)
+
+
+def test_bad_sweep_chunk_and_samples(capsys):
+    assert_one_line_error(*run(capsys, "sweep", "--speed-rpm", "1500:3000:500", "--chunk", "0"), "--chunk = 0 must be at least 1")
+    assert_one_line_error(*run(capsys, "sensitivity", "--samples", "2"), "--samples = 2 must be at least 8")
+
+
+OUT_COMMANDS = {
+    "reproduce": ["reproduce"],
+    "sweep": ["sweep", "--speed-rpm", "1500:3000:500", "--no-thermal"],
+    "sensitivity": ["sensitivity", "--samples", "8"],
+}
+
+
+@pytest.mark.parametrize("command", list(OUT_COMMANDS))
+def test_output_folder_that_exists_is_a_file_or_has_no_parent(capsys, tmp_path, command):
+    argv = OUT_COMMANDS[command]
+    folder = tmp_path / "exists"
+    folder.mkdir()
+    (folder / "keep.txt").write_text("mine")
+    assert_one_line_error(*run(capsys, *argv, "--out", folder), "already exists; use --force")
+    assert [p.name for p in folder.iterdir()] == ["keep.txt"]
+    file = tmp_path / "file.txt"
+    file.write_text("mine")
+    assert_one_line_error(*run(capsys, *argv, "--out", file, "--force"), "exists and is not a folder")
+    assert file.read_text() == "mine"
+    assert_one_line_error(*run(capsys, *argv, "--out", tmp_path / "no" / "such" / "place"), "does not exist")
+
+
+@pytest.mark.parametrize("command", list(OUT_COMMANDS))
+def test_output_folder_that_is_not_writable(capsys, tmp_path, monkeypatch, command):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    if os.access(locked, os.W_OK):  # root ignores the mode bits: let os.access say what the mode says
+        real = os.access
+        monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if (mode & os.W_OK and os.fspath(p) == str(locked)) else real(p, mode, **kw))
+    try:
+        assert_one_line_error(*run(capsys, *OUT_COMMANDS[command], "--out", locked / "new"), "is not writable")
+        assert_one_line_error(*run(capsys, *OUT_COMMANDS[command], "--out", locked, "--force"), "is not writable")
+    finally:
+        locked.chmod(0o700)
+    assert list(locked.iterdir()) == []
+
+
+def test_optimize_and_calibrate_out_is_a_file(capsys, tmp_path):
+    file = tmp_path / "file.txt"
+    file.write_text("mine")
+    assert_one_line_error(*run(capsys, "optimize", "--out", file), "exists and is not a folder")
+    assert_one_line_error(*run(capsys, "calibrate", "--out", file), "is not a folder")
+    assert file.read_text() == "mine"
+
+
+# ---- a run that goes non-finite ------------------------------------------------------------
+
+
+def test_cli_turns_a_non_finite_run_into_a_clear_error(capsys, monkeypatch):
+    """The status flag of a run (Metrics.finite) becomes exit status 2 and one line, not a
+    table of NaNs. (Validated inputs do not go non-finite: the flag is forced here.)"""
+    real = cj.Result.metrics_dict
+    monkeypatch.setattr(cj.Result, "metrics_dict", lambda self: {**real(self), "finite": False})
+    rc, out, err = run(capsys, "simulate", "--no-thermal", "--t-end", "0.2")
+    assert_one_line_error(rc, out, err, "the simulation produced non-finite values")
+    assert out == ""
+
+
+def test_a_run_that_blows_up_is_flagged_and_a_batch_marks_only_its_bad_members(params):
+    """A thermal step (given explicitly) above the stable limit (Eq. 18) for one member's
+    diffusivity: that member's field blows up and is flagged (finite = False); the others
+    are fine. (The default plan is always stable: only an explicit one can do this.)"""
+    config = cj.SimConfig(t_end_s=1.2, n_radial=21, n_axial=9, save_dt_s=1e-2, snapshot_times_s=())
+    plan = cj.thermal_plan(params, config)  # stable for the default disc, not for a copper-like one
+    hot = {"conductivity_W_m_K": 400.0, "density_kg_m3": 1000.0, "specific_heat_J_kg_K": 300.0}  # 100 × the diffusivity
+    assert cj.thermal_plan(dataclass_replace(params, "thermal", **hot), config).stable_dt_s < plan.dt_s
+    one = cj.rollout(dataclass_replace(params, "thermal", **hot), cj.strategy("sigmoid"), config, plan)
+    assert not bool(one.metrics.finite)
+    th = params.thermal
+    samples = {f"thermal.{k}": np.array([getattr(th, k), v, getattr(th, k)]) for k, v in hot.items()}
+    samples["engine.speed_rpm"] = np.array([5000.0, 6000.0, 6000.0])
+    res = cj.run_batch(params, "sigmoid", config, samples, plan=plan)
+    assert res.metrics["finite"].tolist() == [True, False, True]
+    good = res.metrics["friction_work_J"][[0, 2]]
+    assert np.all(np.isfinite(good)) and np.all(good > 5e4)
+    rows = res.rows()
+    assert rows[1]["finite"] is False and rows[0]["finite"] is True
+
+
+def dataclass_replace(params, sub, **kw):
+    import dataclasses
+
+    return dataclasses.replace(params, **{sub: dataclasses.replace(getattr(params, sub), **kw)})
+
+
+# ---- clutchjax doctor -------------------------------------------------------------------------
+
+
+def test_doctor_reports_versions_devices_precision_and_passes_its_self_check(capsys):
+    import jax
+
+    rc, out, err = run(capsys, "doctor")
+    assert rc == 0, err
+    for word in ("jax ", "jaxlib", "optax", "numpy", "devices:", "x64", "self-check", "all good"):
+        assert word in out, word
+    assert jax.__version__ in out
+    assert out.count(" ok") == 3
+
+
+def test_doctor_fails_when_the_self_check_disagrees(capsys, monkeypatch):
+    monkeypatch.setitem(cli._SELF_CHECK, "friction_work_J", 1.0)
+    rc, out, err = run(capsys, "doctor")
+    assert rc == 1 and "MISMATCH" in out and "friction_work_J" in err
+
+
+def test_json_output_of_a_simulation_is_valid_json_with_no_nan(capsys):
+    rc, out, _ = run(capsys, "simulate", "--no-thermal", "--t-end", "0.3", "--json")
+    assert rc == 0
+    d = json.loads(out)  # NaN would be invalid JSON for other readers: it is written as null
+    assert d["engagement_time_s"] is None and d["locked"] is False
