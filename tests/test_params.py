@@ -242,3 +242,10 @@ def test_files_with_huge_numbers_or_binary_content(tmp_path):
 def test_temperatures_must_be_above_zero_celsius(params):
     with pytest.raises(cj.ParameterError, match="thermal.initial_temperature_C = 0 is outside"):
         cj.validate(_replace(params, "thermal", initial_temperature_C=0.0))
+
+
+def test_readme_shows_the_parameter_table_as_the_code_states_it():
+    import pathlib
+
+    readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    assert cj.parameter_table() in readme, "regenerate the README's parameter table from clutchjax.parameter_table()"
