@@ -328,11 +328,11 @@ class Clutch:
     lock_tolerance_rad_s: Any = _field(
         0.01,
         "rad/s",
-        0.0001,
+        1e-06,
         1.0,
         "Δω, slip below which the clutch counts as locked (Eq. 5)",
         ESTIMATE,
-        why="well below any slip the friction law resolves, well above round-off",
+        why="from the 1e-5 rad/s of the step-convergence studies (still far above float64 round-off of a 600 rad/s speed) to 1 rad/s, below any slip the friction law resolves",
     )
 
 
