@@ -168,7 +168,7 @@ def test_optimise_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
     assert json.loads(out) == json.loads(straight)
 
 
-@pytest.mark.slow
+@pytest.mark.deep  # about 12 minutes on 2 cores (four processes, each step fits all paper cases): pytest -m deep
 def test_calibrate_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
     steps = "3"
     straight, _ = _run([sys.executable, "-c", CALIBRATE, str(tmp_path / "straight"), steps])
