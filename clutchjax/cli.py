@@ -225,9 +225,9 @@ def _cmd_reproduce(args):
 
 def _MAX_SPEED_RPM():
     """The upper end of engine.speed_rpm's documented range (clutchjax/params.py)."""
-    from .params import Engine
+    from .params import parameter_ranges
 
-    return next(f for f in dataclasses.fields(Engine) if f.name == "speed_rpm").metadata["hi"]
+    return parameter_ranges()["engine.speed_rpm"]["hi"]
 
 
 def _speed_range(text):
