@@ -12,8 +12,11 @@ import dataclasses
 import json
 import math
 import os
-import tempfile
+import re
+import secrets
+import sys
 import tomllib
+from functools import partial
 from pathlib import Path
 
 from .params import SUBSYSTEMS, ParameterError, Params, default_params, validate
@@ -142,20 +145,225 @@ def load_params(path: str | os.PathLike) -> Params:
     path = Path(path)
     if not path.is_file():
         raise ParameterError(f"parameter file {str(path)!r} does not exist or is not a file")
+    fmt = path.suffix.lower()[1:]
+    if fmt not in ("json", "toml"):
+        raise ParameterError(f"parameter file {str(path)!r}: unknown extension {path.suffix!r}; use .toml or .json")
+    data = _read_data_file(path, "parameter file", fmt, needs=2)
     try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise ParameterError(f"parameter file {str(path)!r} is not UTF-8 text: {e}") from None
-    try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(text)
-        elif path.suffix.lower() == ".toml":
-            data = tomllib.loads(text)
+        return params_from_dict(data, source=str(path))
+    except ParameterError as e:
+        raise ParameterError(_file_message(str(e), str(path))) from None
+
+
+# ---- reading a parameter or profile file: limits and checks --------------------------------
+
+MAX_FILE_BYTES = 16 * 1024 * 1024  # a parameter file is about 3 KB, a profile file about 20 KB
+MAX_NESTING = 32  # levels of tables and lists; a parameter file needs 2, a profile file 3
+MAX_INT_DIGITS = 4300  # Python's own limit for int(str) (sys.get_int_max_str_digits() by default)
+_MAX_MESSAGE = 1000  # characters of an error message (a value's repr can be megabytes long)
+
+
+class _TooLarge:
+    """What the JSON reader puts in place of an integer with too many digits."""
+
+    __slots__ = ("digits",)
+
+    def __init__(self, digits: int):
+        self.digits = digits
+
+
+class _DuplicateKeys(dict):
+    """A JSON object that names a key more than once (the first repeated key is kept)."""
+
+    duplicate = ""
+
+
+def _json_int(flagged: list, text: str):
+    digits = len(text) - (text[0] in "+-")
+    if digits <= MAX_INT_DIGITS:
+        try:
+            return int(text)
+        except ValueError:  # a lower limit set through PYTHONINTMAXSTRDIGITS
+            pass
+    flagged.append(text)
+    return _TooLarge(digits)
+
+
+def _json_object(flagged: list, pairs):
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            flagged.append(key)
+            dup = _DuplicateKeys(pairs)
+            dup.duplicate = key
+            return dup
+        out[key] = value
+    return out
+
+
+# the text a bracket inside cannot open or close a level: strings (and TOML comments); each
+# alternative matches wherever it starts (an unterminated string runs to the end), so the
+# scan is linear in the length of the text
+_NOT_BRACKETS = {
+    "json": re.compile(r'"[^"\\]*(?:\\[\s\S][^"\\]*)*"?'),
+    "toml": re.compile(
+        r'"""(?:[^\\]|\\[\s\S])*?(?:"""|\\?\Z)'
+        r"|'''[\s\S]*?(?:'''|\Z)"
+        r'|"(?:[^"\\\n]|\\.)*"?'
+        r"|'[^'\n]*'?"
+        r"|#[^\n]*"
+    ),
+}
+_BRACKET_STEPS = bytes.maketrans(b"[{]}", b"\x01\x01\xff\xff")
+_NOT_A_BRACKET = bytes(b for b in range(256) if b not in b"[{]}")  # (no byte of a multi-byte UTF-8 character is one)
+
+
+def _bracket_depth(text: str, fmt: str) -> int:
+    """How deep the brackets of ``text`` nest outside strings and comments (a cheap scan
+    before parsing: the parsers recurse once per level)."""
+    import numpy as np
+
+    steps = _NOT_BRACKETS[fmt].sub("", text).encode("utf-8", "surrogatepass").translate(_BRACKET_STEPS, _NOT_A_BRACKET)
+    if not steps:
+        return 0
+    steps = np.frombuffer(steps, dtype=np.int8)
+    return int(np.cumsum(steps, dtype=np.int64).max())
+
+
+def _key_path(path: tuple) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "the top level"
+
+
+def _too_deep(label: str, kind: str, needs: int, where: str = "") -> str:
+    return f"{label} is nested more than {MAX_NESTING} levels deep{where}; a {kind} needs {needs}"
+
+
+def _check_tree(data, label: str, kind: str, needs: int) -> None:
+    """Walk the parsed data (without recursion): too deep, an integer too large, a key
+    given twice are errors that name the key."""
+    stack = [(data, (), 1)]
+    while stack:
+        value, path, depth = stack.pop()
+        if isinstance(value, _TooLarge):
+            raise ParameterError(f"{label}: {_key_path(path)} is too large: an integer of {value.digits} digits (the limit is {MAX_INT_DIGITS} digits)")
+        if isinstance(value, dict):
+            items = list(value.items())
+        elif isinstance(value, list):
+            items = list(enumerate(value))
         else:
-            raise ParameterError(f"parameter file {str(path)!r}: unknown extension {path.suffix!r}; use .toml or .json")
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
-        raise ParameterError(f"parameter file {str(path)!r} is malformed: {e}".replace("\n", " ")) from None
-    return params_from_dict(data, source=str(path))
+            continue
+        if depth > MAX_NESTING:
+            raise ParameterError(_too_deep(label, kind, needs, f" (at {_key_path(path)})"))
+        if isinstance(value, _DuplicateKeys):
+            raise ParameterError(f"{label}: duplicate key {_key_path((*path, value.duplicate))}; each key may appear only once")
+        stack.extend((v, (*path, k), depth + 1) for k, v in reversed(items) if isinstance(v, (dict, list, _TooLarge)))
+
+
+# an integer (not part of a float, a date or a bare key) in TOML text
+_TOML_INT = re.compile(r"(?<![\w.])(?<![eE][+-])\d[\d_]*+(?![\w.:-])")
+_TOML_MARK = "0.0e-031415926535"
+
+
+def _toml_too_large(text: str):
+    """Parse TOML text whose parse failed on an integer with too many digits, with each such
+    integer replaced by a marker (``None`` if that does not parse either)."""
+    limit = min(sys.get_int_max_str_digits() or MAX_INT_DIGITS, MAX_INT_DIGITS)
+    found = []
+
+    def mark(m):
+        digits = len(m.group().replace("_", ""))
+        if digits <= limit:
+            return m.group()
+        found.append(digits)
+        return f"{_TOML_MARK}{len(found) - 1:06d}"
+
+    marked = _TOML_INT.sub(mark, text)
+    if not found:
+        return None
+
+    def parse_float(s):
+        s = s.lstrip("+-")
+        return _TooLarge(found[int(s[len(_TOML_MARK) :])]) if s.startswith(_TOML_MARK) else float(s)
+
+    try:
+        return tomllib.loads(marked, parse_float=parse_float)
+    except (ValueError, RecursionError):
+        return None
+
+
+def _file_message(message: str, name: str) -> str:
+    """One line that names the file: control characters escaped, a long message shortened
+    in the middle, the file's name in front where the message lacks it."""
+    if name not in message:
+        message = f"{name}: {message}"
+    message = re.sub(r"[\x00-\x1f\x7f]", lambda m: repr(m.group())[1:-1], message)
+    if len(message) > _MAX_MESSAGE:
+        half = (_MAX_MESSAGE - 5) // 2
+        message = f"{message[:half]} ... {message[-half:]}"
+    return message
+
+
+def _read_data_file(path: Path, kind: str, fmt: str, needs: int):
+    """The data in a ``json`` or ``toml`` file, for :func:`load_params` and
+    :func:`load_profile`: at most :data:`MAX_FILE_BYTES`, UTF-8, nested at most
+    :data:`MAX_NESTING` levels, no integer of more than :data:`MAX_INT_DIGITS` digits, no
+    key twice. Every problem is a one-line :class:`ParameterError` that names the file."""
+    label = f"{kind} {str(path)!r}"
+
+    def fail(what: str):
+        return ParameterError(_file_message(what, str(path)))
+
+    def too_big(size: str):
+        return fail(f"{label} is {size}; the limit is {MAX_FILE_BYTES // 2**20} MiB (a {kind} is a few KB)")
+
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise too_big(f"{size} bytes ({size / 2**20:.1f} MiB)")
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise fail(f"{label} cannot be read: {e.strerror or e}") from None
+    if len(raw) > MAX_FILE_BYTES:  # it grew after the stat, or stat does not know its size
+        raise too_big(f"more than {MAX_FILE_BYTES} bytes")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise fail(f"{label} is not UTF-8 text: {e}") from None
+    if not text.strip():
+        raise fail(f"{label} is empty")
+    too_deep = fail(_too_deep(label, kind, needs))
+    if _bracket_depth(text, fmt) > MAX_NESTING:
+        raise too_deep
+    try:
+        if fmt == "json":
+            flagged = []  # what the tree walk will find: with nothing there, it is not needed
+            data = json.loads(text, parse_int=partial(_json_int, flagged), object_pairs_hook=partial(_json_object, flagged))
+        else:
+            flagged = [True]  # TOML nests through dotted keys and headers too: always walk
+            try:
+                data = tomllib.loads(text)
+            except tomllib.TOMLDecodeError:
+                raise
+            except ValueError as e:  # int() refused an integer with too many digits
+                data = _toml_too_large(text)
+                if data is None:
+                    raise fail(f"{label} is malformed: {e}") from None
+    except RecursionError:
+        raise too_deep from None
+    except ParameterError:
+        raise
+    except ValueError as e:  # json.JSONDecodeError, tomllib.TOMLDecodeError
+        raise fail(f"{label} is malformed: {e}") from None
+    if flagged:
+        try:
+            _check_tree(data, label, kind, needs)
+        except ParameterError as e:
+            raise fail(str(e)) from None
+    return data
 
 
 def save_params(params: Params, path: str | os.PathLike) -> Path:
@@ -174,12 +382,32 @@ def save_params(params: Params, path: str | os.PathLike) -> Path:
 TMP_SUFFIX = ".clutchjax-tmp"  # every temporary file is ".<name>.<random>.clutchjax-tmp" beside its target
 
 
+_TMP_CHARS = "abcdefghijklmnopqrstuvwxyz0123456789_"  # those of tempfile's names
+
+
+def _create_temporary(path: Path) -> tuple[int, str]:
+    """Create ``.<name>.<8 random characters>.clutchjax-tmp`` beside ``path`` (what
+    ``tempfile.mkstemp`` would name it) and open it for writing. Unlike mkstemp (mode 0600)
+    it is created with mode 0666 less the umask, as ``open()`` creates a file, so the file
+    the rename leaves has the mode any other new file would have; the kernel applies the
+    umask (or the folder's default ACL) when it creates the file: no need to read the umask."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_BINARY", 0)
+    for _ in range(1000):
+        tmp = os.path.join(path.parent, f".{path.name}.{''.join(secrets.choice(_TMP_CHARS) for _ in range(8))}{TMP_SUFFIX}")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary file name beside {str(path)!r}")
+
+
 def _atomic_write(path: str | os.PathLike, write) -> Path:
     """Call ``write(binary_file)`` on a temporary file in the target's folder, flush it to
     disk, then rename it over ``path``: a reader (or a rerun after a kill) sees the old
-    file or the new one, never half of one. The temporary goes if anything fails."""
+    file or the new one, never half of one. The temporary goes if anything fails. The
+    file gets the mode ``open()`` would give a new file (0666 less the umask)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=TMP_SUFFIX)
+    fd, tmp = _create_temporary(path)
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -291,6 +519,14 @@ def profile_to_dict(profile, pressure_max_Pa=None, note: str = "", samples: int 
     return out
 
 
+def _fits_float(v) -> bool:
+    try:
+        float(v)
+    except OverflowError:
+        return False
+    return True
+
+
 def profile_from_dict(data: dict, source: str = "profile"):
     """The profile a :func:`profile_to_dict` dictionary describes (validated; extra keys
     such as ``samples`` and ``note`` are ignored)."""
@@ -301,7 +537,7 @@ def profile_from_dict(data: dict, source: str = "profile"):
     if not isinstance(data, dict):
         raise ParameterError(f"{source}: a profile file must hold a JSON object, got {type(data).__name__}")
     family = data.get("family")
-    if family not in _PROFILE_FIELDS:
+    if not isinstance(family, str) or family not in _PROFILE_FIELDS:
         raise ParameterError(f"{source}: 'family' = {family!r} must be one of {', '.join(_PROFILE_FIELDS)}")
     cls_name, fields = _PROFILE_FIELDS[family]
     kwargs = {}
@@ -317,11 +553,18 @@ def profile_from_dict(data: dict, source: str = "profile"):
         if kind == "array":
             if not isinstance(value, list) or not value or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
                 raise ParameterError(f"{source}: {name!r} must be a non-empty list of numbers")
-            value = np.asarray(value, dtype=float)
+            try:
+                value = np.asarray(value, dtype=float)
+            except OverflowError:
+                i = next(i for i, v in enumerate(value) if not _fits_float(v))
+                raise ParameterError(f"{source}: {name!r}[{i}] is too large to be a float") from None
         else:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(f"{source}: {name!r} = {value!r} must be a number")
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:
+                raise ParameterError(f"{source}: {name!r} is too large to be a float") from None
         if not np.all(np.isfinite(value)):
             raise ParameterError(f"{source}: {name!r} must be finite")
         kwargs[name] = value
@@ -346,8 +589,8 @@ def load_profile(path: str | os.PathLike):
     path = Path(path)
     if not path.is_file():
         raise ParameterError(f"profile file {str(path)!r} does not exist or is not a file")
+    data = _read_data_file(path, "profile file", "json", needs=3)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ParameterError(f"profile file {str(path)!r} is malformed: {e}".replace("\n", " ")) from None
-    return profile_from_dict(data, source=f"profile file {str(path)!r}")
+        return profile_from_dict(data, source=f"profile file {str(path)!r}")
+    except ParameterError as e:
+        raise ParameterError(_file_message(str(e), str(path))) from None
