@@ -8,7 +8,7 @@ import warnings
 
 import numpy as np
 
-from .params import ParameterError, Params
+from .params import ParameterError, Params, _numbers, _plain, _show, check_number, is_real_number
 
 __all__ = ["SimConfig", "natural_periods_s", "check_step", "StepWarning"]
 
@@ -20,6 +20,15 @@ class StepWarning(UserWarning):
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
     """Static configuration of a simulation (hashable; changing it recompiles).
+
+    Every value is checked on construction (:class:`ParameterError` naming the field, the
+    value and the valid range). Numbers may be Python or NumPy scalars (or 0-d NumPy arrays),
+    stored as the Python numbers they hold; strings, bools, NaN and inf are refused. Valid
+    ranges: dt_s (0, 0.1] s; t_end_s and save_dt_s (0, 3600] s; lockup_smoothing (0, 0.5];
+    jerk_filter_s (0, 1] s; response_speed_fraction (0, 1]; thermal_dt_s (0, 1] s or None;
+    peak_sharpness_per_K (0, 1e6] 1/K; jerk_sharpness_s3_per_rad (0, 1e3] s³/rad; the two
+    line fractions [0, 1]; n_radial and n_axial whole numbers in [3, 20001] (8.0 is taken
+    as 8, 8.5 is refused); snapshot_times_s a tuple of finite times ≥ 0 s.
 
     Attributes:
         dt_s: driveline time step [s]. Must resolve the shortest natural period of the
@@ -72,37 +81,39 @@ class SimConfig:
     radial_line_z_fraction: float = 1.0
 
     def __post_init__(self):
+        # Every value is checked, and a NumPy scalar (or 0-d array) is stored as the Python
+        # number it holds: the config is static (hashed, compiled in), and np.float32(1e-4)
+        # must give the same program as 1e-4 does.
         checks = [
-            ("dt_s", self.dt_s, 0.0, 0.1, "s"),
-            ("t_end_s", self.t_end_s, 0.0, 3600.0, "s"),
-            ("save_dt_s", self.save_dt_s, 0.0, 3600.0, "s"),
-            ("lockup_smoothing", self.lockup_smoothing, 0.0, 0.5, "-"),
-            ("jerk_filter_s", self.jerk_filter_s, 0.0, 1.0, "s"),
-            ("response_speed_fraction", self.response_speed_fraction, 0.0, 1.0, "-"),
-        ]
-        checks += [
-            ("peak_sharpness_per_K", self.peak_sharpness_per_K, 0.0, 1e6, "1/K"),
-            ("jerk_sharpness_s3_per_rad", self.jerk_sharpness_s3_per_rad, 0.0, 1e3, "s³/rad"),
-            ("axial_line_r_fraction", self.axial_line_r_fraction, -1e-12, 1.0, "-"),
-            ("radial_line_z_fraction", self.radial_line_z_fraction, -1e-12, 1.0, "-"),
+            ("dt_s", 0.0, 0.1, "s"),
+            ("t_end_s", 0.0, 3600.0, "s"),
+            ("save_dt_s", 0.0, 3600.0, "s"),
+            ("lockup_smoothing", 0.0, 0.5, "-"),
+            ("jerk_filter_s", 0.0, 1.0, "s"),
+            ("response_speed_fraction", 0.0, 1.0, "-"),
+            ("peak_sharpness_per_K", 0.0, 1e6, "1/K"),
+            ("jerk_sharpness_s3_per_rad", 0.0, 1e3, "s³/rad"),
+            ("axial_line_r_fraction", -1e-12, 1.0, "-"),
+            ("radial_line_z_fraction", -1e-12, 1.0, "-"),
         ]
         if self.thermal_dt_s is not None:
-            checks.append(("thermal_dt_s", self.thermal_dt_s, 0.0, 1.0, "s"))
-        for name, lo in (("n_radial", 3), ("n_axial", 3)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= 20001:
-                raise ParameterError(f"config.{name} = {value!r} must be an integer in [{lo}, 20001] (grid nodes)")
+            checks.append(("thermal_dt_s", 0.0, 1.0, "s"))
+        for name, lo, hi, unit in checks:
+            object.__setattr__(self, name, check_number(f"config.{name}", getattr(self, name), lo, hi, unit, lo_open=True, scalar=True, what="a finite number"))
+        for name, lo, hi in (("n_radial", 3, 20001), ("n_axial", 3, 20001)):
+            value = _plain(getattr(self, name))
+            whole = is_real_number(value) and (isinstance(value, int) or (math.isfinite(value) and float(value).is_integer()))
+            if not whole or not lo <= value <= hi:
+                raise ParameterError(f"config.{name} = {_show(value)} must be an integer in [{lo}, {hi}] (grid nodes)")
+            object.__setattr__(self, name, int(value))
+        if isinstance(self.thermal, np.bool_):
+            object.__setattr__(self, "thermal", bool(self.thermal))
         if not isinstance(self.thermal, bool):
-            raise ParameterError(f"config.thermal = {self.thermal!r} must be True or False")
-        if not isinstance(self.snapshot_times_s, tuple) or any(
-            isinstance(t, bool) or not isinstance(t, (int, float)) or not math.isfinite(t) or t < 0 for t in self.snapshot_times_s
-        ):
-            raise ParameterError(f"config.snapshot_times_s = {self.snapshot_times_s!r} must be a tuple of times >= 0 s")
-        for name, value, lo, hi, unit in checks:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ParameterError(f"config.{name} = {value!r} must be a finite number in ({lo:g}, {hi:g}] {unit}")
-            if not lo < value <= hi:
-                raise ParameterError(f"config.{name} = {value:g} is outside the valid range ({lo:g}, {hi:g}] {unit}")
+            raise ParameterError(f"config.thermal = {_show(self.thermal)} must be True or False")
+        times = self.snapshot_times_s
+        if not isinstance(times, tuple) or any(not is_real_number(t) or not np.isfinite(_numbers(t)) or t < 0 for t in times):
+            raise ParameterError(f"config.snapshot_times_s = {_show(times)} must be a tuple of times >= 0 s (finite numbers)")
+        object.__setattr__(self, "snapshot_times_s", tuple(_plain(t) for t in times))
         if self.t_end_s < self.dt_s:
             raise ParameterError(f"config.t_end_s = {self.t_end_s:g} must be at least config.dt_s = {self.dt_s:g} s")
         if self.save_dt_s < self.dt_s:
@@ -183,12 +194,22 @@ def _check_damping(params, dt):
 def check_step(params: Params, config: SimConfig | float) -> float:
     """Check that the time step (``config.dt_s``, or a step in s) resolves the shortest natural period. Returns the number
     of steps per shortest period. Raises :class:`ParameterError` below 10 steps per period
-    (the explicit scheme is inaccurate and, below π, unstable), warns below 30."""
+    (the explicit scheme is inaccurate and, below π, unstable), warns below 30.
+
+    ``config`` is a :class:`SimConfig` or a step [s]: a real number in (0, 0.1] s, as
+    ``SimConfig.dt_s`` (not a string, a bool, NaN or inf), checked first. With traced or
+    batched parameters the periods cannot be computed here and NaN is returned (the caller
+    checks each sample, as :func:`clutchjax.run_batch` does)."""
+    if isinstance(config, SimConfig):
+        dt = config.dt_s
+    elif is_real_number(config) or isinstance(config, (bool, np.bool_, str)):
+        dt = check_number("dt_s", config, 0.0, 0.1, "s", lo_open=True, scalar=True, what="a finite number")
+    else:
+        raise ParameterError(f"config = {_show(config)} must be a clutchjax.SimConfig or a time step dt_s in (0, 0.1] s, got {type(config).__name__}")
     try:
         p = natural_periods_s(params)
     except (TypeError, ValueError):
         return float("nan")  # traced or batched parameters: checked by the caller
-    dt = config.dt_s if isinstance(config, SimConfig) else float(config)
     _check_damping(params, dt)
     shortest = min(p["slipping"] + p["locked"])
     ratio = shortest / dt

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Any
 
 import jax
@@ -37,6 +38,8 @@ __all__ = [
     "parameter_table",
     "parameter_ranges",
     "rpm_to_rad_s",
+    "is_real_number",
+    "check_number",
     "ENGINE_MODELS",
 ]
 
@@ -58,13 +61,16 @@ def rpm_to_rad_s(rpm):
     return rpm * (2.0 * math.pi / 60.0)
 
 
-def _field(default, unit, lo, hi, doc, source, *, why, lo_open=None, hi_open=False):
+def _field(default, unit, lo, hi, doc, source, *, why, lo_open=None, hi_open=False, whole=False):
     """A parameter field: ``default`` with its unit, the range in which the model is meant
-    to work (and ``why``: physics, stability or the paper), a description and provenance."""
+    to work (and ``why``: physics, stability or the paper), a description and provenance.
+    ``whole=True``: a count, which must be a whole number (8.0 is, 8.5 is not)."""
     return dataclasses.field(
         default=default,
         # a zero lower bound is excluded unless said otherwise (a zero inertia or radius has no meaning)
-        metadata=dict(unit=unit, lo=lo, hi=hi, lo_open=(lo == 0.0) if lo_open is None else lo_open, hi_open=hi_open, doc=doc, source=source, why=why),
+        metadata=dict(
+            unit=unit, lo=lo, hi=hi, lo_open=(lo == 0.0) if lo_open is None else lo_open, hi_open=hi_open, doc=doc, source=source, why=why, whole=whole
+        ),
     )
 
 
@@ -80,6 +86,151 @@ def _table(default, unit, lo, hi, doc, source, *, why, increasing=False):
     )
 
 
+# -- The library boundary: what counts as a number, and the one check of a value against a range.
+
+
+def is_real_number(x) -> bool:
+    """True when ``x`` is one real number: a Python ``int`` or ``float`` (any
+    :class:`numbers.Real`, which includes the NumPy integer and floating scalars such as
+    ``np.float32`` and ``np.int64``) or a 0-d NumPy array of an integer or floating dtype.
+
+    False for bools (``True``, ``np.True_``: a flag is not a quantity, and ``True`` would
+    silently count as 1), strings (also numeric ones such as ``"6000"``), complex numbers,
+    ``None``, arrays of one or more dimensions and JAX values (tracers and ``jax.Array``;
+    :func:`validate` checks concrete arrays element by element and skips tracers). The one
+    test of "is this a number" of the library boundary (parameters, profiles, config)."""
+    if isinstance(x, (bool, np.bool_)):
+        return False
+    if isinstance(x, numbers.Real):
+        return True
+    return isinstance(x, np.ndarray) and x.ndim == 0 and x.dtype.kind in "iuf"
+
+
+def _plain(x):
+    """A NumPy scalar or 0-d NumPy array (or any other :class:`numbers.Real`) as the Python
+    ``int`` or ``float`` it holds; anything else unchanged. ``np.float32(6000.0)`` → ``6000.0``:
+    a NumPy scalar leaf would otherwise set the precision of the whole simulation (JAX's
+    type promotion makes one float32 leaf among Python floats a float32 run)."""
+    if type(x) in (int, float) or not is_real_number(x):
+        return x
+    if isinstance(x, numbers.Integral) or (isinstance(x, np.ndarray) and x.dtype.kind in "iu"):
+        return int(x)
+    return float(x)
+
+
+def _plain_numbers(self):
+    """``__post_init__`` of the parameter dataclasses: a NumPy scalar or 0-d NumPy array
+    given for a number (or inside a table) becomes the Python number it holds, so that it
+    gives the same results as that Python number. Arrays (batches), JAX values and anything
+    else are kept as given: :func:`validate` checks them. Nothing is validated here, and
+    pytrees rebuilt by JAX transformations do not come here (see ``_pytree``)."""
+    for f in dataclasses.fields(self):
+        if f.metadata.get("static"):
+            continue
+        value = getattr(self, f.name)
+        if f.metadata.get("table") and isinstance(value, tuple):
+            plain = tuple(_plain(v) for v in value)
+            changed = any(a is not b for a, b in zip(plain, value))
+        else:
+            plain = _plain(value)
+            changed = plain is not value
+        if changed:
+            object.__setattr__(self, f.name, plain)
+
+
+def _is_abstract(x) -> bool:
+    """A value not known yet: a tracer (inside jit/vmap/grad) or an abstract shape."""
+    return isinstance(x, (jax.core.Tracer, jax.ShapeDtypeStruct))
+
+
+def _show(value, limit=80) -> str:
+    """``repr(value)`` on one line, cut to ``limit`` characters (error messages)."""
+    text = " ".join(repr(_plain(value)).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _numbers(x, sequence=False):
+    """The numbers in ``x`` as a float64 NumPy array (0-d for one number), or None when ``x``
+    is traced or abstract (nothing to check before the transformation runs). A concrete
+    array (NumPy or JAX) of an integer or floating dtype is accepted whole: its elements are
+    the batch. With ``sequence=True`` a list or tuple of numbers is accepted too (tables).
+
+    Raises:
+        TypeError: ``x`` holds something that is not a number (a string, a bool, None...).
+    """
+    if _is_abstract(x):
+        return None
+    if is_real_number(x):
+        try:
+            return np.asarray(x, dtype=float)
+        except OverflowError:  # a Python int beyond the float range
+            return np.asarray(math.copysign(math.inf, x))
+    if isinstance(x, (np.ndarray, jax.Array)):
+        if not (jax.numpy.issubdtype(x.dtype, np.integer) or jax.numpy.issubdtype(x.dtype, np.floating)):
+            raise TypeError(f"dtype {x.dtype}")
+        return np.asarray(x, dtype=float)
+    if sequence and isinstance(x, (list, tuple)):
+        items = [_numbers(v) for v in x]
+        if any(v is None for v in items):
+            return None
+        return np.stack(np.broadcast_arrays(*items), axis=-1) if items else np.zeros(0)
+    raise TypeError(type(x).__name__)
+
+
+def _not_a_number(label, value, rng, what="a number", why="") -> str:
+    flag = isinstance(value, (bool, np.bool_)) or (isinstance(value, (np.ndarray, jax.Array)) and value.dtype == bool)
+    return f"{label} = {_show(value)} must be {what}{', not a bool' if flag else ''}; valid range {_range_text(rng)} {rng['unit']}{why}"
+
+
+def _check_elements(label, arr, rng, *, whole=False, why=""):
+    """Every element of ``arr`` finite, inside ``rng`` and (``whole``) a whole number; the
+    message names ``label``, the first offending element and the valid range."""
+    flat = np.atleast_1d(arr).ravel()
+    finite = np.isfinite(flat)
+    lo, hi = rng["lo"], rng["hi"]
+    with np.errstate(invalid="ignore"):
+        inside = (flat > lo if rng["lo_open"] else flat >= lo) & (flat < hi if rng["hi_open"] else flat <= hi)
+        ok = finite & inside & ((flat == np.round(flat)) if whole else True)
+    if np.all(ok):
+        return
+    v = flat[int(np.argmin(ok))]
+    where = f"valid range {_range_text(rng)} {rng['unit']}{why}"
+    if not np.isfinite(v):
+        raise ParameterError(f"{label} = {v} is not finite; {where}")
+    if not _in_range(float(v), rng):
+        raise ParameterError(f"{label} = {v:g} is outside the {where}")
+    raise ParameterError(f"{label} = {v:g} must be a whole number (a count); {where}")
+
+
+def check_number(label, value, lo, hi, unit, *, lo_open=False, hi_open=False, whole=False, scalar=False, why="", what="a number"):
+    """Check one value at the library boundary and return it with NumPy scalars made plain.
+
+    ``value`` must be a real number (:func:`is_real_number`) or, unless ``scalar``, a
+    concrete array of them (every element is checked) or a tracer (returned unchanged:
+    nothing to check yet). It must be finite and within ``lo``..``hi`` [``unit``], the ends
+    open or closed as said, and a whole number when ``whole``. Returns ``value``, with a
+    NumPy scalar or 0-d array replaced by the Python number it holds (an ``int`` when
+    ``whole``). ``why``, if given, is a short reason for the range, shown in the message;
+    ``what`` names what the value must be when it is not a number at all.
+
+    Raises:
+        ParameterError: naming ``label``, the value and the valid range, on one line.
+    """
+    rng = dict(lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open, unit=unit)
+    why = f" ({why})" if why else ""
+    try:
+        if scalar and not is_real_number(value):
+            raise TypeError(type(value).__name__)
+        arr = _numbers(value)
+    except TypeError:
+        raise ParameterError(_not_a_number(label, value, rng, what=what, why=why)) from None
+    if arr is None:
+        return value
+    _check_elements(label, arr, rng, whole=whole, why=why)
+    value = _plain(value)
+    return int(value) if whole and is_real_number(value) else value
+
+
 @pytree_dataclass
 class Engine:
     """Engine (input side) of the driveline, paper Eq. 1 (DOF ``e``).
@@ -89,6 +240,8 @@ class Engine:
     ideal speed source, ``omega_e`` held exactly at the set speed (the engine inertia and
     governor gains are then unused).
     """
+
+    __post_init__ = _plain_numbers
 
     model: str = _static(
         "governed",
@@ -169,6 +322,8 @@ class Shafts:
     """Torsional shafts, paper Eq. 1: input ``ec`` (engine to driving discs) and output
     ``cv`` (driven discs to lift fan)."""
 
+    __post_init__ = _plain_numbers
+
     input_stiffness_N_m_rad: Any = _field(
         3.5e4,
         "N·m/rad",
@@ -212,6 +367,8 @@ class Shafts:
 @pytree_dataclass
 class Clutch:
     """Clutch discs and friction law, paper Eq. 1, 3, 4, 5."""
+
+    __post_init__ = _plain_numbers
 
     inertia_driving_kg_m2: Any = _field(
         0.05,
@@ -260,6 +417,7 @@ class Clutch:
         f"{ESTIMATE}: one friction disc, two faces",
         why="one to eight friction discs; the thermal model needs an even number (both faces of each disc heated)",
         lo_open=False,
+        whole=True,
     )
     radius_inner_m: Any = _field(
         0.05663,
@@ -340,6 +498,8 @@ class Clutch:
 class Fan:
     """Lift fan (DOF ``v``) and its load curve, paper Eq. 6."""
 
+    __post_init__ = _plain_numbers
+
     inertia_kg_m2: Any = _field(
         0.61,
         "kg·m²",
@@ -418,6 +578,8 @@ class Thermal:
     enters the disc (the rest goes to the mating plate). The paper puts all of it into the
     disc (``heat_partition = 1``); MODEL.md §9 explains why about one half is physical.
     """
+
+    __post_init__ = _plain_numbers
 
     thickness_m: Any = _field(
         0.017,
@@ -577,8 +739,12 @@ def _concrete(x):
 def validate(params: Params) -> Params:
     """Check every field against its documented range and the cross-field rules.
 
-    Leaves may be scalars or arrays (a batch); every element is checked. Tracers are
-    skipped (validate before transforming). Returns ``params`` unchanged.
+    Every numeric field must hold a real number (:func:`is_real_number`: Python or NumPy
+    ints and floats, 0-d NumPy arrays; not strings, not bools) or a concrete array of them
+    (a batch: every element is checked); a table holds a tuple (or array) of numbers. Every
+    value must be finite and inside its range, and a count (``clutch.n_pairs``) a whole
+    number. Tracers are skipped (validate before transforming). Returns ``params``
+    unchanged.
 
     Raises:
         ParameterError: naming the field, the offending value and the valid range.
@@ -592,23 +758,24 @@ def validate(params: Params) -> Params:
         for f in dataclasses.fields(sub):
             value = getattr(sub, f.name)
             meta = f.metadata
+            label = f"{name}.{f.name}"
             if meta.get("static"):
-                if value not in meta["choices"]:
-                    raise ParameterError(f"{name}.{f.name} = {value!r} is not valid; choose one of {', '.join(meta['choices'])}")
+                if not isinstance(value, str) or value not in meta["choices"]:
+                    raise ParameterError(f"{label} = {_show(value)} is not valid; choose one of {', '.join(meta['choices'])}")
                 continue
-            arr = _concrete(value)
+            table = bool(meta.get("table"))
+            try:
+                arr = _numbers(value, sequence=table)
+            except TypeError:
+                raise ParameterError(_not_a_number(label, value, meta, what="a tuple of numbers" if table else "a number")) from None
             if arr is None:
                 continue
-            if meta.get("table"):
-                if arr.ndim < 1 or arr.shape[-1] < 2:
-                    raise ParameterError(f"{name}.{f.name} must list at least 2 values, got {value!r}")
-                if meta["increasing"] and np.any(np.diff(arr, axis=-1) <= 0):
-                    raise ParameterError(f"{name}.{f.name} = {list(np.ravel(arr))} must be strictly increasing")
-            for v in np.atleast_1d(arr).ravel():
-                if not np.isfinite(v):
-                    raise ParameterError(f"{name}.{f.name} = {v} is not finite; valid range {_range_text(meta)} {meta['unit']}")
-                if not _in_range(float(v), meta):
-                    raise ParameterError(f"{name}.{f.name} = {v:g} is outside the valid range {_range_text(meta)} {meta['unit']}")
+            if table and (arr.ndim < 1 or arr.shape[-1] < 2):
+                raise ParameterError(f"{label} must list at least 2 values, got {_show(value)}")
+            _check_elements(label, arr, meta, whole=meta.get("whole", False))
+            if table and meta["increasing"] and np.any(np.diff(arr, axis=-1) <= 0):
+                shown = [float(v) for v in np.ravel(arr)]
+                raise ParameterError(f"{label} = {shown} must be strictly increasing; valid range {_range_text(meta)} {meta['unit']} each")
     r1 = _concrete(params.clutch.radius_inner_m)
     r2 = _concrete(params.clutch.radius_outer_m)
     if r1 is not None and r2 is not None and np.any(r2 <= r1):
@@ -626,7 +793,8 @@ def validate(params: Params) -> Params:
 def parameter_ranges() -> dict:
     """The documented range of every parameter, ``{"subsystem.field": {...}}`` with ``kind``
     ("scalar", "table" or "choice"), ``lo``, ``hi``, ``lo_open``, ``hi_open``, ``unit``,
-    ``why`` (for choices: ``choices``). The same ranges :func:`validate` enforces."""
+    ``why``, ``whole`` (True for a count, which must be a whole number) (for choices:
+    ``choices``). The same ranges :func:`validate` enforces."""
     out = {}
     for name, cls in SUBSYSTEMS.items():
         for f in dataclasses.fields(cls):
@@ -635,7 +803,7 @@ def parameter_ranges() -> dict:
                 out[f"{name}.{f.name}"] = {"kind": "choice", "choices": tuple(m["choices"]), "why": m["doc"]}
                 continue
             keys = ("lo", "hi", "lo_open", "hi_open", "unit", "why")
-            out[f"{name}.{f.name}"] = {"kind": "table" if m.get("table") else "scalar", **{k: m[k] for k in keys}}
+            out[f"{name}.{f.name}"] = {"kind": "table" if m.get("table") else "scalar", **{k: m[k] for k in keys}, "whole": bool(m.get("whole"))}
     return out
 
 

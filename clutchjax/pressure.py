@@ -14,6 +14,14 @@ vector kept in a box (``bounds()``, enforced by clipping, so an optimiser projec
 it): :class:`Monotone`, a non-decreasing piecewise-linear curve with an optional actuator
 rate limit built in, and :class:`Bernstein`, a smooth polynomial bounded by
 ``[0, P_max]``. Both can be started from any other profile with ``from_profile``.
+
+Every field has a valid range, stated in its class's docstring and checked when the profile
+is constructed (a string, a bool, a non-finite or out-of-range value is a
+:class:`~clutchjax.params.ParameterError` naming the field; NumPy scalars are taken as the
+Python numbers they hold). Times are bounded by the longest run a
+:class:`~clutchjax.config.SimConfig` allows, 3600 s: beyond that a time never comes, and a
+time such as 1e308 overflows the profile's arithmetic and silently gives zero pressure.
+Profiles rebuilt by JAX transformations (tracers, tangents, batches) are not checked.
 """
 
 from __future__ import annotations
@@ -22,12 +30,11 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._pytree import pytree_dataclass
-from .params import ParameterError
+from .params import ParameterError, _is_abstract, _numbers, _plain, _show, check_number, is_real_number
 
 __all__ = [
     "Linear",
@@ -46,11 +53,43 @@ __all__ = [
 ]
 
 
+T_MAX_S = 3600.0  # the longest run SimConfig allows (t_end_s <= 3600 s): the bound of every profile time
+
+_WHY_TIME = "a run lasts at most 3600 s"
+
+# The valid range of every scalar field of the paper's strategies (lo, hi [unit]; open at lo
+# where said) and why: a rate must be > 0 (a zero or negative one never engages), and the
+# upper bounds are the rises that reach the largest P_max, 10 MPa, within about 0.1 ms (one
+# default step): anything faster is a step, not a profile.
+_RANGES = {
+    "Linear": {"rate_Pa_s": dict(lo=0.0, hi=1e11, unit="Pa/s", lo_open=True, why="> 0 to engage; 1e11 Pa/s reaches 10 MPa in 0.1 ms")},
+    "Sigmoid": {
+        "rate_per_s": dict(lo=0.0, hi=1e5, unit="1/s", lo_open=True, why="> 0 to engage; the rise takes about 10/rate s, 0.1 ms at 1e5 1/s"),
+        "midpoint_s": dict(lo=0.0, hi=T_MAX_S, unit="s", why=_WHY_TIME),
+    },
+    "Exponential": {"rate_per_s": dict(lo=0.0, hi=1e5, unit="1/s", lo_open=True, why="> 0 to engage; the time constant 1/rate is 10 µs at 1e5 1/s")},
+    "Quartic": {"coef_Pa_s4": dict(lo=0.0, hi=1e23, unit="Pa/s⁴", lo_open=True, why="> 0 to engage; 1e23 Pa/s⁴ reaches 10 MPa in 0.1 ms")},
+}
+
+
+def _check_scalars(self):
+    """``__post_init__`` of the paper's strategies: every field against ``_RANGES``."""
+    name = type(self).__name__
+    for field, spec in _RANGES[name].items():
+        object.__setattr__(self, field, check_number(f"{name}.{field}", getattr(self, field), **spec))
+
+
 @pytree_dataclass
 class Linear:
-    """P = rate·t (paper P_e1: 793625.45 Pa/s, reaching 1 MPa at 1.26 s)."""
+    """P = rate·t (paper P_e1: 793625.45 Pa/s, reaching 1 MPa at 1.26 s).
+
+    Attributes:
+        rate_Pa_s: pressure rate [Pa/s], in (0, 1e11] (faster reaches 10 MPa within 0.1 ms).
+    """
 
     rate_Pa_s: Any = 793625.45
+
+    __post_init__ = _check_scalars
 
     def raw(self, t, p_max, xp=jnp):
         return self.rate_Pa_s * t
@@ -59,10 +98,17 @@ class Linear:
 @pytree_dataclass
 class Sigmoid:
     """P = P_max / (1 + exp(−rate·(t − midpoint))) (paper P_e2 and Sec. 3.2: rate 10 1/s,
-    midpoint 0.5 s, i.e. exp(−10 t + 5))."""
+    midpoint 0.5 s, i.e. exp(−10 t + 5)).
+
+    Attributes:
+        rate_per_s: steepness [1/s], in (0, 1e5] (the rise takes about 10/rate s).
+        midpoint_s: time of half pressure [s], in [0, 3600] (a run lasts at most 3600 s).
+    """
 
     rate_per_s: Any = 10.0
     midpoint_s: Any = 0.5
+
+    __post_init__ = _check_scalars
 
     def raw(self, t, p_max, xp=jnp):
         return p_max / (1.0 + xp.exp(-self.rate_per_s * (t - self.midpoint_s)))
@@ -70,9 +116,15 @@ class Sigmoid:
 
 @pytree_dataclass
 class Exponential:
-    """P = P_max·(1 − exp(−rate·t)) (paper P_e3: rate 6.0323 1/s)."""
+    """P = P_max·(1 − exp(−rate·t)) (paper P_e3: rate 6.0323 1/s).
+
+    Attributes:
+        rate_per_s: inverse time constant [1/s], in (0, 1e5].
+    """
 
     rate_per_s: Any = 6.0323
+
+    __post_init__ = _check_scalars
 
     def raw(self, t, p_max, xp=jnp):
         return p_max * (1.0 - xp.exp(-self.rate_per_s * t))
@@ -80,9 +132,15 @@ class Exponential:
 
 @pytree_dataclass
 class Quartic:
-    """P = coef·t⁴ (paper P_e4: 396700 Pa/s⁴, reaching 1 MPa at 1.26 s)."""
+    """P = coef·t⁴ (paper P_e4: 396700 Pa/s⁴, reaching 1 MPa at 1.26 s).
+
+    Attributes:
+        coef_Pa_s4: coefficient [Pa/s⁴], in (0, 1e23] (1e23 reaches 10 MPa in 0.1 ms).
+    """
 
     coef_Pa_s4: Any = 396700.0
+
+    __post_init__ = _check_scalars
 
     def raw(self, t, p_max, xp=jnp):
         return self.coef_Pa_s4 * t**4
@@ -91,22 +149,38 @@ class Quartic:
 @pytree_dataclass
 class Tabulated:
     """Piecewise-linear P(t) through ``(times_s[i], pressures_Pa[i])``, held constant
-    outside the table. Differentiable with respect to ``pressures_Pa``."""
+    outside the table. Differentiable with respect to ``pressures_Pa``.
+
+    Attributes:
+        times_s: knot times [s], shape (K,), K ≥ 2, finite, strictly increasing and within
+            [-3600, 3600] s: a run covers 0 ≤ t ≤ t_end_s ≤ 3600 s, and a knot up to one
+            longest run before t = 0 still sets P(0) by interpolation; farther times overflow
+            the interpolation (1e308 − (−1e308) is inf) and silently give zero pressure.
+        pressures_Pa: pressures at the knots [Pa], shape (..., K), finite and within
+            [-1e9, 1e9] Pa (100 × the largest P_max; the curve is clipped to [0, P_max]).
+            A list or tuple of numbers is taken as a NumPy array.
+    """
 
     times_s: Any
     pressures_Pa: Any
 
     def __post_init__(self):
-        t, p = _concrete(self.times_s), _concrete(self.pressures_Pa)
+        t = _array_field(self, "times_s", "finite, strictly increasing times in [-3600, 3600] s")
+        p = _array_field(self, "pressures_Pa", "finite pressures in [-1e+09, 1e+09] Pa")
         if t is not None:
             if t.ndim != 1 or t.size < 2:
                 raise ParameterError(f"Tabulated.times_s must be a 1-D array of at least 2 times, got shape {t.shape}")
-            if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-                raise ParameterError("Tabulated.times_s must be finite and strictly increasing")
+            with np.errstate(invalid="ignore", over="ignore"):
+                if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+                    raise ParameterError(f"Tabulated.times_s must be finite and strictly increasing, within [-3600, 3600] s; got {_values(t)}")
+            _inside("Tabulated", "times_s", t, -T_MAX_S, T_MAX_S, "s", "a run lasts at most 3600 s; a time beyond overflows the interpolation")
             if p is not None and p.shape[-1:] != t.shape:
                 raise ParameterError(f"Tabulated.pressures_Pa must have shape {t.shape}, got {p.shape}")
-        if p is not None and not np.all(np.isfinite(p)):
-            raise ParameterError("Tabulated.pressures_Pa must be finite")
+        if p is not None:
+            if not np.all(np.isfinite(p)):
+                i = int(np.argmin(np.isfinite(p).ravel()))
+                raise ParameterError(f"Tabulated.pressures_Pa must be finite, got pressures_Pa[{i}] = {p.ravel()[i]}; valid range [-1e+09, 1e+09] Pa")
+            _inside("Tabulated", "pressures_Pa", p, -1e9, 1e9, "Pa", "100 × the largest P_max; the curve is clipped to [0, P_max]")
 
     def raw(self, t, p_max, xp=jnp):
         return xp.interp(t, self.times_s, self.pressures_Pa)
@@ -123,27 +197,65 @@ class FunctionProfile:
         return self.fn(t)
 
 
-def _concrete(x):
-    """``x`` as a NumPy array when it is a concrete number or array; None for tracers and
-    for the placeholders JAX puts in the leaves when it rebuilds a pytree (lowering)."""
-    if isinstance(x, jax.core.Tracer) or not isinstance(x, (np.ndarray, jax.Array, list, tuple, int, float, np.number)) or isinstance(x, bool):
-        return None
-    return np.asarray(x)
+def _values(a, limit=8) -> str:
+    """An array's values as ``[0, 1, 0.5]`` (cut after ``limit``), for messages."""
+    flat = np.ravel(a)
+    shown = ", ".join(f"{float(v):g}" for v in flat[:limit])
+    return f"[{shown}{', ...' if flat.size > limit else ''}]"
 
 
-def _check_family(name, field, values, t_span_s, rate_limit=None):
-    if _concrete(values) is None or _concrete(t_span_s) is None:
-        return
-    v = np.asarray(values)
-    if v.ndim < 1 or v.shape[-1] < 1:
-        raise ParameterError(f"{name}.{field} must be a 1-D array of at least 1 value, got shape {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ParameterError(f"{name}.{field} must be finite")
-    ts = np.asarray(t_span_s)
-    if not np.all(np.isfinite(ts)) or np.any(ts <= 0) or np.any(ts > 3600):
-        raise ParameterError(f"{name}.t_span_s = {t_span_s} must be in (0, 3600] s")
-    if rate_limit is not None and not (isinstance(rate_limit, (int, float)) and math.isfinite(rate_limit) and rate_limit > 0):
-        raise ParameterError(f"{name}.rate_limit_Pa_s = {rate_limit!r} must be a finite number > 0 Pa/s (or None: no limit)")
+def _array_field(obj, field, valid):
+    """Check that ``obj.field`` holds numbers (an array, or a list or tuple of numbers,
+    which is stored as a NumPy array) and return its values as a float64 array; None when
+    it is traced or abstract (nothing to check yet). ``valid`` says what is valid, for the
+    message."""
+    name, value = type(obj).__name__, getattr(obj, field)
+    try:
+        arr = _numbers(value, sequence=True)
+    except TypeError:
+        raise ParameterError(f"{name}.{field} = {_show(value)} must be an array of numbers; valid: {valid}") from None
+    if arr is not None and isinstance(value, (list, tuple)):
+        object.__setattr__(obj, field, arr)  # a list would be a pytree node of scalar leaves, which jnp.interp refuses
+    return arr
+
+
+def _inside(name, field, arr, lo, hi, unit, why):
+    """Every element of ``arr`` within [lo, hi]; the message names the first one outside."""
+    out = (arr < lo) | (arr > hi)
+    if np.any(out):
+        i = int(np.argmax(out.ravel()))
+        raise ParameterError(f"{name}.{field}[{i}] = {arr.ravel()[i]:g} is outside the valid range [{lo:g}, {hi:g}] {unit} ({why})")
+
+
+def _check_family(obj, field):
+    """Construction checks of :class:`Monotone` and :class:`Bernstein`: the values are a
+    finite array of at least one number, the span a number in (0, 3600] s (or an array of
+    them, a batch) and, for Monotone, the static rate limit None or a number in (0, 1e11]
+    Pa/s. NumPy scalars become Python numbers; traced values are not checked."""
+    name = type(obj).__name__
+    valid = "finite numbers [fractions of P_max], at least one (clipped to the box bounds() in use)"
+    v = _array_field(obj, field, valid)
+    if v is not None:
+        if v.ndim < 1 or v.shape[-1] < 1:
+            raise ParameterError(f"{name}.{field} must be a 1-D array of at least 1 value, got shape {v.shape}; valid: {valid}")
+        if not np.all(np.isfinite(v)):
+            i = int(np.argmin(np.isfinite(v).ravel()))
+            raise ParameterError(f"{name}.{field} must be finite, got {field}[{i}] = {v.ravel()[i]}; valid: {valid}")
+    span = _plain(obj.t_span_s)
+    object.__setattr__(obj, "t_span_s", span)
+    try:
+        ts = None if _is_abstract(span) else _numbers(span)
+    except TypeError:
+        raise ParameterError(f"{name}.t_span_s = {_show(span)} must be a number in (0, 3600] s (a run lasts at most 3600 s)") from None
+    if ts is not None:
+        with np.errstate(invalid="ignore"):
+            if not np.all(np.isfinite(ts)) or np.any(ts <= 0) or np.any(ts > T_MAX_S):
+                raise ParameterError(f"{name}.t_span_s = {_show(span)} must be in (0, 3600] s (a run lasts at most 3600 s)")
+    if hasattr(obj, "rate_limit_Pa_s"):
+        rate = _plain(obj.rate_limit_Pa_s)
+        object.__setattr__(obj, "rate_limit_Pa_s", rate)
+        if rate is not None and not (is_real_number(rate) and math.isfinite(rate) and 0 < rate <= 1e11):
+            raise ParameterError(f"{name}.rate_limit_Pa_s = {_show(rate)} must be a finite number > 0 Pa/s (or None: no limit); valid range (0, 1e+11] Pa/s")
 
 
 @pytree_dataclass(static=("rate_limit_Pa_s",))
@@ -158,9 +270,10 @@ class Monotone:
     projection (clipping); a value outside is treated as its nearest bound.
 
     Attributes:
-        increments: Δ_i, shape (K,) [fraction of P_max] (differentiable).
-        t_span_s: time of the last knot [s].
-        rate_limit_Pa_s: static actuator limit on dP/dt [Pa/s], or None.
+        increments: Δ_i, shape (K,) [fraction of P_max] (differentiable); finite numbers (a
+            list is taken as a NumPy array).
+        t_span_s: time of the last knot [s], in (0, 3600] (a run lasts at most 3600 s).
+        rate_limit_Pa_s: static actuator limit on dP/dt [Pa/s], in (0, 1e11], or None.
     """
 
     increments: Any
@@ -168,7 +281,7 @@ class Monotone:
     rate_limit_Pa_s: float | None = None
 
     def __post_init__(self):
-        _check_family("Monotone", "increments", self.increments, self.t_span_s, self.rate_limit_Pa_s)
+        _check_family(self, "increments")
 
     def bounds(self, p_max):
         """(lower, upper) box of each increment [fractions of P_max]."""
@@ -229,15 +342,16 @@ class Bernstein:
     actuator rate limit.
 
     Attributes:
-        coefficients: b_k, shape (n + 1,) [fraction of P_max] (differentiable).
-        t_span_s: end of the polynomial [s].
+        coefficients: b_k, shape (n + 1,) [fraction of P_max] (differentiable); finite
+            numbers (a list is taken as a NumPy array).
+        t_span_s: end of the polynomial [s], in (0, 3600] (a run lasts at most 3600 s).
     """
 
     coefficients: Any
     t_span_s: Any = 1.5
 
     def __post_init__(self):
-        _check_family("Bernstein", "coefficients", self.coefficients, self.t_span_s)
+        _check_family(self, "coefficients")
 
     def bounds(self, p_max):
         """(lower, upper) box of each coefficient [fractions of P_max]."""

@@ -23,7 +23,7 @@ from .config import SimConfig, check_step, thermal_plan
 from .fan import fan_load_Nm
 from .friction import sliding_torque_Nm
 from .metrics import N_TACC, TACC, edges, field_max, line_delta, line_indices, uniformity
-from .params import Params, rpm_to_rad_s, validate
+from .params import ParameterError, Params, _show, rpm_to_rad_s, validate
 from .pressure import as_profile, pressure_Pa
 from .thermal import convection_coefficient, heat_content_J, make_grid
 
@@ -496,6 +496,15 @@ def _rollout(params, profile, config, plan=None, remat=False):
     return Result(metrics, history, thermal_result)
 
 
+def _check_entry(params, config, default_hint=""):
+    """The types at a public entry point (Python objects, so this is fine under ``jit``:
+    the config is static and a traced ``params`` is still a :class:`Params`)."""
+    if not isinstance(params, Params):
+        raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
+    if not isinstance(config, SimConfig):
+        raise ParameterError(f"config = {_show(config)} must be a clutchjax.SimConfig{default_hint}, got {type(config).__name__}")
+
+
 def rollout(params: Params, profile, config: SimConfig, plan=None, remat: bool = False) -> Result:
     """The jit-compiled simulation itself, for use inside ``jax.grad``/``vmap``/``jit``.
 
@@ -507,7 +516,12 @@ def rollout(params: Params, profile, config: SimConfig, plan=None, remat: bool =
     the scan over saved blocks in segments of about √n blocks (``jax.checkpoint``):
     reverse mode then stores about √n states and one segment's intermediates instead of
     every step's, for one extra forward pass. Use it for gradients of long or
-    finely-gridded coupled runs (``benchmarks/gradient_memory.py`` measures both)."""
+    finely-gridded coupled runs (``benchmarks/gradient_memory.py`` measures both).
+
+    Raises:
+        ParameterError: when ``params`` is not a :class:`Params` or ``config`` not a
+            :class:`SimConfig` (the only checks made here)."""
+    _check_entry(params, config)
     return _rollout(params, profile, config, plan, remat)
 
 
@@ -526,9 +540,15 @@ def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig 
     Returns:
         :class:`Result` with ``metrics``, decimated ``history`` and ``thermal``. The dtype follows
         JAX's default float (enable ``jax_enable_x64`` for float64, as the CLI does).
+
+    Raises:
+        ParameterError: ``params`` not a :class:`Params`, ``config`` not a
+            :class:`SimConfig`, or any value invalid (named, with its valid range), before
+            anything is computed.
     """
     params = Params() if params is None else params
     config = SimConfig() if config is None else config
+    _check_entry(params, config, " (or None for the defaults)")
     validate(params)
     check_step(params, config)
     plan = thermal_plan(params, config) if config.thermal else None
