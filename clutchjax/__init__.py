@@ -1,79 +1,207 @@
 """clutchjax: a differentiable JAX model of a high-speed dry friction clutch engagement.
 
 The public API is what this module exports; everything else is internal.
+
+The names are loaded on first use (PEP 562): ``import clutchjax`` itself imports neither JAX
+nor NumPy, so that the command line can set up its signal handling before the heavy imports
+(a Ctrl-C during them then ends cleanly), and a script pays only for what it uses.
+``from clutchjax import X``, ``clutchjax.X`` and ``dir(clutchjax)`` work as with eager imports.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-from . import paper as paper
-from .batch import BatchResult as BatchResult
-from .batch import run_batch as run_batch
-from .config import SimConfig as SimConfig
-from .config import StepWarning as StepWarning
-from .config import ThermalPlan as ThermalPlan
-from .config import check_step as check_step
-from .config import natural_periods_s as natural_periods_s
-from .config import thermal_plan as thermal_plan
-from .fan import fan_load_Nm as fan_load_Nm
-from .files import atomic_save_figure as atomic_save_figure
-from .files import atomic_save_npz as atomic_save_npz
-from .files import atomic_write_text as atomic_write_text
-from .files import load_params as load_params
-from .files import load_profile as load_profile
-from .files import params_from_dict as params_from_dict
-from .files import params_to_dict as params_to_dict
-from .files import profile_from_dict as profile_from_dict
-from .files import profile_to_dict as profile_to_dict
-from .files import remove_stale_temporaries as remove_stale_temporaries
-from .files import save_params as save_params
-from .files import save_profile as save_profile
-from .friction import capacity_Nm as capacity_Nm
-from .friction import sliding_torque_Nm as sliding_torque_Nm
-from .friction import stribeck_mu as stribeck_mu
-from .objectives import MAIN_OBJECTIVES as MAIN_OBJECTIVES
-from .objectives import Constraints as Constraints
-from .objectives import Objectives as Objectives
-from .objectives import chebyshev as chebyshev
-from .objectives import objectives as objectives
-from .objectives import penalty as penalty
-from .objectives import weighted_sum as weighted_sum
-from .params import Clutch as Clutch
-from .params import Engine as Engine
-from .params import Fan as Fan
-from .params import ParameterError as ParameterError
-from .params import Params as Params
-from .params import Shafts as Shafts
-from .params import Thermal as Thermal
-from .params import default_params as default_params
-from .params import parameter_ranges as parameter_ranges
-from .params import parameter_table as parameter_table
-from .params import rpm_to_rad_s as rpm_to_rad_s
-from .params import validate as validate
-from .pressure import FAMILIES as FAMILIES
-from .pressure import STRATEGIES as STRATEGIES
-from .pressure import Bernstein as Bernstein
-from .pressure import Exponential as Exponential
-from .pressure import FunctionProfile as FunctionProfile
-from .pressure import Linear as Linear
-from .pressure import Monotone as Monotone
-from .pressure import Quartic as Quartic
-from .pressure import Sigmoid as Sigmoid
-from .pressure import Tabulated as Tabulated
-from .pressure import pressure_Pa as pressure_Pa
-from .pressure import strategy as strategy
-from .reference import simulate_hard_switch as simulate_hard_switch
-from .sensitivity import elasticities as elasticities
-from .sensitivity import sobol_study as sobol_study
-from .simulate import History as History
-from .simulate import Metrics as Metrics
-from .simulate import Result as Result
-from .simulate import ThermalHistory as ThermalHistory
-from .simulate import ThermalMetrics as ThermalMetrics
-from .simulate import ThermalResult as ThermalResult
-from .simulate import rollout as rollout
-from .simulate import simulate as simulate
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING
 
-try:
-    __version__ = version("clutchjax")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+# public name -> (module, attribute in it; None: the module itself)
+_EXPORTS = {
+    "BatchResult": ("batch", "BatchResult"),
+    "run_batch": ("batch", "run_batch"),
+    "SimConfig": ("config", "SimConfig"),
+    "StepWarning": ("config", "StepWarning"),
+    "ThermalPlan": ("config", "ThermalPlan"),
+    "check_step": ("config", "check_step"),
+    "natural_periods_s": ("config", "natural_periods_s"),
+    "thermal_plan": ("config", "thermal_plan"),
+    "fan_load_Nm": ("fan", "fan_load_Nm"),
+    "atomic_save_figure": ("files", "atomic_save_figure"),
+    "atomic_save_npz": ("files", "atomic_save_npz"),
+    "atomic_write_text": ("files", "atomic_write_text"),
+    "load_params": ("files", "load_params"),
+    "load_profile": ("files", "load_profile"),
+    "params_from_dict": ("files", "params_from_dict"),
+    "params_to_dict": ("files", "params_to_dict"),
+    "profile_from_dict": ("files", "profile_from_dict"),
+    "profile_to_dict": ("files", "profile_to_dict"),
+    "remove_stale_temporaries": ("files", "remove_stale_temporaries"),
+    "save_params": ("files", "save_params"),
+    "save_profile": ("files", "save_profile"),
+    "capacity_Nm": ("friction", "capacity_Nm"),
+    "sliding_torque_Nm": ("friction", "sliding_torque_Nm"),
+    "stribeck_mu": ("friction", "stribeck_mu"),
+    "Constraints": ("objectives", "Constraints"),
+    "MAIN_OBJECTIVES": ("objectives", "MAIN_OBJECTIVES"),
+    "Objectives": ("objectives", "Objectives"),
+    "chebyshev": ("objectives", "chebyshev"),
+    "objectives": ("objectives", "objectives"),
+    "penalty": ("objectives", "penalty"),
+    "weighted_sum": ("objectives", "weighted_sum"),
+    "paper": ("paper", None),
+    "Clutch": ("params", "Clutch"),
+    "Engine": ("params", "Engine"),
+    "Fan": ("params", "Fan"),
+    "ParameterError": ("params", "ParameterError"),
+    "Params": ("params", "Params"),
+    "Shafts": ("params", "Shafts"),
+    "Thermal": ("params", "Thermal"),
+    "default_params": ("params", "default_params"),
+    "parameter_ranges": ("params", "parameter_ranges"),
+    "parameter_table": ("params", "parameter_table"),
+    "rpm_to_rad_s": ("params", "rpm_to_rad_s"),
+    "validate": ("params", "validate"),
+    "Bernstein": ("pressure", "Bernstein"),
+    "Exponential": ("pressure", "Exponential"),
+    "FAMILIES": ("pressure", "FAMILIES"),
+    "FunctionProfile": ("pressure", "FunctionProfile"),
+    "Linear": ("pressure", "Linear"),
+    "choose_step": ("limits", "choose_step"),
+    "check_budget": ("limits", "check_budget"),
+    "Monotone": ("pressure", "Monotone"),
+    "Quartic": ("pressure", "Quartic"),
+    "STRATEGIES": ("pressure", "STRATEGIES"),
+    "Sigmoid": ("pressure", "Sigmoid"),
+    "Tabulated": ("pressure", "Tabulated"),
+    "pressure_Pa": ("pressure", "pressure_Pa"),
+    "strategy": ("pressure", "strategy"),
+    "simulate_hard_switch": ("reference", "simulate_hard_switch"),
+    "elasticities": ("sensitivity", "elasticities"),
+    "sobol_study": ("sensitivity", "sobol_study"),
+    "History": ("simulate", "History"),
+    "Metrics": ("simulate", "Metrics"),
+    "Result": ("simulate", "Result"),
+    "ThermalHistory": ("simulate", "ThermalHistory"),
+    "ThermalMetrics": ("simulate", "ThermalMetrics"),
+    "ThermalResult": ("simulate", "ThermalResult"),
+    "rollout": ("simulate", "rollout"),
+    "simulate": ("simulate", "simulate"),
+    "RecordError": ("store", "RecordError"),
+    "load_record": ("store", "load_record"),
+    "record_identity": ("store", "identity"),
+    "save_record": ("store", "save_record"),
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("clutchjax")
+        except PackageNotFoundError:  # running from a source tree that is not installed
+            value = "0.0.0+unknown"
+    elif name in _EXPORTS:
+        module, attr = _EXPORTS[name]
+        value = importlib.import_module(f".{module}", __name__)
+        if attr is not None:
+            value = getattr(value, attr)
+    else:
+        raise AttributeError(f"module 'clutchjax' has no attribute {name!r}")
+    globals()[name] = value  # later look-ups do not come here again
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS) | {"__version__"})
+
+
+class _Package(types.ModuleType):
+    def __setattr__(self, name, value):
+        # Importing a submodule sets it as an attribute of the package. Where a public
+        # function has its module's name (``simulate``, ``objectives``), the function stays
+        # what ``clutchjax.<name>`` means, as it did with eager imports.
+        if isinstance(value, types.ModuleType) and _EXPORTS.get(name, (None, None))[1] is not None:
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
+
+if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
+    from . import paper as paper
+    from .batch import BatchResult as BatchResult
+    from .batch import run_batch as run_batch
+    from .config import SimConfig as SimConfig
+    from .config import StepWarning as StepWarning
+    from .config import ThermalPlan as ThermalPlan
+    from .config import check_step as check_step
+    from .config import natural_periods_s as natural_periods_s
+    from .config import thermal_plan as thermal_plan
+    from .fan import fan_load_Nm as fan_load_Nm
+    from .files import atomic_save_figure as atomic_save_figure
+    from .files import atomic_save_npz as atomic_save_npz
+    from .files import atomic_write_text as atomic_write_text
+    from .files import load_params as load_params
+    from .files import load_profile as load_profile
+    from .files import params_from_dict as params_from_dict
+    from .files import params_to_dict as params_to_dict
+    from .files import profile_from_dict as profile_from_dict
+    from .files import profile_to_dict as profile_to_dict
+    from .files import remove_stale_temporaries as remove_stale_temporaries
+    from .files import save_params as save_params
+    from .files import save_profile as save_profile
+    from .friction import capacity_Nm as capacity_Nm
+    from .friction import sliding_torque_Nm as sliding_torque_Nm
+    from .friction import stribeck_mu as stribeck_mu
+    from .limits import check_budget as check_budget
+    from .limits import choose_step as choose_step
+    from .objectives import MAIN_OBJECTIVES as MAIN_OBJECTIVES
+    from .objectives import Constraints as Constraints
+    from .objectives import Objectives as Objectives
+    from .objectives import chebyshev as chebyshev
+    from .objectives import objectives as objectives
+    from .objectives import penalty as penalty
+    from .objectives import weighted_sum as weighted_sum
+    from .params import Clutch as Clutch
+    from .params import Engine as Engine
+    from .params import Fan as Fan
+    from .params import ParameterError as ParameterError
+    from .params import Params as Params
+    from .params import Shafts as Shafts
+    from .params import Thermal as Thermal
+    from .params import default_params as default_params
+    from .params import parameter_ranges as parameter_ranges
+    from .params import parameter_table as parameter_table
+    from .params import rpm_to_rad_s as rpm_to_rad_s
+    from .params import validate as validate
+    from .pressure import FAMILIES as FAMILIES
+    from .pressure import STRATEGIES as STRATEGIES
+    from .pressure import Bernstein as Bernstein
+    from .pressure import Exponential as Exponential
+    from .pressure import FunctionProfile as FunctionProfile
+    from .pressure import Linear as Linear
+    from .pressure import Monotone as Monotone
+    from .pressure import Quartic as Quartic
+    from .pressure import Sigmoid as Sigmoid
+    from .pressure import Tabulated as Tabulated
+    from .pressure import pressure_Pa as pressure_Pa
+    from .pressure import strategy as strategy
+    from .reference import simulate_hard_switch as simulate_hard_switch
+    from .sensitivity import elasticities as elasticities
+    from .sensitivity import sobol_study as sobol_study
+    from .simulate import History as History
+    from .simulate import Metrics as Metrics
+    from .simulate import Result as Result
+    from .simulate import ThermalHistory as ThermalHistory
+    from .simulate import ThermalMetrics as ThermalMetrics
+    from .simulate import ThermalResult as ThermalResult
+    from .simulate import rollout as rollout
+    from .simulate import simulate as simulate
+    from .store import RecordError as RecordError
+    from .store import identity as record_identity  # noqa: F401
+    from .store import load_record as load_record
+    from .store import save_record as save_record

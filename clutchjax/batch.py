@@ -15,8 +15,6 @@ rerun skips the chunks already there: an interrupted sweep keeps what it finishe
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
 import os
 import time
@@ -27,11 +25,13 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from . import limits
 from .config import SimConfig, ThermalPlan, check_step, thermal_plan
-from .files import atomic_save_npz, params_to_dict, remove_stale_temporaries
+from .files import remove_stale_temporaries
 from .params import SUBSYSTEMS, ParameterError, Params, validate
 from .pressure import as_profile
 from .simulate import Metrics, ThermalMetrics, plain_value, rollout
+from .store import RecordError, identity, load_record, save_record
 
 __all__ = ["run_batch", "BatchResult", "set_leaf", "get_leaf", "metric_unit", "METRIC_NAMES"]
 
@@ -114,13 +114,27 @@ def _plan_for(params, profile, config, samples):
     return plan
 
 
-def _fingerprint(params, profile, config, plan, paths, chunk_size):
-    text = json.dumps(
-        {"params": params_to_dict(params), "profile": repr(profile), "config": repr(config), "plan": repr(plan), "paths": paths, "chunk": chunk_size},
-        sort_keys=True,
-        default=str,
-    )
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+CHUNK_KIND = "batch-chunk"
+
+
+def _metric_names(config) -> tuple:
+    """The metrics one batched run returns (the thermal ones with the field on)."""
+    names = tuple(f.name for f in dataclasses.fields(Metrics))
+    return names + (tuple(f.name for f in dataclasses.fields(ThermalMetrics)) if config.thermal else ())
+
+
+def chunk_files(folder) -> list:
+    """The chunk files in ``folder`` (of any run)."""
+    folder = Path(folder)
+    return sorted(folder.glob("chunk-*.npz")) if folder.is_dir() else []
+
+
+def clear_chunks(folder) -> int:
+    """Delete every chunk file in ``folder`` (``--force``: start afresh); returns how many."""
+    files = chunk_files(folder)
+    for p in files:
+        p.unlink(missing_ok=True)
+    return len(files)
 
 
 def run_batch(
@@ -134,6 +148,9 @@ def run_batch(
     out: str | os.PathLike | None = None,
     progress=None,
     plan: ThermalPlan | None = None,
+    chunk_option: str = "chunk_size",
+    runs_option: str | None = None,
+    runs_per_unit: int = 1,
 ) -> BatchResult:
     """Simulate every sample; see the module docstring.
 
@@ -144,9 +161,14 @@ def run_batch(
         chunk_size: samples per compiled call (bounds memory); rounded up to a multiple of
             the device count.
         devices: devices to shard over (default: all, ``jax.devices()``).
-        out: folder for per-chunk results; a rerun resumes from it.
+        out: folder for per-chunk results; a rerun resumes from it. Each chunk file records
+            what it is the result of (:mod:`clutchjax.store`: the run's inputs, the chunk's
+            sample values, the code) and is reused only when all of that matches and its
+            checksum holds; anything else there is recomputed or left alone, never mixed in.
         progress: callable receiving one line per chunk.
         plan: the thermal sub-cycling (default: the most restrictive over the samples).
+        chunk_option, runs_option, runs_per_unit: how messages name the chunk size and the
+            number of runs when they exceed this machine (:func:`clutchjax.limits.check_budget`).
 
     Returns:
         :class:`BatchResult` with one entry per sample and metric (driveline and thermal).
@@ -167,8 +189,11 @@ def run_batch(
     if len(n) != 1:
         raise ParameterError(f"all sample arrays must have the same length, got {sorted(n)}")
     n = n.pop()
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise ParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
+    if not isinstance(config, SimConfig):
+        raise ParameterError(f"config = {config!r} must be a clutchjax.SimConfig")
+    limits.check_grid(config)  # before the thermal plan builds the grid
     # Validate every sample at the boundary (ranges, radii order) before any computation.
     batched_params = params
     for path, v in arrays.items():
@@ -180,7 +205,10 @@ def run_batch(
 
     mesh = _mesh(devices)
     n_dev = mesh.devices.size
-    chunk = int(math.ceil(chunk_size / n_dev) * n_dev)
+    # No chunk larger than the batch (padding costs as much as real samples), then a whole
+    # number of samples per device.
+    chunk = int(math.ceil(min(int(chunk_size), n) / n_dev) * n_dev)
+    limits.check_budget(config, plan, runs=n, chunk=chunk, chunk_option=chunk_option, runs_option=runs_option, runs_per_unit=runs_per_unit)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
     paths = list(arrays)
 
@@ -200,20 +228,39 @@ def run_batch(
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         remove_stale_temporaries(out_dir)  # what a killed run was writing; its finished chunks stay
-        tag = _fingerprint(params, profile, config, plan, paths, chunk)
     matrix = np.stack([arrays[p] for p in paths], axis=1)
+    if out_dir is not None:
+        try:
+            run_id = identity(params=params, profile=profile, config=config, plan=plan, paths=paths, chunk=chunk, samples=matrix)
+        except TypeError:
+            raise ParameterError(f"a profile of type {type(profile).__name__} cannot be stored and resumed; use a profile pytree, or out=None") from None
+        tag = run_id[:16]
+        others = [p for p in chunk_files(out_dir) if not p.name.startswith(f"chunk-{tag}-")]
+        if others and progress:
+            progress(f"{out_dir}: {len(others)} chunk file(s) of other runs there are left alone, never read")
     results, compile_s, run_s = [], 0.0, 0.0
     n_chunks = int(math.ceil(n / chunk))
     compiled = None
     for c in range(n_chunks):
         lo, hi = c * chunk, min(n, (c + 1) * chunk)
         path = out_dir / f"chunk-{tag}-{c:05d}.npz" if out_dir is not None else None
-        if path is not None and path.exists():
-            with np.load(path) as data:
-                results.append({k: data[k] for k in data.files})
-            if progress:
-                progress(f"chunk {c + 1}/{n_chunks}: samples {lo}-{hi - 1} already done ({path.name})")
-            continue
+        if path is not None:
+            # A chunk's identity: this run, its position and its own sample values, so that a
+            # file copied over another, or left by another run, is never taken for it.
+            chunk_id = identity(run=run_id, index=c, lo=lo, hi=hi, samples=matrix[lo:hi])
+            try:
+                stored = load_record(path, CHUNK_KIND, chunk_id)
+            except FileNotFoundError:
+                stored = None
+            except RecordError as e:
+                stored = None
+                if progress:
+                    progress(f"chunk {c + 1}/{n_chunks}: {path} {e.reason}; recomputing it")
+            if stored is not None and set(stored) == set(_metric_names(config)) and all(v.shape[:1] == (hi - lo,) for v in stored.values()):
+                results.append(stored)
+                if progress:
+                    progress(f"chunk {c + 1}/{n_chunks}: samples {lo}-{hi - 1} already done ({path.name}, verified)")
+                continue
         block = np.empty((chunk, len(paths)))
         block[: hi - lo] = matrix[lo:hi]
         block[hi - lo :] = matrix[hi - 1]  # pad with a valid sample; dropped below
@@ -228,7 +275,7 @@ def run_batch(
         res = {k: _gather(v)[: hi - lo] for k, v in res.items()}
         results.append(res)
         if path is not None:
-            atomic_save_npz(path, **res)
+            save_record(path, CHUNK_KIND, chunk_id, **res)
         if progress:
             progress(f"chunk {c + 1}/{n_chunks}: samples {lo}-{hi - 1} in {time.perf_counter() - t0:.2f} s")
     metrics = {k: np.concatenate([r[k] for r in results]) for k in results[0]}

@@ -10,10 +10,11 @@ import argparse
 import dataclasses
 import json
 import math
+import os
+import signal
 import sys
+import threading
 import time
-
-import numpy as np
 
 
 class _Parser(argparse.ArgumentParser):
@@ -40,6 +41,42 @@ def _positive_float(name):
     return parse
 
 
+def _step_option(text):
+    """``--dt``: a number in (0, 5e-4] s."""
+    from .limits import MAX_STEP_S
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--dt = {text!r} is not a number") from None
+    if not math.isfinite(value) or not 0 < value <= MAX_STEP_S:
+        raise argparse.ArgumentTypeError(
+            f"--dt = {text} is outside the valid range (0, {MAX_STEP_S:g}] s (the jerk's 1 ms speed-sensor filter needs at least two steps)"
+        )
+    return value
+
+
+def _count_option(name, lo=1):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} = {text!r} must be a whole number") from None
+        if value < lo:
+            raise argparse.ArgumentTypeError(f"{name} = {value} must be at least {lo}")
+        return value
+
+    return parse
+
+
+_DT_HELP = "driveline time step [s], at most 5e-4 (default 1e-4, or smaller where the parameter set's shafts need it; stderr says so)"
+_FORCE_HELP = "overwrite: write into an existing --out folder, discarding the results stored there"
+_RESUME_HELP = (
+    "continue an interrupted run in an existing --out folder: reuse only the stored chunks that are verifiably this run's "
+    "(same inputs, code and checksum); recompute the rest"
+)
+
+
 def _build_parser():
     from .params import ENGINE_MODELS
     from .pressure import STRATEGIES
@@ -57,7 +94,7 @@ def _build_parser():
     s.add_argument("--speed-rpm", type=_positive_float("--speed-rpm"), default=None, help="input speed [r/min] (default: the parameter set's, 6000)")
     s.add_argument("--params", metavar="FILE", help="parameter file (.toml or .json) over the defaults")
     s.add_argument("--engine", choices=ENGINE_MODELS, default=None, help="engine model (default: the parameter set's, governed)")
-    s.add_argument("--dt", type=_positive_float("--dt"), default=None, metavar="SECONDS", help="driveline time step [s] (default 1e-4)")
+    s.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help="driveline time step [s], at most 5e-4 (default 1e-4)")
     s.add_argument("--t-end", type=_positive_float("--t-end"), default=None, metavar="SECONDS", help="simulated duration [s] (default 3)")
     s.add_argument("--no-thermal", action="store_true", help="skip the friction disc's temperature field (driveline only)")
     s.add_argument("--n-radial", type=int, default=None, metavar="N", help="thermal grid nodes in r (default 401)")
@@ -69,8 +106,9 @@ def _build_parser():
 
     r = sub.add_parser("reproduce", help="run the paper's cases; write Table 2, every reported number beside ours, Figures 6-11")
     r.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-reproduce-<time> folder)")
-    r.add_argument("--force", action="store_true", help="write into an existing folder")
+    r.add_argument("--force", action="store_true", help="overwrite: write into an existing --out folder, replacing its files")
     r.add_argument("--params", metavar="FILE", help="parameter file over the defaults")
+    r.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
 
     sub.add_parser("calibrate", help="fit the unknown parameters to the paper (python -m optimize.calibrate --help)")
     sub.add_parser("optimize", help="optimise the pressure profile against the paper's strategies (clutchjax optimize --help)")
@@ -80,19 +118,25 @@ def _build_parser():
     w.add_argument("--speed-rpm", required=True, metavar="START:STOP:STEP", help="inclusive range of input speeds [r/min], e.g. 1500:6000:500")
     w.add_argument("--params", metavar="FILE")
     w.add_argument("--no-thermal", action="store_true")
-    w.add_argument("--chunk", type=int, default=16, help="samples per compiled call (default 16)")
+    w.add_argument("--chunk", type=_count_option("--chunk"), default=16, help="samples per compiled call (default 16; never more than the speeds)")
+    w.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
     w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects")
-    w.add_argument("--out", metavar="DIR", help="write sweep.csv and figures; per-chunk results there let a rerun resume")
-    w.add_argument("--force", action="store_true", help="write into an existing --out folder (resuming what is there)")
+    w.add_argument("--out", metavar="DIR", help="write sweep.csv and figures; per-chunk results there let --resume continue an interrupted run")
+    g = w.add_mutually_exclusive_group()
+    g.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    g.add_argument("--resume", action="store_true", help=_RESUME_HELP)
 
     sub.add_parser("doctor", help="print versions, devices and precision, and run a short self-check (for bug reports)")
 
     n = sub.add_parser("sensitivity", help="elasticities (reverse mode) and Sobol' indices (batched) of the main metrics")
     n.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid")
-    n.add_argument("--samples", type=int, default=128, help="Sobol' base samples N (runs: N·(d + 2)); default 128")
+    n.add_argument("--samples", type=_count_option("--samples", 8), default=128, help="Sobol' base samples N (runs: N·(d + 2)); default 128")
     n.add_argument("--params", metavar="FILE")
+    n.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
     n.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-sensitivity-<time>)")
-    n.add_argument("--force", action="store_true")
+    g = n.add_mutually_exclusive_group()
+    g.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    g.add_argument("--resume", action="store_true", help=_RESUME_HELP)
     return parser
 
 
@@ -137,8 +181,10 @@ def _cmd_simulate(args):
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    from . import limits
     from .config import SimConfig, check_step, thermal_plan
     from .files import load_params, load_profile
+    from .limits import choose_step
     from .params import ParameterError, default_params, validate
     from .pressure import strategy
     from .simulate import Result, _rollout
@@ -152,16 +198,21 @@ def _cmd_simulate(args):
     if args.engine is not None:
         engine = dataclasses.replace(engine, model=args.engine)
     params = validate(dataclasses.replace(params, engine=engine))
-    options = (("dt_s", args.dt), ("t_end_s", args.t_end), ("n_radial", args.n_radial), ("n_axial", args.n_axial), ("thermal_dt_s", args.thermal_dt))
+    dt, note = choose_step(params, args.dt)
+    if note:
+        print(f"clutchjax: note: {note}", file=sys.stderr)
+    options = (("t_end_s", args.t_end), ("n_radial", args.n_radial), ("n_axial", args.n_axial), ("thermal_dt_s", args.thermal_dt))
     overrides = {k: v for k, v in options if v is not None}
     overrides["thermal"] = not args.no_thermal
-    if args.dt is not None:
-        check_step(params, args.dt)  # the physical reason first, before the derived settings
-        overrides["save_dt_s"] = max(SimConfig.save_dt_s, args.dt)
+    overrides["dt_s"] = dt
+    overrides["save_dt_s"] = max(SimConfig.save_dt_s, dt)
     config = SimConfig(**overrides)
     check_step(params, config)
+    names = {"grid_option": "--n-radial", "duration_option": "--t-end"}
+    limits.check_grid(config, **names)  # before the thermal plan builds the grid
     profile = load_profile(args.profile) if args.profile else strategy(args.strategy)
     plan = thermal_plan(params, config) if config.thermal else None
+    limits.check_budget(config, plan, step_option="--thermal-dt" if args.thermal_dt is not None else None, **names)
 
     t0 = time.perf_counter()
     compiled = _rollout.lower(params, profile, config=config, plan=plan).compile()
@@ -205,11 +256,14 @@ def _cmd_reproduce(args):
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    from .config import SimConfig
     from .files import load_params
+    from .params import default_params
     from .reproduce import reproduce
 
-    params = load_params(args.params) if args.params else None
-    s = reproduce(args.out, args.force, params)
+    params = load_params(args.params) if args.params else default_params()
+    config = _step_config(params, args.dt, SimConfig())
+    s = reproduce(args.out, args.force, params, config)
     print(f"clutchjax reproduce: wrote {s['out']}/ (table2.md, table2.csv, targets.md, targets.csv, fig06-fig11 PNG)")
     for case, m in s["cases"].items():
         print(
@@ -230,6 +284,9 @@ def _MAX_SPEED_RPM():
     return parameter_ranges()["engine.speed_rpm"]["hi"]
 
 
+_MAX_SPEEDS = 10000
+
+
 def _speed_range(text):
     from .params import ParameterError
 
@@ -242,23 +299,54 @@ def _speed_range(text):
         raise ParameterError(f"--speed-rpm = {text!r}: STEP must be a finite number > 0")
     if stop < start:
         raise ParameterError(f"--speed-rpm = {text!r} is reversed: STOP {stop:g} < START {start:g}")
-    speeds = np.arange(start, stop + 0.5 * step, step)
-    if speeds.size == 0:
+    import numpy as np
+
+    from .limits import runs_in_range
+
+    count = runs_in_range(start, stop, step)  # the checks below come before np.arange allocates them
+    if count == 0:
         raise ParameterError(f"--speed-rpm = {text!r} is empty")
-    if speeds[0] <= 0 or speeds[-1] > _MAX_SPEED_RPM():
+    if start <= 0 or start + (count - 1) * step > _MAX_SPEED_RPM():
         raise ParameterError(f"--speed-rpm = {text!r} leaves the valid range (0, {_MAX_SPEED_RPM():g}] r/min")
-    if speeds.size > 10000:
-        raise ParameterError(f"--speed-rpm = {text!r} has {speeds.size} speeds; at most 10000")
+    if count > _MAX_SPEEDS:
+        raise ParameterError(
+            f"--speed-rpm = {text!r} has {count} speeds; at most {_MAX_SPEEDS}: a STEP of at least {(stop - start) / (_MAX_SPEEDS - 1):.6g} r/min"
+        )
+    speeds = start + step * np.arange(count)
+    if speeds[-1] > _MAX_SPEED_RPM():
+        raise ParameterError(f"--speed-rpm = {text!r} leaves the valid range (0, {_MAX_SPEED_RPM():g}] r/min")
     return speeds
 
 
-def _out_folder(out, force, prefix):
-    from .files import output_folder, remove_stale_temporaries
+def _out_folder(out, force, resume, prefix):
+    """The ``--out`` folder of a resumable command: a new one, or an existing one with
+    ``--force`` (overwrite: the stored chunks go) or ``--resume``."""
+    from pathlib import Path
 
-    out = output_folder(out, force, prefix)
+    from .batch import clear_chunks
+    from .files import output_folder, remove_stale_temporaries
+    from .params import ParameterError
+
+    if out and Path(out).is_dir() and not (force or resume):
+        raise ParameterError(f"--out {str(out)!r} already exists; use --resume to continue the run stored there, or --force to overwrite it")
+    out = output_folder(out, force or resume, prefix)
     out.mkdir(exist_ok=True)
     remove_stale_temporaries(out)  # left by a run that was killed while writing
+    if force:
+        clear_chunks(out / "chunks")
     return out
+
+
+def _step_config(params, dt, config):
+    """``config`` with the driveline step that ``--dt`` gives or the parameter set needs."""
+    from .limits import choose_step
+
+    dt, note = choose_step(params, dt)
+    if note:
+        print(f"clutchjax: note: {note}", file=sys.stderr)
+    if dt == config.dt_s:
+        return config
+    return dataclasses.replace(config, dt_s=dt, save_dt_s=max(config.save_dt_s, dt))
 
 
 def _cmd_sweep(args):
@@ -273,14 +361,25 @@ def _cmd_sweep(args):
     from .pressure import strategy
 
     speeds = _speed_range(args.speed_rpm)
-    if args.chunk < 1:
-        raise ParameterError(f"--chunk = {args.chunk} must be at least 1")
+    if (args.force or args.resume) and not args.out:
+        raise ParameterError(f"{'--force' if args.force else '--resume'} needs --out DIR")
     params = load_params(args.params) if args.params else default_params()
-    out = _out_folder(args.out, args.force, "clutchjax-sweep") if args.out else None
-    config = SimConfig(thermal=not args.no_thermal, snapshot_times_s=())
+    config = _step_config(params, args.dt, SimConfig(thermal=not args.no_thermal, snapshot_times_s=()))
+    out = _out_folder(args.out, args.force, args.resume, "clutchjax-sweep") if args.out else None
+    if out is not None and args.force:
+        for name in ("sweep.csv", "sweep.png"):  # another run's results must not outlive an interrupted overwrite
+            (out / name).unlink(missing_ok=True)
     progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     res = run_batch(
-        params, strategy(args.strategy), config, {"engine.speed_rpm": speeds}, args.chunk, out=None if out is None else out / "chunks", progress=progress
+        params,
+        strategy(args.strategy),
+        config,
+        {"engine.speed_rpm": speeds},
+        args.chunk,
+        out=None if out is None else out / "chunks",
+        progress=progress,
+        chunk_option="--chunk",
+        runs_option="--speed-rpm",
     )
     rows = []
     for row in res.rows():
@@ -327,19 +426,26 @@ def _cmd_sensitivity(args):
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from . import plots
-    from .config import SimConfig
+    from . import limits, plots
+    from .config import SimConfig, thermal_plan
     from .files import atomic_write_text, load_params
-    from .params import ParameterError, default_params
+    from .params import default_params
     from .pressure import strategy
     from .sensitivity import SOBOL_RANGES, elasticities, sobol_study
 
-    if args.samples < 8:
-        raise ParameterError(f"--samples = {args.samples} must be at least 8")
     params = load_params(args.params) if args.params else default_params()
-    out = _out_folder(args.out, args.force, "clutchjax-sensitivity")
     # The coupled model on a reduced thermal grid (stated in the outputs) keeps this to minutes.
-    config = SimConfig(n_radial=101, n_axial=16, snapshot_times_s=())
+    config = _step_config(params, args.dt, SimConfig(n_radial=101, n_axial=16, snapshot_times_s=()))
+    runs_per_sample = len(SOBOL_RANGES) + 2
+    runs = args.samples * runs_per_sample
+    # every size checked before the elasticities' minutes of work
+    limits.check_budget(
+        config, thermal_plan(params, config), runs=runs, chunk=min(32, runs), runs_option=f"--samples = {args.samples}", runs_per_unit=runs_per_sample
+    )
+    out = _out_folder(args.out, args.force, args.resume, "clutchjax-sensitivity")
+    if args.force:
+        for name in ("elasticities.md", "elasticities.json", "elasticities.png", "sobol.json", "sobol_convergence.png"):
+            (out / name).unlink(missing_ok=True)
     progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     progress("elasticities: one reverse-mode pass per metric")
     table = elasticities(params, strategy(args.strategy), config)
@@ -347,12 +453,15 @@ def _cmd_sensitivity(args):
     for path in next(iter(table.values())):
         lines.append(f"| `{path}` | " + " | ".join(f"{table[m][path]:+.4f}" for m in table) + " |")
     atomic_write_text(
-        out / "elasticities.md", f"Elasticities ∂ln m/∂ln p, {args.strategy} loading, 6000 r/min, thermal grid 101 x 16.\n\n" + "\n".join(lines) + "\n"
+        out / "elasticities.md",
+        f"Elasticities ∂ln m/∂ln p, {args.strategy} loading, {float(params.engine.speed_rpm):g} r/min, dt {config.dt_s:g} s, thermal grid 101 x 16.\n\n"
+        + "\n".join(lines)
+        + "\n",
     )
     atomic_write_text(out / "elasticities.json", json.dumps(table, indent=2) + "\n")
     plots.elasticity_bars(table, out / "elasticities.png")
     progress(f"Sobol': {args.samples} base samples x {len(SOBOL_RANGES) + 2} = {args.samples * (len(SOBOL_RANGES) + 2)} runs")
-    study = sobol_study(params, strategy(args.strategy), config, n=args.samples, progress=progress, out=out / "chunks")
+    study = sobol_study(params, strategy(args.strategy), config, n=args.samples, progress=progress, out=out / "chunks", runs_option="--samples")
     study["ranges"] = {k: list(v) for k, v in SOBOL_RANGES.items()}
     atomic_write_text(out / "sobol.json", json.dumps(study, indent=2) + "\n")
     plots.sobol_convergence(study, out / "sobol_convergence.png")
@@ -446,5 +555,56 @@ def main(argv=None) -> int:
         return 130
 
 
+_INTERRUPT_NOTES = {
+    "optimize": "clutchjax optimize: interrupted (rerun the same command to resume from the last checkpoint)",
+    "calibrate": "clutchjax calibrate: interrupted (rerun the same command to resume from the last checkpoint)",
+    "sweep": "clutchjax: interrupted (rerun with --resume to continue from the chunks already stored)",
+    "sensitivity": "clutchjax: interrupted (rerun with --resume to continue from the chunks already stored)",
+}
+
+
+def _wait_for_sigint(note):
+    """The SIGINT watcher: a thread of its own, so that Ctrl-C is honoured at once even
+    while the main thread is inside XLA (compiling or running), where a Python signal
+    handler would wait for the call to return, and where unwinding the interpreter around
+    a running compilation crashed (exit 139). It removes the temporary files and folders
+    of writes in progress, prints one line and ends the process with status 130."""
+    signal.sigwait({signal.SIGINT})
+    try:
+        from .files import remove_inflight
+
+        remove_inflight()
+    except Exception:  # noqa: BLE001 - exiting regardless; a leftover temporary is removed by the next run
+        pass
+    try:
+        os.write(2, (note + "\n").encode())
+    finally:
+        os._exit(130)
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"clutchjax: warning: {message}".replace("\n", " "), file=sys.stderr)
+
+
+def run() -> None:
+    """The ``clutchjax`` command: :func:`main` with the process-wide behaviour of a command
+    line tool, which the library never sets on import. SIGINT at any moment ends with one
+    line and exit status 130; a closed stdout (``clutchjax params | head -1``) ends quietly
+    (the default SIGPIPE action); warnings are one line each."""
+    import warnings
+
+    argv = sys.argv[1:]
+    note = _INTERRUPT_NOTES.get(argv[0] if argv else "", "clutchjax: interrupted")
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+    # Blocked in this thread before any other starts (XLA's threads inherit the mask), so
+    # that only the watcher receives it.
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    threading.Thread(target=_wait_for_sigint, args=(note,), name="clutchjax-sigint", daemon=True).start()
+    warnings.showwarning = _one_line_warning
+    code = main(argv)
+    sys.stdout.flush()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

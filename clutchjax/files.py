@@ -401,6 +401,40 @@ def _create_temporary(path: Path) -> tuple[int, str]:
     raise FileExistsError(f"no free temporary file name beside {str(path)!r}")
 
 
+# What is being written now: temporary files and folders that a signal arriving mid-write
+# must remove (clutchjax.cli's SIGINT watcher ends the process at once, without unwinding).
+_INFLIGHT: set = set()
+
+
+def track_inflight(path: str | os.PathLike) -> None:
+    """Register a temporary file or folder that is not yet renamed into place."""
+    _INFLIGHT.add(str(path))
+
+
+def untrack_inflight(path: str | os.PathLike) -> None:
+    _INFLIGHT.discard(str(path))
+
+
+def remove_inflight() -> int:
+    """Delete every registered temporary (a process ending on a signal calls this); returns
+    how many were there."""
+    import shutil
+
+    removed = 0
+    for p in list(_INFLIGHT):
+        if os.path.isdir(p) and not os.path.islink(p):
+            shutil.rmtree(p, ignore_errors=True)
+            removed += 1
+        elif os.path.lexists(p):
+            try:
+                os.unlink(p)
+                removed += 1
+            except OSError:
+                pass
+        _INFLIGHT.discard(p)
+    return removed
+
+
 def _atomic_write(path: str | os.PathLike, write) -> Path:
     """Call ``write(binary_file)`` on a temporary file in the target's folder, flush it to
     disk, then rename it over ``path``: a reader (or a rerun after a kill) sees the old
@@ -408,6 +442,7 @@ def _atomic_write(path: str | os.PathLike, write) -> Path:
     file gets the mode ``open()`` would give a new file (0666 less the umask)."""
     path = Path(path)
     fd, tmp = _create_temporary(path)
+    track_inflight(tmp)
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -418,6 +453,8 @@ def _atomic_write(path: str | os.PathLike, write) -> Path:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    finally:
+        untrack_inflight(tmp)
     return path
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from . import paper, plots
 from .config import SimConfig, check_step, thermal_plan
-from .files import atomic_write_text, output_folder
+from .files import atomic_write_text, output_folder, track_inflight, untrack_inflight
 from .params import ParameterError, Params, default_params, validate
 from .pressure import strategy
 from .simulate import rollout
@@ -206,7 +206,9 @@ def _prepare_out(out: Path | None, force: bool) -> tuple[Path, Path]:
     out = output_folder(out, force, "clutchjax-reproduce")
     if out.exists():
         return out, out
-    return out, Path(tempfile.mkdtemp(dir=out.resolve().parent, prefix=f".{out.name}."))
+    work = Path(tempfile.mkdtemp(dir=out.resolve().parent, prefix=f".{out.name}."))
+    track_inflight(work)  # removed if the process is interrupted before the rename
+    return out, work
 
 
 def reproduce(out=None, force=False, params: Params | None = None, config: SimConfig | None = None, progress=_progress) -> dict:
@@ -237,6 +239,8 @@ def reproduce(out=None, force=False, params: Params | None = None, config: SimCo
         if work != final:
             shutil.rmtree(work, ignore_errors=True)
         raise
+    finally:
+        untrack_inflight(work)
     summary["out"] = str(final)
     summary["cases"] = {
         c: {

@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import limits
 from .batch import get_leaf, run_batch
 from .config import SimConfig, check_step, thermal_plan
 from .params import SUBSYSTEMS, ParameterError, Params, validate
@@ -124,15 +125,30 @@ def sobol_study(
     chunk_size: int = 32,
     progress=None,
     out=None,
+    runs_option: str = "n",
 ) -> dict:
     """Sobol' indices of ``metrics`` over ``ranges`` from N(d + 2) batched runs; the
-    estimates for N/4, N/2 and N are returned too, to show their convergence."""
+    estimates for N/4, N/2 and N are returned too, to show their convergence.
+    ``runs_option`` names N in the message when the runs would not fit this machine."""
     ranges = ranges or SOBOL_RANGES
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ParameterError(f"{runs_option} = {n!r} must be a whole number of base samples >= 2")
+    config = config or SimConfig(snapshot_times_s=())
+    d = len(ranges)
+    # the runs' memory and time before the design matrices are allocated
+    limits.check_budget(
+        config,
+        thermal_plan(params, config) if config.thermal else None,
+        runs=n * (d + 2),
+        chunk=min(chunk_size, n * (d + 2)),
+        runs_option=f"{runs_option} = {n}",
+        runs_per_unit=d + 2,
+    )
     a, b, ab = saltelli_design(ranges, n, seed)
     d = a.shape[1]
     design = np.concatenate([a, b, ab.reshape(d * n, d)], axis=0)
     samples = {path: design[:, j] for j, path in enumerate(ranges)}
-    res = run_batch(params, profile, config or SimConfig(snapshot_times_s=()), samples, chunk_size, progress=progress, out=out)
+    res = run_batch(params, profile, config, samples, chunk_size, progress=progress, out=out, runs_option=f"{runs_option} = {n}", runs_per_unit=d + 2)
     study = {"parameters": list(ranges), "n": n, "runs": design.shape[0], "metrics": {}}
     for name in metrics:
         y = res.metrics[name]

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import math
 import sys
@@ -60,6 +61,8 @@ DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "calibration"
 # The fit starts from our engineering estimates (not from the fitted defaults), so that
 # rerunning it reproduces the committed result.
 START = Path(__file__).resolve().parent / "calibration_start.toml"
+CHECKPOINT_KIND = "calibrate-checkpoint"
+_SOURCE = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()  # a checkpoint belongs to this calibration's code
 
 
 def _logit(x):
@@ -145,22 +148,36 @@ def calibrate(
     u = to_unconstrained(base)
     state = opt.init(u)
     step, history, best_u, best_loss = 0, [], u, math.inf
+    ident = cj.record_identity(fingerprint=fingerprint, config=config, source=_SOURCE)  # the whole configuration, not only its grid
     if ckpt.exists() and not restart:
-        data = np.load(ckpt, allow_pickle=False)
-        if str(data["fingerprint"]) == fingerprint:
+        try:
+            data = cj.load_record(ckpt, CHECKPOINT_KIND, ident)
             leaves, treedef = jax.tree_util.tree_flatten(state)
-            state = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(data[f"state_{i}"], leaf.dtype) for i, leaf in enumerate(leaves)])
-            u, best_u = jnp.asarray(data["u"]), jnp.asarray(data["best_u"])
-            step, best_loss, history = int(data["step"]), float(data["best_loss"]), [float(x) for x in data["history"]]
-            log(f"resuming from {ckpt} at step {step} (best loss {best_loss:.4g})")
+            stored = [data[f"state_{i}"] for i in range(len(leaves))]
+            if any(s.shape != np.shape(leaf) for s, leaf in zip(stored, leaves)) or np.shape(data["u"]) != np.shape(u):
+                raise cj.RecordError(ckpt, "its arrays do not have this run's shapes")
+            restored = (
+                jax.tree_util.tree_unflatten(treedef, [jnp.asarray(s, leaf.dtype) for s, leaf in zip(stored, leaves)]),
+                jnp.asarray(data["u"]),
+                jnp.asarray(data["best_u"]),
+                int(data["step"]),
+                float(data["best_loss"]),
+                [float(x) for x in data["history"]],
+            )
+        except cj.RecordError as e:
+            log(f"{ckpt} belongs to another configuration; starting afresh" if e.foreign else f"{ckpt}: {e.reason}; starting afresh")
+        except KeyError as e:
+            log(f"{ckpt}: no entry {e}; starting afresh")
         else:
-            log(f"{ckpt} belongs to another configuration; starting afresh")
+            state, u, best_u, step, best_loss, history = restored
+            log(f"resuming from {ckpt} at step {step} (best loss {best_loss:.4g})")
 
     def save_checkpoint():
         leaves = jax.tree_util.tree_leaves(state)
-        cj.atomic_save_npz(
+        cj.save_record(
             ckpt,
-            fingerprint=np.asarray(fingerprint),
+            CHECKPOINT_KIND,
+            ident,
             u=np.asarray(u),
             best_u=np.asarray(best_u),
             step=np.asarray(step),
@@ -200,7 +217,7 @@ def calibrate(
         return {"u": np.asarray(best_u), "last_u": np.asarray(u), "loss": best_loss, "steps": step}
     fitted = to_params(best_u, base)
     fitted = jax.tree_util.tree_map(lambda x: float(x) if isinstance(x, jax.Array) and x.ndim == 0 else x, fitted)
-    report = build_report(fitted, best_loss, step, history)
+    report = build_report(fitted, best_loss, step, history, config)
     cj.save_params(fitted, out / "calibrated.toml")
     cj.atomic_write_text(out / "report.json", json.dumps(report, indent=2) + "\n")
     cj.atomic_write_text(out / "report.md", report_markdown(report))
@@ -238,9 +255,10 @@ def summary(rows, fitted_only=False):
     return {"median_abs_error_pct": float(np.median(errs)), "worst_abs_error_pct": float(np.max(errs)), "n": int(errs.size)}
 
 
-def build_report(params, loss, steps, history):
-    fit_rows = evaluate(params, FIT_CONFIG)
-    rows = evaluate(params)
+def build_report(params, loss, steps, history, fit_config=FIT_CONFIG):
+    fit_rows = evaluate(params, fit_config)
+    # the default grid, at the fit's driveline step
+    rows = evaluate(params, cj.SimConfig(snapshot_times_s=(), dt_s=fit_config.dt_s, save_dt_s=max(1e-3, fit_config.dt_s)))
     free = [
         {"parameter": f"{sub}.{field}", "value": float(getattr(getattr(params, sub), field)), "lower": lo, "upper": hi, "bounds": why}
         for sub, field, lo, hi, why in FREE
@@ -250,7 +268,8 @@ def build_report(params, loss, steps, history):
         "steps": steps,
         "loss_history": history,
         "free_parameters": free,
-        "fit_grid": [FIT_CONFIG.n_radial, FIT_CONFIG.n_axial],
+        "fit_grid": [fit_config.n_radial, fit_config.n_axial],
+        "dt_s": fit_config.dt_s,
         "targets_fit_grid": fit_rows,
         "targets": rows,
         "summary_all": summary(rows),
@@ -300,6 +319,9 @@ def main(argv=None) -> int:
     parser.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space")
     parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
     parser.add_argument("--params", type=Path, help=f"starting parameter file (default: {START.relative_to(START.parent.parent)})")
+    parser.add_argument(
+        "--dt", type=float, default=None, help="driveline time step [s], at most 5e-4 (default 1e-4, or smaller where the parameter set needs it)"
+    )
     args = parser.parse_args(argv)
     try:
         if args.steps < 1:
@@ -308,8 +330,13 @@ def main(argv=None) -> int:
             raise cj.ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
         if args.out.exists() and not args.out.is_dir():
             raise cj.ParameterError(f"--out {str(args.out)!r} exists and is not a folder")
-        base = cj.load_params(args.params) if args.params else None
-        report = calibrate(args.out, args.steps, args.lr, restart=args.restart, base=base, log=lambda m: print(m, file=sys.stderr, flush=True))
+        base = cj.load_params(args.params) if args.params else cj.load_params(START)
+        log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+        dt, note = cj.choose_step(base, args.dt)
+        if note:
+            log(f"clutchjax calibrate: note: {note}")
+        config = FIT_CONFIG if dt == FIT_CONFIG.dt_s else dataclasses.replace(FIT_CONFIG, dt_s=dt)
+        report = calibrate(args.out, args.steps, args.lr, restart=args.restart, base=base, log=log, config=config)
     except (cj.ParameterError, OSError) as e:
         print(f"clutchjax calibrate: error: {e}".replace("\n", " "), file=sys.stderr)
         return 2

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import math
 import sys
@@ -67,6 +68,8 @@ MEAN_WEIGHT = 0.01
 PENALTY_WEIGHT = 10.0
 DEADLINE_SLACK = 1e-3  # the deadline is S's engagement time less 0.1 %
 DEFAULT_OUT = "clutchjax-optimize"
+CHECKPOINT_KIND = "optimize-checkpoint"
+_SOURCE = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()  # a checkpoint belongs to this optimiser's code
 
 
 @dataclasses.dataclass(frozen=True)
@@ -259,23 +262,37 @@ def optimise(params, settings: Settings, out: Path, restart=False, log=print, pr
     best_theta, best_loss = np.asarray(theta), np.full(n, np.inf)
     best_feasible = np.zeros(n, dtype=bool)
     history = []  # per step: loss (n,), then the three main objectives (n, 3)
+    ident = cj.record_identity(fingerprint=fingerprint, source=_SOURCE)
     if ckpt.exists() and not restart:
-        data = np.load(ckpt, allow_pickle=False)
-        if str(data["fingerprint"]) == fingerprint:
+        try:
+            data = cj.load_record(ckpt, CHECKPOINT_KIND, ident)
             leaves, treedef = jax.tree_util.tree_flatten(state)
-            state = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(data[f"state_{i}"], leaf.dtype) for i, leaf in enumerate(leaves)])
-            theta, best_theta = jnp.asarray(data["theta"]), np.asarray(data["best_theta"])
-            best_loss, best_feasible, step = np.asarray(data["best_loss"]), np.asarray(data["best_feasible"]), int(data["step"])
-            history = [row for row in np.asarray(data["history"])]
-            log(f"resuming from {ckpt} at step {step}")
+            stored = [data[f"state_{i}"] for i in range(len(leaves))]
+            if any(s.shape != np.shape(leaf) for s, leaf in zip(stored, leaves)) or np.shape(data["theta"]) != np.shape(theta):
+                raise cj.RecordError(ckpt, "its arrays do not have this run's shapes")
+            restored = (
+                jax.tree_util.tree_unflatten(treedef, [jnp.asarray(s, leaf.dtype) for s, leaf in zip(stored, leaves)]),
+                jnp.asarray(data["theta"]),
+                np.asarray(data["best_theta"]),
+                np.asarray(data["best_loss"]),
+                np.asarray(data["best_feasible"]),
+                int(data["step"]),
+                [row for row in np.asarray(data["history"])],
+            )
+        except cj.RecordError as e:
+            log(f"{ckpt} belongs to other settings; starting afresh" if e.foreign else f"{ckpt}: {e.reason}; starting afresh")
+        except KeyError as e:
+            log(f"{ckpt}: no entry {e}; starting afresh")
         else:
-            log(f"{ckpt} belongs to other settings; starting afresh")
+            state, theta, best_theta, best_loss, best_feasible, step, history = restored
+            log(f"resuming from {ckpt} at step {step}")
 
     def save_checkpoint():
         leaves = jax.tree_util.tree_leaves(state)
-        cj.atomic_save_npz(
+        cj.save_record(
             ckpt,
-            fingerprint=np.asarray(fingerprint),
+            CHECKPOINT_KIND,
+            ident,
             theta=np.asarray(theta),
             best_theta=best_theta,
             best_loss=best_loss,
@@ -370,10 +387,10 @@ def dominated(optimised, strategy):
     return all(optimised[k] < strategy[k] for k in KEYS) and optimised["engagement_time_s"] <= strategy["engagement_time_s"]
 
 
-def summarise(params, settings, best_theta, problem, history, out: Path, plots=True):
-    """Re-simulate on the default grid, write the profile files, the summary and the plots;
-    returns the summary dict."""
-    rows, optimised, results = resimulate(params, settings, best_theta, problem)
+def summarise(params, settings, best_theta, problem, history, out: Path, plots=True, opt_config=OPT_CONFIG, final_config=FINAL_CONFIG):
+    """Re-simulate on ``final_config`` (default: the default grid), write the profile files,
+    the summary and the plots; returns the summary dict."""
+    rows, optimised, results = resimulate(params, settings, best_theta, problem, final_config)
     p_max = float(params.clutch.pressure_max_Pa)
     entries = []
     for i, name in enumerate(STRATEGY_NAMES):
@@ -407,8 +424,9 @@ def summarise(params, settings, best_theta, problem, history, out: Path, plots=T
         "knots": settings.knots,
         "optimizer": settings.optimizer,
         "steps_run": int(history.shape[0]),
-        "optimisation_grid": [OPT_CONFIG.n_radial, OPT_CONFIG.n_axial, OPT_CONFIG.t_end_s],
-        "final_grid": [FINAL_CONFIG.n_radial, FINAL_CONFIG.n_axial, FINAL_CONFIG.t_end_s],
+        "optimisation_grid": [opt_config.n_radial, opt_config.n_axial, opt_config.t_end_s],
+        "final_grid": [final_config.n_radial, final_config.n_axial, final_config.t_end_s],
+        "dt_s": final_config.dt_s,
         "friction_work_J": best["friction_work_J"],
         "peak_jerk_rad_s3": best["peak_jerk_rad_s3"],
         "peak_temperature_C": best["peak_temperature_C"],
@@ -479,7 +497,15 @@ def main(argv=None) -> int:
     parser.add_argument("--patience", type=int, default=d.patience, help=f"stop after this many steps without improvement (default {d.patience})")
     parser.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="steps between checkpoints (default 10)")
     parser.add_argument("--params", type=Path, help="parameter file over the defaults")
-    parser.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), help=f"output folder (default ./{DEFAULT_OUT}); a rerun resumes there")
+    parser.add_argument(
+        "--dt", type=_float, default=None, help="driveline time step [s], at most 5e-4 (default 1e-4, or smaller where the parameter set needs it)"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path(DEFAULT_OUT),
+        help=f"output folder (default ./{DEFAULT_OUT}); a rerun with the same settings resumes from its verified checkpoint, other settings start afresh",
+    )
     parser.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
     parser.add_argument("--json", action="store_true", help="print one JSON object (the profile that dominates the most strategies)")
@@ -505,9 +531,14 @@ def main(argv=None) -> int:
         out = args.out
         if out.exists() and not out.is_dir():
             raise cj.ParameterError(f"--out {str(out)!r} exists and is not a folder")
-        cj.check_step(params, FINAL_CONFIG)
-        best_theta, problem, history = optimise(params, settings, out, args.restart, log)
-        summary = summarise(params, settings, best_theta, problem, history, out, plots=not args.no_plots)
+        dt, note = cj.choose_step(params, args.dt)
+        if note:
+            log(f"clutchjax optimize: note: {note}")
+        opt_config = OPT_CONFIG if dt == OPT_CONFIG.dt_s else dataclasses.replace(OPT_CONFIG, dt_s=dt)
+        final_config = FINAL_CONFIG if dt == FINAL_CONFIG.dt_s else dataclasses.replace(FINAL_CONFIG, dt_s=dt)
+        cj.check_step(params, final_config)
+        best_theta, problem, history = optimise(params, settings, out, args.restart, log, config=opt_config)
+        summary = summarise(params, settings, best_theta, problem, history, out, plots=not args.no_plots, opt_config=opt_config, final_config=final_config)
     except (cj.ParameterError, OSError) as e:
         print(f"clutchjax optimize: error: {e}".replace("\n", " "), file=sys.stderr)
         return 2

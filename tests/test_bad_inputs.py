@@ -93,7 +93,7 @@ def test_parameter_file_that_is_a_folder(capsys, tmp_path):
         (["--thermal-dt", "0.01"], "thermal_dt_s = 0.01 s exceeds the stable explicit step"),
         (["--thermal-dt", "-1"], "--thermal-dt = -1 must be a finite number > 0"),
         (["--thermal-dt", "3.3e-4"], "whole multiple"),
-        (["--dt", "2e-3"], "does not resolve the shortest shaft period"),
+        (["--dt", "2e-3"], "--dt = 2e-3 is outside the valid range (0, 0.0005] s"),
         (["--t-end", "inf"], "--t-end = inf must be a finite number > 0"),
     ],
 )
@@ -162,7 +162,7 @@ def test_output_folder_that_exists_is_a_file_or_has_no_parent(capsys, tmp_path, 
     folder = tmp_path / "exists"
     folder.mkdir()
     (folder / "keep.txt").write_text("mine")
-    assert_one_line_error(*run(capsys, *argv, "--out", folder), "already exists; use --force")
+    assert_one_line_error(*run(capsys, *argv, "--out", folder), "already exists; use --resume" if command != "reproduce" else "already exists; use --force")
     assert [p.name for p in folder.iterdir()] == ["keep.txt"]
     file = tmp_path / "file.txt"
     file.write_text("mine")

@@ -140,8 +140,8 @@ def test_sweep_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
         with open(folder / "sweep.csv") as fh:
             return [{k: v for k, v in row.items() if not k.endswith("time_s") or k in ("engagement_time_s", "response_time_s")} for row in csv.DictReader(fh)]
 
-    # --force: the folder exists after the first interruption; rerunning resumes there
-    resumed = _kill_twice_and_resume(base + ["--out", str(folder), "--force"], folder, progress, 2, 5, table)
+    # --resume: the folder exists after the first interruption; rerunning continues there
+    resumed = _kill_twice_and_resume(base + ["--out", str(folder), "--resume"], folder, progress, 2, 5, table)
     with open(tmp_path / "straight" / "sweep.csv") as fh:
         straight = [{k: v for k, v in row.items() if k in resumed[0]} for row in csv.DictReader(fh)]
     assert len(resumed) == 19 and resumed == straight
