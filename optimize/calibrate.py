@@ -86,26 +86,38 @@ def to_params(u, base):
     return dataclasses.replace(base, **{sub: dataclasses.replace(getattr(base, sub), **kw) for sub, kw in values.items()})
 
 
-def simulate_cases(params, config, plan, remat=False):
-    return {case: cj.rollout(params, cj.strategy(case), config, plan, remat) for case in cj.paper.CASES}
+def simulate_cases(params, config, plan, remat=False, cases=None):
+    return {case: cj.rollout(params, cj.strategy(case), config, plan, remat) for case in (cases or cj.paper.CASES)}
 
 
 def residuals(params, results):
-    """Relative residuals (ours − paper)/|paper| of every target, in TARGETS order."""
-    measured = cj.paper.measure(params, results)
-    return jnp.stack([(measured[(t.case, t.key)] - t.paper) / abs(t.paper) for t in cj.paper.TARGETS])
+    """Relative residuals (ours − paper)/|paper| of every target of the cases in
+    ``results``, in TARGETS order."""
+    return jnp.stack([(t.measure(params, results[t.case]) - t.paper) / abs(t.paper) for t in cj.paper.TARGETS if t.case in results])
 
 
-WEIGHTS = np.array([t.weight for t in cj.paper.TARGETS])
+def _check_cases(cases):
+    if cases is None:
+        return None
+    cases = tuple(cases)
+    bad = [c for c in cases if c not in cj.paper.CASES]
+    if not cases or bad or len(set(cases)) != len(cases):
+        raise cj.ParameterError(f"cases = {cases!r} must be distinct names among {', '.join(cj.paper.CASES)}")
+    return tuple(c for c in cj.paper.CASES if c in cases)  # the targets' order
 
 
-def make_loss(base, config, plan):
+def make_loss(base, config, plan, cases=None):
+    """The loss over the paper's targets of ``cases`` (default: all four strategies)."""
+    cases = _check_cases(cases)
+    targets = [t for t in cj.paper.TARGETS if cases is None or t.case in cases]
+    weights = np.array([t.weight for t in targets])
+
     def loss(u):
         params = to_params(u, base)
-        res = residuals(params, simulate_cases(params, config, plan, remat=True))
-        return jnp.sum(WEIGHTS * res**2) / np.sum(WEIGHTS), res
+        res = residuals(params, simulate_cases(params, config, plan, remat=True, cases=cases))
+        return jnp.sum(weights * res**2) / np.sum(weights), res
 
-    return jax.jit(jax.value_and_grad(loss, has_aux=True))
+    return jax.jit(jax.value_and_grad(loss, has_aux=True)), targets, weights
 
 
 def _fingerprint(base, lr, config):
@@ -133,22 +145,27 @@ def calibrate(
     log=print,
     config: cj.SimConfig = FIT_CONFIG,
     write_report: bool = True,
+    cases=None,
 ) -> dict:
     """Run (or resume) the calibration; returns the report dict (or, with
-    ``write_report=False``, ``{"u": best unconstrained vector, "loss": best loss, "steps": n}``)."""
+    ``write_report=False``, ``{"u": best unconstrained vector, "loss": best loss, "steps": n}``).
+    ``cases`` fits the targets of those paper cases only (default: all; a report needs all)."""
     base = base or cj.load_params(START)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cj.remove_stale_temporaries(out)
     plan = cj.thermal_plan(base, config)
-    value_and_grad = make_loss(base, config, plan)
+    if write_report and cases is not None:
+        raise cj.ParameterError("a calibration report compares every paper case: cases must be None with write_report=True")
+    value_and_grad, targets, weights = make_loss(base, config, plan, cases)
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
     fingerprint = _fingerprint(base, lr, config)
     ckpt = out / "checkpoint.npz"
     u = to_unconstrained(base)
     state = opt.init(u)
     step, history, best_u, best_loss = 0, [], u, math.inf
-    ident = cj.record_identity(fingerprint=fingerprint, config=config, source=_SOURCE)  # the whole configuration, not only its grid
+    # the whole configuration, not only its grid, and the cases fitted
+    ident = cj.record_identity(fingerprint=fingerprint, config=config, cases=_check_cases(cases), source=_SOURCE)
     if ckpt.exists() and not restart:
         try:
             data = cj.load_record(ckpt, CHECKPOINT_KIND, ident)
@@ -201,8 +218,8 @@ def calibrate(
         updates, state = opt.update(grad, state, u)
         u = optax.apply_updates(u, updates)
         step += 1
-        worst = int(np.argmax(np.abs(np.asarray(res)) * (WEIGHTS > 0)))
-        t = cj.paper.TARGETS[worst]
+        worst = int(np.argmax(np.abs(np.asarray(res)) * (weights > 0)))
+        t = targets[worst]
         log(
             f"step {step:4d}/{steps}  loss {loss:.5f}  best {best_loss:.5f}  worst fitted: {t.case} {t.key} "
             f"{float(res[worst]) * 100:+.1f} %  ({time.perf_counter() - t0:.0f} s)"

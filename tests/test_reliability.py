@@ -80,6 +80,7 @@ def test_force_and_resume_are_exclusive_and_need_out(capsys, tmp_path):
 THERMAL = cj.SimConfig(n_radial=11, n_axial=5, t_end_s=1.5, save_dt_s=1e-2, snapshot_times_s=())
 
 
+@pytest.mark.slow  # three compilations of the coupled batch (15 s); the driveline case above runs by default
 def test_a_thermal_batch_into_a_folder_of_a_finer_speed_grid_gives_its_own_results(params, tmp_path):
     """5000:6000:500 into a folder from 5000:6000:100 (the thermal case of the issue)."""
     out = tmp_path / "chunks"
@@ -176,6 +177,7 @@ def test_identity_tells_apart_what_repr_would_not():
 TINY = cj.SimConfig(n_radial=5, n_axial=11, t_end_s=1.0, save_dt_s=1e-2, snapshot_times_s=())
 
 
+@pytest.mark.slow  # two optimiser compilations (40 s); the chunk cases above run by default
 @pytest.mark.parametrize("how", ["random bytes", "truncated"])
 def test_a_damaged_optimiser_checkpoint_is_reported_and_the_run_starts_afresh(params, tmp_path, how):
     from optimize import profiles as P
@@ -322,11 +324,13 @@ def _cli(*argv, **kw):
     )
 
 
-@pytest.mark.parametrize("after_s", [0.05, 0.6, 2.5, 4.5])
+@pytest.mark.parametrize("after_s", [0.5, 2.5, 4.5])
 def test_ctrl_c_at_any_moment_exits_130_with_one_line(after_s, tmp_path):
-    """Import (0.05 s), compilation and running: the issue saw exit 139 (a crash) in 5 of 5
-    tries between 4 and 5.5 s. Either the run finished first (exit 0, whole output) or it
-    was interrupted: status 130, one line, nothing on stdout."""
+    """Importing JAX (0.5 s), compilation and running: the issue saw exit 139 (a crash) in
+    5 of 5 tries between 4 and 5.5 s. Either the run finished first (exit 0, whole output) or
+    it was interrupted: status 130, one line, nothing on stdout. (The first ~50 ms are the
+    Python interpreter's own start-up, before any of our code runs: a SIGINT there is
+    Python's, with its traceback.)"""
     proc = _cli("simulate", "--t-end", "3", "--json", cwd=tmp_path)
     time.sleep(after_s)
     proc.send_signal(signal.SIGINT)

@@ -49,12 +49,37 @@ CALIBRATE = textwrap.dedent("""
     cfg = cj.SimConfig(dt_s=2e-4, save_dt_s=2e-3, n_radial=11, n_axial=5, snapshot_times_s=())  # 37 steps per shaft period
     try:
         r = cal.calibrate(sys.argv[1], steps=int(sys.argv[2]), lr=0.05, checkpoint_every=1, config=cfg, write_report=False,
-                          log=lambda m: print(m, file=sys.stderr, flush=True), patience=100)
+                          log=lambda m: print(m, file=sys.stderr, flush=True), patience=100, cases=("sigmoid",))
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
     print(json.dumps({"u": r["u"].tolist(), "last_u": r["last_u"].tolist(), "loss": r["loss"], "steps": r["steps"]}))
 """)
+
+
+SENSITIVITY = textwrap.dedent("""
+    import json, sys
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import clutchjax as cj
+    from clutchjax.sensitivity import sobol_study
+    config = cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2, snapshot_times_s=())
+    ranges = {"engine.speed_rpm": (4500.0, 6500.0, ""), "clutch.mu_static": (0.28, 0.34, ""), "fan.inertia_kg_m2": (0.55, 0.67, "")}
+    study = sobol_study(cj.default_params(), "sigmoid", config, n=16, ranges=ranges, metrics=("friction_work_J", "engagement_time_s"),
+                        chunk_size=4, out=sys.argv[1], progress=lambda m: print(m, file=sys.stderr, flush=True))
+    print(json.dumps(study["metrics"]))
+""")
+
+# Kill points are drawn at random (seeded, so that a failure can be rerun): after how many
+# stored results the first and second kill come, and a delay after that, so that a kill
+# can land while a file is being written.
+RNG = np.random.default_rng(int(os.environ.get("CLUTCHJAX_KILL_SEED", "20261215")))
+
+
+def _kill_points(total):
+    first = int(RNG.integers(1, total - 1))
+    second = int(RNG.integers(first + 1, total))
+    return first, second, float(RNG.uniform(0.0, 0.3))
 
 
 CACHE = {}
@@ -81,15 +106,22 @@ def _run(argv, timeout=900):
     return out, err
 
 
-def _interrupt(argv, ready, sig, timeout=600):
-    """Start ``argv``; once ``ready()`` is true send ``sig`` (SIGINT: wait for a clean exit,
-    status 130; SIGKILL: at once). Returns the exit status and stderr."""
+def _interrupt(argv, ready, sig, timeout=600, delay=0.0):
+    """Start ``argv``; once ``ready()`` is true (and ``delay`` seconds later) send ``sig``
+    (SIGINT: wait for a clean exit, status 130; SIGKILL: at once). Returns the exit status
+    and stderr."""
     proc = _start(argv)
     t0 = time.monotonic()
     while not ready():
-        assert proc.poll() is None, "the run ended before it could be interrupted: " + proc.stderr.read()[-2000:]
+        if proc.poll() is not None:  # it ended first (finished, or failed: the caller checks the status)
+            _, err = proc.communicate()
+            return proc.returncode, err
         assert time.monotonic() - t0 < timeout, "the run made no progress"
-        time.sleep(0.05)
+        time.sleep(0.02)
+    time.sleep(delay)
+    if proc.poll() is not None:  # it finished within the delay: nothing left to interrupt
+        _, err = proc.communicate()
+        return proc.returncode, err
     proc.send_signal(sig)
     try:
         _, err = proc.communicate(timeout=120)
@@ -112,15 +144,17 @@ def _checkpoint_step(path):
         return 0
 
 
-def _kill_twice_and_resume(argv, folder, progress, first, second, result_of):
+def _kill_twice_and_resume(argv, folder, progress, first, second, result_of, delay=0.0):
     """The SIGINT, then SIGKILL, then resume sequence; returns the resumed result."""
-    rc, err = _interrupt(argv, lambda: progress() >= first, signal.SIGINT)
-    assert rc == 130, err[-2000:]
-    assert "Traceback" not in err and "interrupted" in err, err[-2000:]
+    rc1, err = _interrupt(argv, lambda: progress() >= first, signal.SIGINT, delay=delay)
+    assert rc1 in (130, 0), err[-2000:]
+    if rc1 == 130:
+        assert "Traceback" not in err and "interrupted" in err, err[-2000:]
     assert _no_temporaries(folder) == []
     done = progress()
-    rc, err = _interrupt(argv, lambda: progress() >= max(second, done + 1), signal.SIGKILL)
-    assert rc == -signal.SIGKILL
+    rc2, err = _interrupt(argv, lambda: progress() >= max(second, done + 1), signal.SIGKILL, delay=delay)
+    assert rc2 in (-signal.SIGKILL, 0), err[-2000:]
+    assert (rc1, rc2) != (0, 0), "neither run was interrupted: the kill points came too late"
     out, err = _run(argv)
     assert _no_temporaries(folder) == []
     return result_of(out, err)
@@ -136,12 +170,14 @@ def test_sweep_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
         return len(list(chunks.glob("chunk-*.npz"))) if chunks.is_dir() else 0
 
     def table(out, err):
-        assert "already done" in err  # the resumed run skipped the chunks on disk
+        assert "already done" in err and "verified" in err  # the resumed run reused the chunks on disk
         with open(folder / "sweep.csv") as fh:
             return [{k: v for k, v in row.items() if not k.endswith("time_s") or k in ("engagement_time_s", "response_time_s")} for row in csv.DictReader(fh)]
 
     # --resume: the folder exists after the first interruption; rerunning continues there
-    resumed = _kill_twice_and_resume(base + ["--out", str(folder), "--resume"], folder, progress, 2, 5, table)
+    first, second, delay = _kill_points(10)
+    print(f"kill points: after {first} and {second} of 10 chunks, +{delay:.3f} s")
+    resumed = _kill_twice_and_resume(base + ["--out", str(folder), "--resume"], folder, progress, first, second, table, delay)
     with open(tmp_path / "straight" / "sweep.csv") as fh:
         straight = [{k: v for k, v in row.items() if k in resumed[0]} for row in csv.DictReader(fh)]
     assert len(resumed) == 19 and resumed == straight
@@ -150,36 +186,63 @@ def test_sweep_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
             assert data.files
 
 
+@pytest.mark.slow  # five processes (about 30 s); the sweep above covers the chunk code by default
+def test_sensitivity_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
+    straight, _ = _run([sys.executable, "-c", SENSITIVITY, str(tmp_path / "straight")])
+    folder = tmp_path / "cut"
+    first, second, delay = _kill_points(20)  # 16 x (3 + 2) runs in chunks of 4
+    print(f"kill points: after {first} and {second} of 20 chunks, +{delay:.3f} s")
+    out, err = _kill_twice_and_resume(
+        [sys.executable, "-c", SENSITIVITY, str(folder)],
+        folder,
+        lambda: len(list(folder.glob("chunk-*.npz"))) if folder.is_dir() else 0,
+        first,
+        second,
+        lambda out, err: (out, err),
+        delay,
+    )
+    assert "verified" in err
+    assert json.loads(out) == json.loads(straight)
+
+
 @pytest.mark.slow
 def test_optimise_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
     steps = "6"
     straight, _ = _run([sys.executable, "-c", OPTIMISE, str(tmp_path / "straight"), steps])
     folder = tmp_path / "cut"
+    first, second, delay = _kill_points(6)
+    print(f"kill points: after step {first} and {second} of 6, +{delay:.3f} s")
     resumed = _kill_twice_and_resume(
         [sys.executable, "-c", OPTIMISE, str(folder), steps],
         folder,
         lambda: _checkpoint_step(folder / "checkpoint.npz"),
-        2,
-        4,
+        first,
+        second,
         lambda out, err: (out, err),
+        delay,
     )
     out, err = resumed
     assert "resuming from" in err
     assert json.loads(out) == json.loads(straight)
 
 
-@pytest.mark.deep  # about 12 minutes on 2 cores (four processes, each step fits all paper cases): pytest -m deep
+@pytest.mark.slow  # about 2 minutes: the first process compiles the loss (65 s), the others read the compilation cache
 def test_calibrate_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
-    steps = "3"
+    """On one paper case (sigmoid) of the calibration's loss: the checkpoint code is the same
+    for all four, and four cases take four times as long to compile."""
+    steps = "4"
     straight, _ = _run([sys.executable, "-c", CALIBRATE, str(tmp_path / "straight"), steps])
     folder = tmp_path / "cut"
+    first, second, delay = _kill_points(4)
+    print(f"kill points: after step {first} and {second} of 4, +{delay:.3f} s")
     out, err = _kill_twice_and_resume(
         [sys.executable, "-c", CALIBRATE, str(folder), steps],
         folder,
         lambda: _checkpoint_step(folder / "checkpoint.npz"),
-        1,
-        2,
+        first,
+        second,
         lambda out, err: (out, err),
+        delay,
     )
     assert "resuming from" in err
     assert json.loads(out) == json.loads(straight)
