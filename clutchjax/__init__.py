@@ -11,6 +11,7 @@ nor NumPy, so that the command line can set up its signal handling before the he
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import sys
 import types
 from typing import TYPE_CHECKING
@@ -108,6 +109,8 @@ def __getattr__(name):
         value = importlib.import_module(f".{module}", __name__)
         if attr is not None:
             value = getattr(value, attr)
+    elif not name.startswith("_") and importlib.util.find_spec(f"{__name__}.{name}") is not None:
+        value = importlib.import_module(f".{name}", __name__)  # a submodule (clutchjax.files, ...), as eager imports made them attributes
     else:
         raise AttributeError(f"module 'clutchjax' has no attribute {name!r}")
     globals()[name] = value  # later look-ups do not come here again

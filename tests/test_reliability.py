@@ -194,12 +194,12 @@ def test_a_damaged_optimiser_checkpoint_is_reported_and_the_run_starts_afresh(pa
     np.testing.assert_array_equal(hist, hist_fresh)
 
 
-@pytest.mark.slow  # the calibration's loss fits every paper case: minutes to compile
+@pytest.mark.slow  # the calibration's loss takes a minute to compile, even on one paper case
 def test_a_damaged_calibration_checkpoint_is_reported_and_the_run_starts_afresh(tmp_path):
     from optimize import calibrate as cal
 
     cfg = cj.SimConfig(dt_s=2e-4, save_dt_s=2e-3, n_radial=11, n_axial=5, snapshot_times_s=())
-    kw = dict(steps=1, lr=0.05, checkpoint_every=1, config=cfg, write_report=False, log=lambda m: None)
+    kw = dict(steps=1, lr=0.05, checkpoint_every=1, config=cfg, write_report=False, log=lambda m: None, cases=("sigmoid",))
     fresh = cal.calibrate(tmp_path / "fresh", **kw)
     (tmp_path / "cut").mkdir()
     (tmp_path / "cut" / "checkpoint.npz").write_bytes(np.random.default_rng(1).bytes(4000))

@@ -65,8 +65,12 @@ SENSITIVITY = textwrap.dedent("""
     from clutchjax.sensitivity import sobol_study
     config = cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2, snapshot_times_s=())
     ranges = {"engine.speed_rpm": (4500.0, 6500.0, ""), "clutch.mu_static": (0.28, 0.34, ""), "fan.inertia_kg_m2": (0.55, 0.67, "")}
-    study = sobol_study(cj.default_params(), "sigmoid", config, n=16, ranges=ranges, metrics=("friction_work_J", "engagement_time_s"),
-                        chunk_size=4, out=sys.argv[1], progress=lambda m: print(m, file=sys.stderr, flush=True))
+    try:
+        study = sobol_study(cj.default_params(), "sigmoid", config, n=16, ranges=ranges, metrics=("friction_work_J", "engagement_time_s"),
+                            chunk_size=4, out=sys.argv[1], progress=lambda m: print(m, file=sys.stderr, flush=True))
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
     print(json.dumps(study["metrics"]))
 """)
 
