@@ -44,7 +44,17 @@ def main():
 
     def record(name, ok, rc, err, seconds, note=""):
         line = err.strip().splitlines()[-1] if err.strip() else ""
-        cases.append({"case": name, "ok": bool(ok), "exit": rc, "stderr_last_line": line[:400], "stderr_lines": len(err.strip().splitlines()), "seconds": round(seconds, 2), "note": note})
+        cases.append(
+            {
+                "case": name,
+                "ok": bool(ok),
+                "exit": rc,
+                "stderr_last_line": line[:400],
+                "stderr_lines": len(err.strip().splitlines()),
+                "seconds": round(seconds, 2),
+                "note": note,
+            }
+        )
         print(f"{'ok  ' if ok else 'FAIL'} {name}: exit {rc} in {seconds:.1f} s; {line[:160]}")
 
     def sweep_fw(*argv):
@@ -71,11 +81,25 @@ def main():
         else:
             shutil.copyfile(chunks[0], chunks[2])
         rc, got, err, s = sweep_fw("--speed-rpm", "5000:6000:500", "--chunk", "1", "--out", "e2", "--resume")
-        record(f"chunk damaged ({how}), --resume", rc == 0 and got == fresh and "recomputing" in err, rc, err, s, [x for x in err.splitlines() if "recomputing" in x][0][:200])
+        record(
+            f"chunk damaged ({how}), --resume",
+            rc == 0 and got == fresh and "recomputing" in err,
+            rc,
+            err,
+            s,
+            [x for x in err.splitlines() if "recomputing" in x][0][:200],
+        )
     (work / "o").mkdir()
     (work / "o" / "checkpoint.npz").write_bytes(os.urandom(4000))
     rc, _, err, s = cli("optimize", "--out", "o", "--steps", "1", "--knots", "4", "--no-plots", "--json", cwd=work, timeout=1200)
-    record("optimize with random bytes in checkpoint.npz", rc == 0 and "starting afresh" in err, rc, err, s, [x for x in err.splitlines() if "afresh" in x][0][:200])
+    record(
+        "optimize with random bytes in checkpoint.npz",
+        rc == 0 and "starting afresh" in err,
+        rc,
+        err,
+        s,
+        [x for x in err.splitlines() if "afresh" in x][0][:200],
+    )
 
     # 3. sizes
     for argv in (
@@ -113,12 +137,20 @@ def main():
         time.sleep(after)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
-        record(f"SIGINT after {after:g} s of simulate --t-end 3", proc.returncode == 130 and err.strip() == "clutchjax: interrupted" and not out, proc.returncode, err, time.perf_counter() - t0)
+        record(
+            f"SIGINT after {after:g} s of simulate --t-end 3",
+            proc.returncode == 130 and err.strip() == "clutchjax: interrupted" and not out,
+            proc.returncode,
+            err,
+            time.perf_counter() - t0,
+        )
     t0 = time.perf_counter()
     proc = subprocess.Popen([EXE, "params"], cwd=work, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     proc.stdout.close()
     _, err = proc.communicate(timeout=60)
-    record("clutchjax params into a closed pipe", err == b"" and proc.returncode in (0, -signal.SIGPIPE), proc.returncode, err.decode(), time.perf_counter() - t0)
+    record(
+        "clutchjax params into a closed pipe", err == b"" and proc.returncode in (0, -signal.SIGPIPE), proc.returncode, err.decode(), time.perf_counter() - t0
+    )
 
     # 6. smaller
     rc, _, err, s = cli("simulate", "--dt", "6e-4", cwd=work)

@@ -1,6 +1,5 @@
 """The calibration machinery: bounded transform, residuals, checkpoint and resume."""
 
-
 import jax.numpy as jnp
 import pytest
 
