@@ -163,7 +163,9 @@ def main():
     record("n_pairs = 2.5 without the thermal field", one_line_error(rc, err), rc, err, s)
     rc, _, err, s = cli("sweep", "--no-thermal", "--speed-rpm", "6000:6000:1", "--out", "m", cwd=work)
     mode = oct((work / "m" / "sweep.csv").stat().st_mode & 0o777)
-    record(f"output file mode under umask {oct(os.umask(os.umask(0)))}", mode == oct(0o666 & ~os.umask(os.umask(0))), rc, err, s, f"sweep.csv mode {mode}")
+    umask = os.umask(0)
+    os.umask(umask)
+    record(f"output file mode under umask {umask:03o}", mode == oct(0o666 & ~umask), rc, err, s, f"sweep.csv mode {mode}")
 
     shutil.rmtree(work, ignore_errors=True)
     bad = [c["case"] for c in cases if not c["ok"]]
