@@ -151,6 +151,7 @@ def run_batch(
     chunk_option: str = "chunk_size",
     runs_option: str | None = None,
     runs_per_unit: int = 1,
+    on_start=None,
 ) -> BatchResult:
     """Simulate every sample; see the module docstring.
 
@@ -169,6 +170,8 @@ def run_batch(
         plan: the thermal sub-cycling (default: the most restrictive over the samples).
         chunk_option, runs_option, runs_per_unit: how messages name the chunk size and the
             number of runs when they exceed this machine (:func:`clutchjax.limits.check_budget`).
+        on_start: called once every input has been checked, before anything is read from
+            ``out`` or computed (the command line clears an overwritten folder there).
 
     Returns:
         :class:`BatchResult` with one entry per sample and metric (driveline and thermal).
@@ -224,6 +227,8 @@ def run_batch(
 
     batched = jax.jit(jax.vmap(lambda v: one(list(v))), in_shardings=sharding, out_shardings=sharding)
 
+    if on_start is not None:
+        on_start()
     out_dir = Path(out) if out is not None else None
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)

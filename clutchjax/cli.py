@@ -42,18 +42,18 @@ def _positive_float(name):
 
 
 def _step_option(text):
-    """``--dt``: a number in (0, 5e-4] s."""
-    from .limits import MAX_STEP_S
+    """``--dt``: a number in [1e-8, 5e-4] s."""
+    from .limits import check_step_option
+    from .params import ParameterError
 
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"--dt = {text!r} is not a number") from None
-    if not math.isfinite(value) or not 0 < value <= MAX_STEP_S:
-        raise argparse.ArgumentTypeError(
-            f"--dt = {text} is outside the valid range (0, {MAX_STEP_S:g}] s (the jerk's 1 ms speed-sensor filter needs at least two steps)"
-        )
-    return value
+    try:
+        return check_step_option(value)
+    except ParameterError as e:
+        raise argparse.ArgumentTypeError(str(e).replace(repr(value), text, 1)) from None
 
 
 def _count_option(name, lo=1):
@@ -320,21 +320,33 @@ def _speed_range(text):
 
 def _out_folder(out, force, resume, prefix):
     """The ``--out`` folder of a resumable command: a new one, or an existing one with
-    ``--force`` (overwrite: the stored chunks go) or ``--resume``."""
+    ``--force`` (overwrite) or ``--resume``; nothing in it is removed here."""
     from pathlib import Path
 
-    from .batch import clear_chunks
     from .files import output_folder, remove_stale_temporaries
     from .params import ParameterError
 
+    if (force or resume) and not out:
+        raise ParameterError(f"{'--force' if force else '--resume'} needs --out DIR")
     if out and Path(out).is_dir() and not (force or resume):
         raise ParameterError(f"--out {str(out)!r} already exists; use --resume to continue the run stored there, or --force to overwrite it")
     out = output_folder(out, force or resume, prefix)
     out.mkdir(exist_ok=True)
     remove_stale_temporaries(out)  # left by a run that was killed while writing
-    if force:
-        clear_chunks(out / "chunks")
     return out
+
+
+def _clear_outputs(out, names, chunks):
+    """Before a run writes into an existing folder: its finished outputs go (they are
+    rewritten at the end, and must not outlive an interruption beside another run's
+    chunks); with ``chunks`` (``--force``) the stored chunks too. Called once every input
+    has been checked, so that a refused command deletes nothing."""
+    from .batch import clear_chunks
+
+    for name in names:
+        (out / name).unlink(missing_ok=True)
+    if chunks:
+        clear_chunks(out / "chunks")
 
 
 def _step_config(params, dt, config):
@@ -357,18 +369,13 @@ def _cmd_sweep(args):
     from .batch import run_batch
     from .config import SimConfig
     from .files import atomic_write_text, load_params
-    from .params import ParameterError, default_params
+    from .params import default_params
     from .pressure import strategy
 
     speeds = _speed_range(args.speed_rpm)
-    if (args.force or args.resume) and not args.out:
-        raise ParameterError(f"{'--force' if args.force else '--resume'} needs --out DIR")
     params = load_params(args.params) if args.params else default_params()
     config = _step_config(params, args.dt, SimConfig(thermal=not args.no_thermal, snapshot_times_s=()))
-    out = _out_folder(args.out, args.force, args.resume, "clutchjax-sweep") if args.out else None
-    if out is not None and args.force:
-        for name in ("sweep.csv", "sweep.png"):  # another run's results must not outlive an interrupted overwrite
-            (out / name).unlink(missing_ok=True)
+    out = _out_folder(args.out, args.force, args.resume, "clutchjax-sweep") if (args.out or args.force or args.resume) else None
     progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     res = run_batch(
         params,
@@ -380,6 +387,7 @@ def _cmd_sweep(args):
         progress=progress,
         chunk_option="--chunk",
         runs_option="--speed-rpm",
+        on_start=None if out is None else (lambda: _clear_outputs(out, ("sweep.csv", "sweep.png"), chunks=args.force)),
     )
     rows = []
     for row in res.rows():
@@ -440,12 +448,16 @@ def _cmd_sensitivity(args):
     runs = args.samples * runs_per_sample
     # every size checked before the elasticities' minutes of work
     limits.check_budget(
-        config, thermal_plan(params, config), runs=runs, chunk=min(32, runs), runs_option=f"--samples = {args.samples}", runs_per_unit=runs_per_sample
+        config,
+        thermal_plan(params, config),
+        runs=runs,
+        chunk=min(32, runs),
+        chunk_option="the Sobol' chunk (32 runs)",
+        runs_option=f"--samples = {args.samples}",
+        runs_per_unit=runs_per_sample,
     )
     out = _out_folder(args.out, args.force, args.resume, "clutchjax-sensitivity")
-    if args.force:
-        for name in ("elasticities.md", "elasticities.json", "elasticities.png", "sobol.json", "sobol_convergence.png"):
-            (out / name).unlink(missing_ok=True)
+    _clear_outputs(out, ("elasticities.md", "elasticities.json", "elasticities.png", "sobol.json", "sobol_convergence.png"), chunks=args.force)
     progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     progress("elasticities: one reverse-mode pass per metric")
     table = elasticities(params, strategy(args.strategy), config)
@@ -571,9 +583,9 @@ def _wait_for_sigint(note):
     of writes in progress, prints one line and ends the process with status 130."""
     signal.sigwait({signal.SIGINT})
     try:
-        from .files import remove_inflight
-
-        remove_inflight()
+        files = sys.modules.get("clutchjax.files")  # not loaded: nothing is being written (and no import to wait for)
+        if files is not None:
+            files.remove_inflight()
     except Exception:  # noqa: BLE001 - exiting regardless; a leftover temporary is removed by the next run
         pass
     try:

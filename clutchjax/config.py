@@ -120,8 +120,11 @@ class SimConfig:
             raise ParameterError(f"config.save_dt_s = {self.save_dt_s:g} must be at least config.dt_s = {self.dt_s:g} s")
         if self.jerk_filter_s < 2 * self.dt_s:
             raise ParameterError(f"config.jerk_filter_s = {self.jerk_filter_s:g} must be at least 2·dt_s = {2 * self.dt_s:g} s")
-        if self.n_steps > 50_000_000:
-            raise ParameterError(f"config: t_end_s/dt_s = {self.n_steps} steps is more than the 5e7 allowed")
+        if self.t_end_s / self.dt_s > 50_000_000:  # before n_steps rounds it (an inf ratio would not round)
+            raise ParameterError(
+                f"config.dt_s = {self.dt_s:g} s makes t_end_s/dt_s = {self.t_end_s / self.dt_s:.4g} steps, more than the 5e7 allowed; "
+                f"valid: dt_s >= {self.t_end_s / 5e7:.3g} s for t_end_s = {self.t_end_s:g} s"
+            )
 
     @property
     def n_steps(self) -> int:
@@ -289,6 +292,10 @@ def thermal_plan(params: Params, config: SimConfig) -> ThermalPlan:
             )
         return ThermalPlan(every, 1, tdt, stable)
     inv = dt / tdt
+    if not math.isfinite(inv) or inv > 1e12:  # a count of sub-steps no run could take (and inf would not round)
+        raise ParameterError(
+            f"config.thermal_dt_s = {tdt:g} s is {inv:.3g} thermal steps per driveline step of {dt:g} s; valid: thermal_dt_s >= {dt / 1e12:.3g} s"
+        )
     if abs(inv - round(inv)) < 1e-9:
         return ThermalPlan(1, int(round(inv)), tdt, stable)
     raise ParameterError(f"config.thermal_dt_s = {tdt:g} s must be a whole multiple or a whole fraction of dt_s = {dt:g} s")

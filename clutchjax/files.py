@@ -15,6 +15,7 @@ import os
 import re
 import secrets
 import sys
+import threading
 import tomllib
 from functools import partial
 from pathlib import Path
@@ -403,23 +404,38 @@ def _create_temporary(path: Path) -> tuple[int, str]:
 
 # What is being written now: temporary files and folders that a signal arriving mid-write
 # must remove (clutchjax.cli's SIGINT watcher ends the process at once, without unwinding).
+# The lock makes "create and register" and "rename into place and unregister" atomic with
+# respect to that removal: the watcher never deletes what has just been renamed into place,
+# and never pulls a temporary from under a rename.
 _INFLIGHT: set = set()
+_INFLIGHT_LOCK = threading.Lock()
 
 
 def track_inflight(path: str | os.PathLike) -> None:
     """Register a temporary file or folder that is not yet renamed into place."""
-    _INFLIGHT.add(str(path))
+    with _INFLIGHT_LOCK:
+        _INFLIGHT.add(str(path))
 
 
 def untrack_inflight(path: str | os.PathLike) -> None:
-    _INFLIGHT.discard(str(path))
+    with _INFLIGHT_LOCK:
+        _INFLIGHT.discard(str(path))
+
+
+def rename_into_place(tmp: str | os.PathLike, path: str | os.PathLike) -> None:
+    """``os.replace(tmp, path)`` and unregister ``tmp``, as one step for :func:`remove_inflight`."""
+    with _INFLIGHT_LOCK:
+        os.replace(tmp, path)
+        _INFLIGHT.discard(str(tmp))
 
 
 def remove_inflight() -> int:
-    """Delete every registered temporary (a process ending on a signal calls this); returns
-    how many were there."""
+    """Delete every registered temporary; returns how many were there. For a process that
+    is about to end on a signal: it keeps the lock, so that the main thread stops at its
+    next rename instead of finishing a write the removal has begun to undo."""
     import shutil
 
+    _INFLIGHT_LOCK.acquire()
     removed = 0
     for p in list(_INFLIGHT):
         if os.path.isdir(p) and not os.path.islink(p):
@@ -441,14 +457,15 @@ def _atomic_write(path: str | os.PathLike, write) -> Path:
     file or the new one, never half of one. The temporary goes if anything fails. The
     file gets the mode ``open()`` would give a new file (0666 less the umask)."""
     path = Path(path)
-    fd, tmp = _create_temporary(path)
-    track_inflight(tmp)
+    with _INFLIGHT_LOCK:
+        fd, tmp = _create_temporary(path)
+        _INFLIGHT.add(tmp)
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        rename_into_place(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

@@ -38,9 +38,12 @@ def memory_available_bytes() -> int:
     override = os.environ.get("CLUTCHJAX_MEMORY_BYTES")
     if override:
         try:
-            return int(float(override))
+            value = float(override)
         except ValueError:
-            raise ParameterError(f"CLUTCHJAX_MEMORY_BYTES = {override!r} must be a number of bytes") from None
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"CLUTCHJAX_MEMORY_BYTES = {override!r} must be a finite number of bytes > 0")
+        return int(value)
     try:
         with open("/proc/meminfo") as fh:
             for line in fh:
@@ -110,9 +113,11 @@ def check_grid(config, *, grid_option="config.n_radial", duration_option="config
     if thermal and grid_part >= need / 2:
         per_radial = _bytes(n_saved, 1, nz, True, snaps) - _bytes(n_saved, 0, nz, True, snaps)
         largest = int((budget - _bytes(n_saved, 0, nz, True, snaps)) // per_radial)
+        if largest < 3:  # the axial count alone is too large
+            raise ParameterError(f"{nr} x {nz} thermal grid nodes need about {_gb(need)} per run; {_gb(budget)} is available here: reduce the axial nodes")
         raise ParameterError(
             f"{grid_option} = {nr} with {nz} axial nodes needs about {_gb(need)} per run; "
-            f"{_gb(budget)} is available here; at {nz} axial nodes at most {max(largest, 0)} radial nodes fit"
+            f"{_gb(budget)} is available here; at {nz} axial nodes at most {largest} radial nodes fit"
         )
     per_row = _bytes(1, nr, nz, thermal, snaps) - _bytes(0, nr, nz, thermal, snaps)
     rows = (budget - _bytes(0, nr, nz, thermal, snaps)) // per_row
@@ -182,19 +187,24 @@ def runs_in_range(start: float, stop: float, step: float) -> int:
     tolerance) there are, computed without building them."""
     if not all(math.isfinite(x) for x in (start, stop, step)) or step <= 0 or stop < start:
         return 0
-    return int(math.floor((stop - start) / step + 0.5)) + 1
+    ratio = (stop - start) / step
+    if not ratio < 1e15:  # more values than any run takes (and an inf ratio would not floor)
+        return 10**15
+    return int(math.floor(ratio + 0.5)) + 1
 
 
 MAX_STEP_S = 5e-4  # the jerk is read through a 1 ms speed sensor filter, which needs at least two steps (SimConfig.jerk_filter_s)
+MIN_STEP_S = 1e-8  # below it, any run longer than 0.5 s exceeds SimConfig's 5e7 steps
 
 
 def check_step_option(dt_s, option="--dt") -> float:
-    """A driveline step given by the user: a finite number in (0, :data:`MAX_STEP_S`] s."""
+    """A driveline step given by the user: a finite number in [:data:`MIN_STEP_S`, :data:`MAX_STEP_S`] s."""
     from .params import is_real_number
 
-    if not is_real_number(dt_s) or not math.isfinite(float(dt_s)) or not 0 < float(dt_s) <= MAX_STEP_S:
+    if not is_real_number(dt_s) or not math.isfinite(float(dt_s)) or not MIN_STEP_S <= float(dt_s) <= MAX_STEP_S:
         raise ParameterError(
-            f"{option} = {dt_s!r} is outside the valid range (0, {MAX_STEP_S:g}] s (the jerk's 1 ms speed-sensor filter needs at least two steps)"
+            f"{option} = {dt_s!r} is outside the valid range [{MIN_STEP_S:g}, {MAX_STEP_S:g}] s "
+            "(the jerk's 1 ms speed-sensor filter needs at least two steps; at most 5e7 steps per run)"
         )
     return float(dt_s)
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 import shutil
 import sys
 import tempfile
@@ -20,7 +19,7 @@ import numpy as np
 
 from . import paper, plots
 from .config import SimConfig, check_step, thermal_plan
-from .files import atomic_write_text, output_folder, track_inflight, untrack_inflight
+from .files import atomic_write_text, output_folder, rename_into_place, track_inflight, untrack_inflight
 from .params import ParameterError, Params, default_params, validate
 from .pressure import strategy
 from .simulate import rollout
@@ -200,11 +199,29 @@ def _csv(rows) -> str:
     return buf.getvalue()
 
 
+OUTPUTS = (
+    "table2.md",
+    "table2.csv",
+    "targets.md",
+    "targets.csv",
+    "fig06_dynamics.png",
+    "fig07_temperature_field.png",
+    "fig08_node_histories.png",
+    "fig09_differences_uniformity.png",
+    "fig10_strategies_dynamics.png",
+    "fig11_strategies_thermal.png",
+)
+
+
 def _prepare_out(out: Path | None, force: bool) -> tuple[Path, Path]:
     """(final folder, folder to write into). A new folder is written in a temporary sibling
     and renamed into place at the end; an existing one (--force) file by file."""
     out = output_folder(out, force, "clutchjax-reproduce")
     if out.exists():
+        # --force: overwrite. The old outputs go first, so that an interrupted run never
+        # leaves new tables beside another run's figures; other files there stay.
+        for name in OUTPUTS:
+            (out / name).unlink(missing_ok=True)
         return out, out
     work = Path(tempfile.mkdtemp(dir=out.resolve().parent, prefix=f".{out.name}."))
     track_inflight(work)  # removed if the process is interrupted before the rename
@@ -234,7 +251,7 @@ def reproduce(out=None, force=False, params: Params | None = None, config: SimCo
         plots.strategies_dynamics(results, work / "fig10_strategies_dynamics.png")
         plots.strategies_thermal(results, work / "fig11_strategies_thermal.png")
         if work != final:
-            os.replace(work, final)
+            rename_into_place(work, final)
     except BaseException:
         if work != final:
             shutil.rmtree(work, ignore_errors=True)

@@ -135,7 +135,9 @@ def sobol_study(
         raise ParameterError(f"{runs_option} = {n!r} must be a whole number of base samples >= 2")
     config = config or SimConfig(snapshot_times_s=())
     d = len(ranges)
-    # the runs' memory and time before the design matrices are allocated
+    # the runs' memory and time before the design matrices are allocated (the grid first:
+    # the thermal plan builds it)
+    limits.check_grid(config)
     limits.check_budget(
         config,
         thermal_plan(params, config) if config.thermal else None,

@@ -24,8 +24,6 @@ import hashlib
 import json
 import math
 import os
-import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -65,8 +63,9 @@ def _canonical(x):
     if isinstance(x, (float, np.floating)):
         return float(x).hex() if math.isfinite(x) else repr(float(x))
     if callable(x) and not hasattr(x, "__array__"):
-        # A plain Python function (a FunctionProfile): named, since its body cannot be hashed.
-        return {"__callable__": f"{getattr(x, '__module__', '?')}.{getattr(x, '__qualname__', repr(x))}"}
+        # A plain Python function (a FunctionProfile): its name does not say what it computes
+        # (every lambda of one factory has the same), so it has no identity to store.
+        raise TypeError(f"a function ({getattr(x, '__qualname__', repr(x))}) has no identity that can be stored")
     a = np.asarray(x)
     if a.dtype == object:
         raise TypeError(f"cannot fingerprint a value of type {type(x).__name__}")
@@ -78,16 +77,18 @@ _CODE = {}
 
 
 def code_identity() -> dict:
-    """What the numbers depend on besides the inputs: a hash of this package's source files,
-    the versions of jax and jaxlib, whether x64 is on, and the backend. Any change to the
-    model's code makes earlier records another run's."""
+    """What the numbers depend on besides the inputs: a hash of this package's files (its
+    source and its data, such as the paper's reported values), the versions of jax and
+    jaxlib, whether x64 is on, the backend and the device count. Any change to the model's
+    code or data makes earlier records another run's."""
     import jax
 
     if "source" not in _CODE:
         h = hashlib.sha256()
         root = Path(__file__).resolve().parent
-        for p in sorted(root.rglob("*.py")):
-            h.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
+        for p in sorted(root.rglob("*")):
+            if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".pyc", ".pyo"):
+                h.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
         _CODE["source"] = h.hexdigest()
     try:
         import jaxlib
@@ -101,6 +102,7 @@ def code_identity() -> dict:
         "jaxlib": jaxlib_version,
         "x64": bool(jax.config.jax_enable_x64),
         "backend": jax.default_backend(),
+        "devices": jax.device_count(),
     }
 
 
@@ -149,8 +151,8 @@ def load_record(path: str | os.PathLike, kind: str, ident: str) -> dict:
             arrays = {k: data[k] for k in data.files}
     except FileNotFoundError:
         raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as e:
-        raise RecordError(path, f"unreadable or truncated ({type(e).__name__}: {e})".replace("\n", " ")) from None
+    except Exception as e:  # noqa: BLE001 - zipfile alone raises BadZipFile, RuntimeError, NotImplementedError, struct.error...
+        raise RecordError(path, f"unreadable or truncated ({type(e).__name__}: {e})".replace("\n", " ")[:300]) from None
     missing = [k for k in _OWN if k not in arrays]
     if missing:
         raise RecordError(path, f"not a clutchjax record (no {missing[0]})")

@@ -165,7 +165,7 @@ def calibrate(
     state = opt.init(u)
     step, history, best_u, best_loss = 0, [], u, math.inf
     # the whole configuration, not only its grid, and the cases fitted
-    ident = cj.record_identity(fingerprint=fingerprint, config=config, cases=_check_cases(cases), source=_SOURCE)
+    ident = cj.record_identity(fingerprint=fingerprint, config=config, cases=_check_cases(cases), source=_SOURCE, optax=optax.__version__)
     if ckpt.exists() and not restart:
         try:
             data = cj.load_record(ckpt, CHECKPOINT_KIND, ident)
@@ -209,7 +209,7 @@ def calibrate(
         (loss, res), grad = value_and_grad(u)
         loss = float(loss)
         if not math.isfinite(loss):
-            raise RuntimeError(f"calibration loss became {loss} at step {step}")
+            raise cj.ParameterError(f"the calibration loss became {loss} at step {step}; check the parameters and the time step")
         history.append(loss)
         if loss < best_loss * (1 - 1e-4):
             best_loss, best_u, since_best = loss, u, 0

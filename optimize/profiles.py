@@ -262,7 +262,7 @@ def optimise(params, settings: Settings, out: Path, restart=False, log=print, pr
     best_theta, best_loss = np.asarray(theta), np.full(n, np.inf)
     best_feasible = np.zeros(n, dtype=bool)
     history = []  # per step: loss (n,), then the three main objectives (n, 3)
-    ident = cj.record_identity(fingerprint=fingerprint, source=_SOURCE)
+    ident = cj.record_identity(fingerprint=fingerprint, source=_SOURCE, optax=optax.__version__)
     if ckpt.exists() and not restart:
         try:
             data = cj.load_record(ckpt, CHECKPOINT_KIND, ident)
@@ -321,7 +321,7 @@ def optimise(params, settings: Settings, out: Path, restart=False, log=print, pr
             theta = jnp.clip(theta, lower, upper)
         value = np.asarray(value)
         if not np.all(np.isfinite(value)):
-            raise RuntimeError(f"the optimisation loss became non-finite at step {step}: {value}")
+            raise cj.ParameterError(f"the optimisation loss became non-finite at step {step}: {value}; check the parameters and the time step")
         ok = feasible(obj, np.asarray(dl_s), settings)
         # The best iterate: feasible beats infeasible, then the lower loss.
         better = (ok & ~best_feasible) | ((ok == best_feasible) & (value < best_loss - 1e-6))

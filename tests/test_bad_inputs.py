@@ -93,7 +93,7 @@ def test_parameter_file_that_is_a_folder(capsys, tmp_path):
         (["--thermal-dt", "0.01"], "thermal_dt_s = 0.01 s exceeds the stable explicit step"),
         (["--thermal-dt", "-1"], "--thermal-dt = -1 must be a finite number > 0"),
         (["--thermal-dt", "3.3e-4"], "whole multiple"),
-        (["--dt", "2e-3"], "--dt = 2e-3 is outside the valid range (0, 0.0005] s"),
+        (["--dt", "2e-3"], "--dt = 2e-3 is outside the valid range [1e-08, 0.0005] s"),
         (["--t-end", "inf"], "--t-end = inf must be a finite number > 0"),
     ],
 )

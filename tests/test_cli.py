@@ -85,7 +85,7 @@ def test_no_thermal(capsys):
         (["simulate", "--speed-rpm", "fast"], "is not a number"),
         (["simulate", "--speed-rpm", "nan"], "must be a finite number"),
         (["simulate", "--speed-rpm", "50000"], "--speed-rpm = 50000 is outside the valid range"),
-        (["simulate", "--dt", "0.01"], "--dt = 0.01 is outside the valid range (0, 0.0005] s"),
+        (["simulate", "--dt", "0.01"], "--dt = 0.01 is outside the valid range [1e-08, 0.0005] s"),
         (["simulate", "--dt", "-1"], "--dt = -1 is outside the valid range"),
         (["simulate", "--t-end", "0"], "--t-end = 0 must be"),
         (["simulate", "--engine", "diesel"], "invalid choice: 'diesel'"),

@@ -74,16 +74,17 @@ SENSITIVITY = textwrap.dedent("""
     print(json.dumps(study["metrics"]))
 """)
 
+
 # Kill points are drawn at random (seeded, so that a failure can be rerun): after how many
 # stored results the first and second kill come, and a delay after that, so that a kill
 # can land while a file is being written.
-RNG = np.random.default_rng(int(os.environ.get("CLUTCHJAX_KILL_SEED", "20261215")))
-
-
 def _kill_points(total):
-    first = int(RNG.integers(1, total - 1))
-    second = int(RNG.integers(first + 1, total))
-    return first, second, float(RNG.uniform(0.0, 0.3))
+    # one generator per test, so that a test's draw does not depend on which others ran
+    test = os.environ.get("PYTEST_CURRENT_TEST", "").split(" ")[0]
+    rng = np.random.default_rng([int(os.environ.get("CLUTCHJAX_KILL_SEED", "20261215")), *test.encode()])
+    first = int(rng.integers(1, total - 1))
+    second = int(rng.integers(first + 1, total))
+    return first, second, float(rng.uniform(0.0, 0.3))
 
 
 CACHE = {}
