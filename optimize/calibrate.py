@@ -36,6 +36,8 @@ import optax
 
 import clutchjax as cj
 
+from . import checkpoint
+
 # (subsystem, field, lower bound, upper bound, why these bounds)
 FREE = (
     ("clutch", "mu_static", 0.15, 0.60, "dry copper-based sintered material on steel: 0.2–0.5"),
@@ -166,41 +168,24 @@ def calibrate(
     step, history, best_u, best_loss = 0, [], u, math.inf
     # the whole configuration, not only its grid, and the cases fitted
     ident = cj.record_identity(fingerprint=fingerprint, config=config, cases=_check_cases(cases), source=_SOURCE, optax=optax.__version__)
-    if ckpt.exists() and not restart:
-        try:
-            data = cj.load_record(ckpt, CHECKPOINT_KIND, ident)
-            leaves, treedef = jax.tree_util.tree_flatten(state)
-            stored = [data[f"state_{i}"] for i in range(len(leaves))]
-            if any(s.shape != np.shape(leaf) for s, leaf in zip(stored, leaves)) or np.shape(data["u"]) != np.shape(u):
-                raise cj.RecordError(ckpt, "its arrays do not have this run's shapes")
-            restored = (
-                jax.tree_util.tree_unflatten(treedef, [jnp.asarray(s, leaf.dtype) for s, leaf in zip(stored, leaves)]),
-                jnp.asarray(data["u"]),
-                jnp.asarray(data["best_u"]),
-                int(data["step"]),
-                float(data["best_loss"]),
-                [float(x) for x in data["history"]],
-            )
-        except cj.RecordError as e:
-            log(f"{ckpt} belongs to another configuration; starting afresh" if e.foreign else f"{ckpt}: {e.reason}; starting afresh")
-        except KeyError as e:
-            log(f"{ckpt}: no entry {e}; starting afresh")
-        else:
-            state, u, best_u, step, best_loss, history = restored
-            log(f"resuming from {ckpt} at step {step} (best loss {best_loss:.4g})")
+    found = checkpoint.load(ckpt, CHECKPOINT_KIND, ident, state, {"u": u}, log, "belongs to another configuration") if ckpt.exists() and not restart else None
+    if found is not None:
+        state, data = found
+        u, best_u = jnp.asarray(data["u"]), jnp.asarray(data["best_u"])
+        step, best_loss, history = int(data["step"]), float(data["best_loss"]), [float(x) for x in data["history"]]
+        log(f"resuming from {ckpt} at step {step} (best loss {best_loss:.4g})")
 
     def save_checkpoint():
-        leaves = jax.tree_util.tree_leaves(state)
-        cj.save_record(
+        checkpoint.save(
             ckpt,
             CHECKPOINT_KIND,
             ident,
+            state,
             u=np.asarray(u),
             best_u=np.asarray(best_u),
             step=np.asarray(step),
             best_loss=np.asarray(best_loss),
             history=np.asarray(history, dtype=float),
-            **{f"state_{i}": np.asarray(x) for i, x in enumerate(leaves)},
         )
 
     t0 = time.perf_counter()

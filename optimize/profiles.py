@@ -43,6 +43,8 @@ import optax
 
 import clutchjax as cj
 
+from . import checkpoint
+
 STRATEGY_NAMES = ("linear", "sigmoid", "exponential", "quartic")
 
 # Reduced setting for the optimisation loop: 21 radial nodes (the radial variation is
@@ -263,43 +265,26 @@ def optimise(params, settings: Settings, out: Path, restart=False, log=print, pr
     best_feasible = np.zeros(n, dtype=bool)
     history = []  # per step: loss (n,), then the three main objectives (n, 3)
     ident = cj.record_identity(fingerprint=fingerprint, source=_SOURCE, optax=optax.__version__)
-    if ckpt.exists() and not restart:
-        try:
-            data = cj.load_record(ckpt, CHECKPOINT_KIND, ident)
-            leaves, treedef = jax.tree_util.tree_flatten(state)
-            stored = [data[f"state_{i}"] for i in range(len(leaves))]
-            if any(s.shape != np.shape(leaf) for s, leaf in zip(stored, leaves)) or np.shape(data["theta"]) != np.shape(theta):
-                raise cj.RecordError(ckpt, "its arrays do not have this run's shapes")
-            restored = (
-                jax.tree_util.tree_unflatten(treedef, [jnp.asarray(s, leaf.dtype) for s, leaf in zip(stored, leaves)]),
-                jnp.asarray(data["theta"]),
-                np.asarray(data["best_theta"]),
-                np.asarray(data["best_loss"]),
-                np.asarray(data["best_feasible"]),
-                int(data["step"]),
-                [row for row in np.asarray(data["history"])],
-            )
-        except cj.RecordError as e:
-            log(f"{ckpt} belongs to other settings; starting afresh" if e.foreign else f"{ckpt}: {e.reason}; starting afresh")
-        except KeyError as e:
-            log(f"{ckpt}: no entry {e}; starting afresh")
-        else:
-            state, theta, best_theta, best_loss, best_feasible, step, history = restored
-            log(f"resuming from {ckpt} at step {step}")
+    found = checkpoint.load(ckpt, CHECKPOINT_KIND, ident, state, {"theta": theta}, log, "belongs to other settings") if ckpt.exists() and not restart else None
+    if found is not None:
+        state, data = found
+        theta, best_theta = jnp.asarray(data["theta"]), np.asarray(data["best_theta"])
+        best_loss, best_feasible, step = np.asarray(data["best_loss"]), np.asarray(data["best_feasible"]), int(data["step"])
+        history = [row for row in np.asarray(data["history"])]
+        log(f"resuming from {ckpt} at step {step}")
 
     def save_checkpoint():
-        leaves = jax.tree_util.tree_leaves(state)
-        cj.save_record(
+        checkpoint.save(
             ckpt,
             CHECKPOINT_KIND,
             ident,
+            state,
             theta=np.asarray(theta),
             best_theta=best_theta,
             best_loss=best_loss,
             best_feasible=best_feasible,
             step=np.asarray(step),
             history=np.asarray(history, dtype=float).reshape(len(history), n, 4),
-            **{f"state_{i}": np.asarray(x) for i, x in enumerate(leaves)},
         )
 
     t0 = time.perf_counter()

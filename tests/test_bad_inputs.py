@@ -11,25 +11,10 @@ import os
 
 import numpy as np
 import pytest
+from cli_helpers import assert_one_line_error, run
 
 import clutchjax as cj
 from clutchjax import cli
-
-
-def run(capsys, *argv):
-    try:
-        rc = cli.main([str(a) for a in argv])
-    except SystemExit as e:  # argparse's own errors in the optimize/calibrate parsers
-        rc = e.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def assert_one_line_error(rc, out, err, match):
-    assert rc == 2, (rc, err)
-    assert err.count("\n") == 1 and match in err, err
-    assert "Traceback" not in err
-
 
 PARAM_FILES = [
     # unknown keys

@@ -17,28 +17,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import assert_one_line_error, run
 
 import clutchjax as cj
-from clutchjax import cli, limits
+from clutchjax import limits
 from clutchjax.batch import chunk_files, run_batch
 from clutchjax.store import RecordError, identity, load_record, save_record
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def run(capsys, *argv):
-    try:
-        rc = cli.main([str(a) for a in argv])
-    except SystemExit as e:  # argparse's own errors in the optimize/calibrate parsers
-        rc = e.code
-    out, err = capsys.readouterr()
-    return rc, out, err
-
-
-def assert_one_line_error(rc, out, err, match):
-    assert rc == 2, (rc, err)
-    assert err.count("\n") == 1 and match in err, err
-    assert "Traceback" not in err
 
 
 def sweep_json(capsys, *argv):
