@@ -78,13 +78,16 @@ SENSITIVITY = textwrap.dedent("""
 # Kill points are drawn at random (seeded, so that a failure can be rerun): after how many
 # stored results the first and second kill come, and a delay after that, so that a kill
 # can land while a file is being written.
-def _kill_points(total):
+def _kill_points(total, max_delay=0.3):
+    """After how many of ``total`` stored results to send the SIGINT and the SIGKILL, and a
+    delay after each (at most ``max_delay`` s: less than a few results take, so that the
+    run is still going)."""
     # one generator per test, so that a test's draw does not depend on which others ran
     test = os.environ.get("PYTEST_CURRENT_TEST", "").split(" ")[0]
     rng = np.random.default_rng([int(os.environ.get("CLUTCHJAX_KILL_SEED", "20261215")), *test.encode()])
-    first = int(rng.integers(1, total - 1))
-    second = int(rng.integers(first + 1, total))
-    return first, second, float(rng.uniform(0.0, 0.3))
+    first = int(rng.integers(1, max(2, total // 2)))
+    second = int(rng.integers(first + 1, max(first + 2, (3 * total) // 4)))
+    return first, second, float(rng.uniform(0.0, max_delay))
 
 
 CACHE = {}
@@ -180,7 +183,7 @@ def test_sweep_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
             return [{k: v for k, v in row.items() if not k.endswith("time_s") or k in ("engagement_time_s", "response_time_s")} for row in csv.DictReader(fh)]
 
     # --resume: the folder exists after the first interruption; rerunning continues there
-    first, second, delay = _kill_points(10)
+    first, second, delay = _kill_points(10, max_delay=0.01)  # a chunk takes about 0.03 s
     print(f"kill points: after {first} and {second} of 10 chunks, +{delay:.3f} s")
     resumed = _kill_twice_and_resume(base + ["--out", str(folder), "--resume"], folder, progress, first, second, table, delay)
     with open(tmp_path / "straight" / "sweep.csv") as fh:
@@ -195,7 +198,7 @@ def test_sweep_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
 def test_sensitivity_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
     straight, _ = _run([sys.executable, "-c", SENSITIVITY, str(tmp_path / "straight")])
     folder = tmp_path / "cut"
-    first, second, delay = _kill_points(20)  # 16 x (3 + 2) runs in chunks of 4
+    first, second, delay = _kill_points(20, max_delay=0.005)  # 16 x (3 + 2) runs in chunks of 4, about 0.02 s each
     print(f"kill points: after {first} and {second} of 20 chunks, +{delay:.3f} s")
     out, err = _kill_twice_and_resume(
         [sys.executable, "-c", SENSITIVITY, str(folder)],
