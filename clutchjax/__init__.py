@@ -68,6 +68,7 @@ _EXPORTS = {
     "FunctionProfile": ("pressure", "FunctionProfile"),
     "Linear": ("pressure", "Linear"),
     "choose_step": ("limits", "choose_step"),
+    "with_step": ("limits", "with_step"),
     "check_budget": ("limits", "check_budget"),
     "Monotone": ("pressure", "Monotone"),
     "Quartic": ("pressure", "Quartic"),
@@ -162,6 +163,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .friction import stribeck_mu as stribeck_mu
     from .limits import check_budget as check_budget
     from .limits import choose_step as choose_step
+    from .limits import with_step as with_step
     from .objectives import MAIN_OBJECTIVES as MAIN_OBJECTIVES
     from .objectives import Constraints as Constraints
     from .objectives import Objectives as Objectives

@@ -230,11 +230,10 @@ def run_batch(
     if on_start is not None:
         on_start()
     out_dir = Path(out) if out is not None else None
+    matrix = np.stack([arrays[p] for p in paths], axis=1)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
         remove_stale_temporaries(out_dir)  # what a killed run was writing; its finished chunks stay
-    matrix = np.stack([arrays[p] for p in paths], axis=1)
-    if out_dir is not None:
         try:
             run_id = identity(params=params, profile=profile, config=config, plan=plan, paths=paths, chunk=chunk, samples=matrix)
         except TypeError:

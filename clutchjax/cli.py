@@ -184,7 +184,6 @@ def _cmd_simulate(args):
     from . import limits
     from .config import SimConfig, check_step, thermal_plan
     from .files import load_params, load_profile
-    from .limits import choose_step
     from .params import ParameterError, default_params, validate
     from .pressure import strategy
     from .simulate import Result, _rollout
@@ -198,9 +197,7 @@ def _cmd_simulate(args):
     if args.engine is not None:
         engine = dataclasses.replace(engine, model=args.engine)
     params = validate(dataclasses.replace(params, engine=engine))
-    dt, note = choose_step(params, args.dt)
-    if note:
-        print(f"clutchjax: note: {note}", file=sys.stderr)
+    dt = _chosen_step(params, args.dt)
     options = (("t_end_s", args.t_end), ("n_radial", args.n_radial), ("n_axial", args.n_axial), ("thermal_dt_s", args.thermal_dt))
     overrides = {k: v for k, v in options if v is not None}
     overrides["thermal"] = not args.no_thermal
@@ -321,16 +318,12 @@ def _speed_range(text):
 def _out_folder(out, force, resume, prefix):
     """The ``--out`` folder of a resumable command: a new one, or an existing one with
     ``--force`` (overwrite) or ``--resume``; nothing in it is removed here."""
-    from pathlib import Path
-
     from .files import output_folder, remove_stale_temporaries
     from .params import ParameterError
 
     if (force or resume) and not out:
         raise ParameterError(f"{'--force' if force else '--resume'} needs --out DIR")
-    if out and Path(out).is_dir() and not (force or resume):
-        raise ParameterError(f"--out {str(out)!r} already exists; use --resume to continue the run stored there, or --force to overwrite it")
-    out = output_folder(out, force or resume, prefix)
+    out = output_folder(out, force or resume, prefix, "use --resume to continue the run stored there, or --force to overwrite it")
     out.mkdir(exist_ok=True)
     remove_stale_temporaries(out)  # left by a run that was killed while writing
     return out
@@ -349,16 +342,22 @@ def _clear_outputs(out, names, chunks):
         clear_chunks(out / "chunks")
 
 
-def _step_config(params, dt, config):
-    """``config`` with the driveline step that ``--dt`` gives or the parameter set needs."""
+def _chosen_step(params, dt):
+    """The driveline step that ``--dt`` gives or the parameter set needs (stderr says which
+    and why when it is not the default)."""
     from .limits import choose_step
 
     dt, note = choose_step(params, dt)
     if note:
         print(f"clutchjax: note: {note}", file=sys.stderr)
-    if dt == config.dt_s:
-        return config
-    return dataclasses.replace(config, dt_s=dt, save_dt_s=max(config.save_dt_s, dt))
+    return dt
+
+
+def _step_config(params, dt, config):
+    """``config`` with the driveline step that ``--dt`` gives or the parameter set needs."""
+    from .limits import with_step
+
+    return with_step(config, _chosen_step(params, dt))
 
 
 def _cmd_sweep(args):
@@ -434,28 +433,18 @@ def _cmd_sensitivity(args):
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from . import limits, plots
-    from .config import SimConfig, thermal_plan
+    from . import plots
+    from .config import SimConfig
     from .files import atomic_write_text, load_params
     from .params import default_params
     from .pressure import strategy
-    from .sensitivity import SOBOL_RANGES, elasticities, sobol_study
+    from .sensitivity import SOBOL_RANGES, elasticities, sobol_budget, sobol_study
 
     params = load_params(args.params) if args.params else default_params()
     # The coupled model on a reduced thermal grid (stated in the outputs) keeps this to minutes.
     config = _step_config(params, args.dt, SimConfig(n_radial=101, n_axial=16, snapshot_times_s=()))
-    runs_per_sample = len(SOBOL_RANGES) + 2
-    runs = args.samples * runs_per_sample
     # every size checked before the elasticities' minutes of work
-    limits.check_budget(
-        config,
-        thermal_plan(params, config),
-        runs=runs,
-        chunk=min(32, runs),
-        chunk_option="the Sobol' chunk (32 runs)",
-        runs_option=f"--samples = {args.samples}",
-        runs_per_unit=runs_per_sample,
-    )
+    runs = sobol_budget(params, config, args.samples, runs_option="--samples", chunk_option="the Sobol' chunk (32 runs)")["runs"]
     out = _out_folder(args.out, args.force, args.resume, "clutchjax-sensitivity")
     _clear_outputs(out, ("elasticities.md", "elasticities.json", "elasticities.png", "sobol.json", "sobol_convergence.png"), chunks=args.force)
     progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
@@ -472,7 +461,7 @@ def _cmd_sensitivity(args):
     )
     atomic_write_text(out / "elasticities.json", json.dumps(table, indent=2) + "\n")
     plots.elasticity_bars(table, out / "elasticities.png")
-    progress(f"Sobol': {args.samples} base samples x {len(SOBOL_RANGES) + 2} = {args.samples * (len(SOBOL_RANGES) + 2)} runs")
+    progress(f"Sobol': {args.samples} base samples x {runs // args.samples} = {runs} runs")
     study = sobol_study(params, strategy(args.strategy), config, n=args.samples, progress=progress, out=out / "chunks", runs_option="--samples")
     study["ranges"] = {k: list(v) for k, v in SOBOL_RANGES.items()}
     atomic_write_text(out / "sobol.json", json.dumps(study, indent=2) + "\n")

@@ -510,17 +510,18 @@ def remove_stale_temporaries(folder: str | os.PathLike) -> int:
     return len(stale)
 
 
-def output_folder(out, force: bool, prefix: str) -> Path:
+def output_folder(out, force: bool, prefix: str, exists_hint: str = "use --force to write into it") -> Path:
     """Check an output folder given on the command line (``--out``): ``None`` means a new
     ``<prefix>-<time>`` folder; an existing folder needs ``force``; a file, a missing parent
-    or a read-only folder are errors. Nothing is created here."""
+    or a read-only folder are errors (``exists_hint`` says how to use an existing one).
+    Nothing is created here."""
     import time
 
     out = Path(out) if out else Path(f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}")
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
     if out.exists() and not force:
-        raise ParameterError(f"--out {str(out)!r} already exists; use --force to write into it")
+        raise ParameterError(f"--out {str(out)!r} already exists; {exists_hint}")
     parent = out.resolve().parent
     if not parent.exists():
         raise ParameterError(f"--out {str(out)!r}: the parent folder {str(parent)!r} does not exist")

@@ -7,27 +7,32 @@ estimates both from the configuration alone and raises :class:`~clutchjax.params
 naming the option, its value and the largest value that fits this machine, instead of
 letting NumPy or XLA fail with a traceback after minutes of work.
 
-The estimates are measured, not derived (``python -m benchmarks.limits_estimate`` prints
-the measurement beside the estimate): per run, XLA's temporaries of the vmapped rollout
-(``compiled.memory_analysis()``) were 0.35 MB with the field off and 3.7 / 13.4 MB on the
-101 × 16 / 401 × 61 grids at 3 s and 1 ms saving, which :func:`run_bytes` bounds from above;
-run times on the 2-core development machine were 1.5 µs per driveline step and
-2.5-3.5 ns per thermal node update (:data:`SECONDS_PER_STEP`, :data:`SECONDS_PER_NODE_UPDATE`).
+The estimates are measured, not derived (``python benchmarks/limits_estimate.py`` prints
+the measurement beside the estimate and writes ``benchmarks/results/limits_estimate.json``):
+per sample of a vmapped batch of 4, XLA's temporaries (``compiled.memory_analysis()``) were
+0.32 MB with the field off and 3.6 / 13.1 MB on the 101 × 16 / 401 × 61 grids at 3 s and
+1 ms saving, which :func:`run_bytes` bounds from above (by about 2×); run times on the
+2-core development machine were 0.5 µs per driveline step (1.5 µs unbatched) and 2.0 ns per
+thermal node update on 401 × 61 (:data:`SECONDS_PER_STEP`, :data:`SECONDS_PER_NODE_UPDATE`
+are set above them).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
+import warnings
 
-from .params import ParameterError
+from .config import SimConfig, StepWarning, check_step
+from .params import ParameterError, is_real_number
 
-__all__ = ["memory_available_bytes", "run_bytes", "run_seconds", "check_grid", "check_budget", "MAX_ESTIMATED_S"]
+__all__ = ["memory_available_bytes", "run_bytes", "run_seconds", "check_grid", "check_budget", "choose_step", "with_step", "MAX_ESTIMATED_S"]
 
 BYTES_PER_NODE = 8 * 32  # float64 field, its update, coefficient arrays and XLA temporaries (measured 9-30 copies)
 BYTES_PER_RUN = 1 << 16  # scalars, carries and metrics
-SECONDS_PER_STEP = 2e-6  # one driveline step (measured 1.5 µs, vmapped, 2 CPU cores)
-SECONDS_PER_NODE_UPDATE = 3.5e-9  # one thermal node update (measured 2.5-3.5 ns)
+SECONDS_PER_STEP = 2e-6  # one driveline step (measured 0.5 µs per sample in a batch of 4, 1.5 µs unbatched; 2 CPU cores)
+SECONDS_PER_NODE_UPDATE = 3.5e-9  # one thermal node update (measured 2.0-3.5 ns)
 MAX_ESTIMATED_S = 24 * 3600.0  # one command's estimated computing time: beyond a day, a typo is likelier than a plan
 MEMORY_FRACTION = 0.75  # of the memory available now: room for XLA's own buffers and host copies
 
@@ -109,8 +114,7 @@ def check_grid(config, *, grid_option="config.n_radial", duration_option="config
     need = _bytes(n_saved, nr, nz, thermal, snaps)
     if need <= budget:
         return int(need)
-    grid_part = _bytes(n_saved, nr, nz, thermal, snaps) - _bytes(n_saved, 0, 0, False, 0)
-    if thermal and grid_part >= need / 2:
+    if thermal and need - _bytes(n_saved, 0, 0, False, 0) >= need / 2:  # the grid's share is the larger
         per_radial = _bytes(n_saved, 1, nz, True, snaps) - _bytes(n_saved, 0, nz, True, snaps)
         largest = int((budget - _bytes(n_saved, 0, nz, True, snaps)) // per_radial)
         if largest < 3:  # the axial count alone is too large
@@ -142,7 +146,7 @@ def check_budget(
 ):
     """Check that ``runs`` runs of ``config``, ``chunk`` at a time, fit this machine's
     memory and :data:`MAX_ESTIMATED_S` of estimated computing time; returns the estimate
-    ``{"bytes_per_run", "seconds_per_run", "seconds"}``.
+    ``{"runs", "bytes_per_run", "seconds_per_run", "seconds"}``.
 
     Args:
         chunk_option: the name of the chunk size in messages (``--chunk``).
@@ -179,7 +183,7 @@ def check_budget(
             f"{name} asks for {runs} runs, an estimated {_hours(total)} of computing here ({_hours(seconds)} each; at most {_hours(MAX_ESTIMATED_S)}); "
             f"at most {largest} {'samples' if runs_per_unit > 1 else 'runs'} fit"
         )
-    return {"bytes_per_run": per_run, "seconds_per_run": seconds, "seconds": total}
+    return {"runs": runs, "bytes_per_run": per_run, "seconds_per_run": seconds, "seconds": total}
 
 
 def runs_in_range(start: float, stop: float, step: float) -> int:
@@ -193,14 +197,12 @@ def runs_in_range(start: float, stop: float, step: float) -> int:
     return int(math.floor(ratio + 0.5)) + 1
 
 
-MAX_STEP_S = 5e-4  # the jerk is read through a 1 ms speed sensor filter, which needs at least two steps (SimConfig.jerk_filter_s)
+MAX_STEP_S = SimConfig.jerk_filter_s / 2  # the jerk is read through a 1 ms speed sensor filter, which needs at least two steps
 MIN_STEP_S = 1e-8  # below it, any run longer than 0.5 s exceeds SimConfig's 5e7 steps
 
 
 def check_step_option(dt_s, option="--dt") -> float:
     """A driveline step given by the user: a finite number in [:data:`MIN_STEP_S`, :data:`MAX_STEP_S`] s."""
-    from .params import is_real_number
-
     if not is_real_number(dt_s) or not math.isfinite(float(dt_s)) or not MIN_STEP_S <= float(dt_s) <= MAX_STEP_S:
         raise ParameterError(
             f"{option} = {dt_s!r} is outside the valid range [{MIN_STEP_S:g}, {MAX_STEP_S:g}] s "
@@ -209,16 +211,20 @@ def check_step_option(dt_s, option="--dt") -> float:
     return float(dt_s)
 
 
-def choose_step(params, dt_s=None, *, option="--dt", default_s: float = 1e-4):
+def with_step(config, dt_s: float):
+    """``config`` with the driveline step ``dt_s`` (its save interval no shorter than the
+    step); ``config`` itself when that is its step already."""
+    if dt_s == config.dt_s:
+        return config
+    return dataclasses.replace(config, dt_s=dt_s, save_dt_s=max(config.save_dt_s, dt_s))
+
+
+def choose_step(params, dt_s=None, *, option="--dt", default_s: float = SimConfig.dt_s):
     """The driveline step for ``params``: ``dt_s`` when given (checked against the set's
     shaft periods and dampers by :func:`~clutchjax.config.check_step`), else the default
     ``default_s`` when it resolves the set with at least 30 steps per shortest period, else
     the largest of ``default_s/k`` (k = 2, 4, 5, 10, 20, 25, 50, ...) that does. Returns
     ``(dt_s, note)``: ``note`` says why a step other than the default was chosen (or ``""``)."""
-    import warnings
-
-    from .config import StepWarning, check_step
-
     if dt_s is not None:
         dt_s = check_step_option(dt_s, option)
         check_step(params, dt_s)

@@ -26,7 +26,7 @@ from .params import SUBSYSTEMS, ParameterError, Params, validate
 from .pressure import as_profile
 from .simulate import rollout
 
-__all__ = ["elasticities", "scalar_parameter_paths", "saltelli_design", "sobol_indices", "sobol_study", "SOBOL_RANGES", "MAIN_METRICS"]
+__all__ = ["elasticities", "scalar_parameter_paths", "saltelli_design", "sobol_indices", "sobol_budget", "sobol_study", "SOBOL_RANGES", "MAIN_METRICS"]
 
 MAIN_METRICS = ("friction_work_J", "peak_jerk_rad_s3", "engagement_time_s", "peak_temperature_C")
 
@@ -114,6 +114,27 @@ def sobol_indices(f_a, f_b, f_ab):
     return first, total
 
 
+def sobol_budget(
+    params: Params, config: SimConfig, n: int, ranges=None, chunk_size: int = 32, runs_option: str = "n", chunk_option: str = "chunk_size"
+) -> dict:
+    """Check that a Sobol' study of ``n`` base samples (n·(d + 2) runs) fits this machine's
+    memory and time (:func:`clutchjax.limits.check_budget`), before any of it runs; returns
+    the estimate. ``runs_option`` and ``chunk_option`` name ``n`` and the chunk in messages."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise ParameterError(f"{runs_option} = {n!r} must be a whole number of base samples >= 2")
+    runs = n * (len(ranges or SOBOL_RANGES) + 2)
+    limits.check_grid(config)  # before the thermal plan builds the grid
+    return limits.check_budget(
+        config,
+        thermal_plan(params, config) if config.thermal else None,
+        runs=runs,
+        chunk=min(chunk_size, runs),
+        chunk_option=chunk_option,
+        runs_option=f"{runs_option} = {n}",
+        runs_per_unit=runs // n,
+    )
+
+
 def sobol_study(
     params: Params,
     profile="sigmoid",
@@ -131,21 +152,8 @@ def sobol_study(
     estimates for N/4, N/2 and N are returned too, to show their convergence.
     ``runs_option`` names N in the message when the runs would not fit this machine."""
     ranges = ranges or SOBOL_RANGES
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ParameterError(f"{runs_option} = {n!r} must be a whole number of base samples >= 2")
     config = config or SimConfig(snapshot_times_s=())
-    d = len(ranges)
-    # the runs' memory and time before the design matrices are allocated (the grid first:
-    # the thermal plan builds it)
-    limits.check_grid(config)
-    limits.check_budget(
-        config,
-        thermal_plan(params, config) if config.thermal else None,
-        runs=n * (d + 2),
-        chunk=min(chunk_size, n * (d + 2)),
-        runs_option=f"{runs_option} = {n}",
-        runs_per_unit=d + 2,
-    )
+    sobol_budget(params, config, n, ranges, chunk_size, runs_option)  # before the design matrices are allocated
     a, b, ab = saltelli_design(ranges, n, seed)
     d = a.shape[1]
     design = np.concatenate([a, b, ab.reshape(d * n, d)], axis=0)

@@ -159,6 +159,7 @@ def calibrate(
     plan = cj.thermal_plan(base, config)
     if write_report and cases is not None:
         raise cj.ParameterError("a calibration report compares every paper case: cases must be None with write_report=True")
+    cases = _check_cases(cases)
     value_and_grad, targets, weights = make_loss(base, config, plan, cases)
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
     fingerprint = _fingerprint(base, lr, config)
@@ -167,7 +168,7 @@ def calibrate(
     state = opt.init(u)
     step, history, best_u, best_loss = 0, [], u, math.inf
     # the whole configuration, not only its grid, and the cases fitted
-    ident = cj.record_identity(fingerprint=fingerprint, config=config, cases=_check_cases(cases), source=_SOURCE, optax=optax.__version__)
+    ident = cj.record_identity(fingerprint=fingerprint, config=config, cases=cases, source=_SOURCE, optax=optax.__version__)
     found = checkpoint.load(ckpt, CHECKPOINT_KIND, ident, state, {"u": u}, log, "belongs to another configuration") if ckpt.exists() and not restart else None
     if found is not None:
         state, data = found
@@ -260,7 +261,7 @@ def summary(rows, fitted_only=False):
 def build_report(params, loss, steps, history, fit_config=FIT_CONFIG):
     fit_rows = evaluate(params, fit_config)
     # the default grid, at the fit's driveline step
-    rows = evaluate(params, cj.SimConfig(snapshot_times_s=(), dt_s=fit_config.dt_s, save_dt_s=max(1e-3, fit_config.dt_s)))
+    rows = evaluate(params, cj.with_step(cj.SimConfig(snapshot_times_s=()), fit_config.dt_s))
     free = [
         {"parameter": f"{sub}.{field}", "value": float(getattr(getattr(params, sub), field)), "lower": lo, "upper": hi, "bounds": why}
         for sub, field, lo, hi, why in FREE
@@ -337,7 +338,7 @@ def main(argv=None) -> int:
         dt, note = cj.choose_step(base, args.dt)
         if note:
             log(f"clutchjax calibrate: note: {note}")
-        config = FIT_CONFIG if dt == FIT_CONFIG.dt_s else dataclasses.replace(FIT_CONFIG, dt_s=dt)
+        config = cj.with_step(FIT_CONFIG, dt)
         report = calibrate(args.out, args.steps, args.lr, restart=args.restart, base=base, log=log, config=config)
     except (cj.ParameterError, OSError) as e:
         print(f"clutchjax calibrate: error: {e}".replace("\n", " "), file=sys.stderr)

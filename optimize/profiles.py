@@ -519,8 +519,7 @@ def main(argv=None) -> int:
         dt, note = cj.choose_step(params, args.dt)
         if note:
             log(f"clutchjax optimize: note: {note}")
-        opt_config = OPT_CONFIG if dt == OPT_CONFIG.dt_s else dataclasses.replace(OPT_CONFIG, dt_s=dt)
-        final_config = FINAL_CONFIG if dt == FINAL_CONFIG.dt_s else dataclasses.replace(FINAL_CONFIG, dt_s=dt)
+        opt_config, final_config = cj.with_step(OPT_CONFIG, dt), cj.with_step(FINAL_CONFIG, dt)
         cj.check_step(params, final_config)
         best_theta, problem, history = optimise(params, settings, out, args.restart, log, config=opt_config)
         summary = summarise(params, settings, best_theta, problem, history, out, plots=not args.no_plots, opt_config=opt_config, final_config=final_config)

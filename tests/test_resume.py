@@ -213,15 +213,15 @@ def test_sensitivity_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
     assert json.loads(out) == json.loads(straight)
 
 
-@pytest.mark.slow
-def test_optimise_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
-    steps = "6"
-    straight, _ = _run([sys.executable, "-c", OPTIMISE, str(tmp_path / "straight"), steps])
+def _checkpointed_run_killed_twice_resumes(script, steps, tmp_path):
+    """A checkpointing script (optimise, calibrate) killed twice at random steps resumes to
+    the uninterrupted result; returns its folder."""
+    straight, _ = _run([sys.executable, "-c", script, str(tmp_path / "straight"), str(steps)])
     folder = tmp_path / "cut"
-    first, second, delay = _kill_points(6)
-    print(f"kill points: after step {first} and {second} of 6, +{delay:.3f} s")
-    resumed = _kill_twice_and_resume(
-        [sys.executable, "-c", OPTIMISE, str(folder), steps],
+    first, second, delay = _kill_points(steps)
+    print(f"kill points: after step {first} and {second} of {steps}, +{delay:.3f} s")
+    out, err = _kill_twice_and_resume(
+        [sys.executable, "-c", script, str(folder), str(steps)],
         folder,
         lambda: _checkpoint_step(folder / "checkpoint.npz"),
         first,
@@ -229,29 +229,19 @@ def test_optimise_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
         lambda out, err: (out, err),
         delay,
     )
-    out, err = resumed
     assert "resuming from" in err
     assert json.loads(out) == json.loads(straight)
+    return folder
+
+
+@pytest.mark.slow
+def test_optimise_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
+    _checkpointed_run_killed_twice_resumes(OPTIMISE, 6, tmp_path)
 
 
 @pytest.mark.slow  # about 2 minutes: the first process compiles the loss (65 s), the others read the compilation cache
 def test_calibrate_killed_twice_resumes_to_the_uninterrupted_result(tmp_path):
     """On one paper case (sigmoid) of the calibration's loss: the checkpoint code is the same
     for all four, and four cases take four times as long to compile."""
-    steps = "4"
-    straight, _ = _run([sys.executable, "-c", CALIBRATE, str(tmp_path / "straight"), steps])
-    folder = tmp_path / "cut"
-    first, second, delay = _kill_points(4)
-    print(f"kill points: after step {first} and {second} of 4, +{delay:.3f} s")
-    out, err = _kill_twice_and_resume(
-        [sys.executable, "-c", CALIBRATE, str(folder), steps],
-        folder,
-        lambda: _checkpoint_step(folder / "checkpoint.npz"),
-        first,
-        second,
-        lambda out, err: (out, err),
-        delay,
-    )
-    assert "resuming from" in err
-    assert json.loads(out) == json.loads(straight)
+    folder = _checkpointed_run_killed_twice_resumes(CALIBRATE, 4, tmp_path)
     assert sorted(p.name for p in folder.iterdir()) == ["checkpoint.npz"]
