@@ -1,6 +1,6 @@
 """What the paper reports, and how each number is measured on our results.
 
-The numbers are those of the paper's prose (MODEL.md §8), shipped with the package as
+The numbers are those of the paper's prose (docs/MODEL.md §8), shipped with the package as
 ``data/reported_values.json`` (a copy; nothing here reads ../shared at run time). Each
 :class:`Target` says which case it belongs to, how we compute it from a
 :class:`~clutchjax.simulate.Result`, and whether the calibration fits it (``weight > 0``) or
@@ -86,7 +86,7 @@ TARGETS = (
         "s",
         _m("engagement_time_s"),
         0.0,
-        "the paper's 1.094 s and 1.049 s are one number typed twice (MODEL.md §9); fitted as 1.049",
+        "the paper's 1.094 s and 1.049 s are one number typed twice (docs/MODEL.md §9); fitted as 1.049",
     ),
     Target("sigmoid", "initial_clutch_torque_Nm", "initial clutch torque", "N·m", _m("initial_torque_Nm")),
     Target("sigmoid", "peak_torque_Nm", "peak torque", "N·m", _m("peak_torque_Nm")),
@@ -135,7 +135,7 @@ TARGETS = (
         "-",
         _t("uniformity_radial_max"),
         0.0,
-        "cannot come from the face row under Eq. 19 with the paper's own 35.9 °C range (MODEL.md §9)",
+        "cannot come from the face row under Eq. 19 with the paper's own 35.9 °C range (docs/MODEL.md §9)",
     ),
     Target("sigmoid", "uniformity_radial_max_time_s", "radial uniformity max time", "s", _t("uniformity_radial_max_time_s"), 0.0, _NOT_FITTED_TIME),
     Target("sigmoid", "uniformity_axial_max", "axial uniformity coefficient, max", "-", _t("uniformity_axial_max")),
@@ -145,7 +145,13 @@ TARGETS = (
     Target("linear", "peak_temperature_C", "peak temperature", "°C", _t("peak_temperature_C")),
     Target("linear", "uniformity_axial_max", "axial uniformity coefficient, max", "-", _t("uniformity_axial_max")),
     Target(
-        "linear", "uniformity_radial_max", "radial uniformity coefficient, max", "-", _t("uniformity_radial_max"), 0.0, "see the sigmoid case (MODEL.md §9)"
+        "linear",
+        "uniformity_radial_max",
+        "radial uniformity coefficient, max",
+        "-",
+        _t("uniformity_radial_max"),
+        0.0,
+        "see the sigmoid case (docs/MODEL.md §9)",
     ),
     Target("linear", "max_axial_delta_C", "max axial temperature difference", "°C", _t("max_axial_delta_C")),
     Target("exponential", "friction_work_J", "friction work", "J", _m("friction_work_J")),
@@ -158,7 +164,7 @@ TARGETS = (
         "-",
         _t("uniformity_radial_max"),
         0.0,
-        "see the sigmoid case (MODEL.md §9)",
+        "see the sigmoid case (docs/MODEL.md §9)",
     ),
     Target("exponential", "uniformity_axial_max", "axial uniformity coefficient, max", "-", _t("uniformity_axial_max")),
     Target("exponential", "peak_jerk_rad_s3_approx", "peak jerk", "rad/s³", _m("peak_jerk_rad_s3"), 0.3, _APPROX),

@@ -525,7 +525,7 @@ class Fan:
         2000.0,
         30000.0,
         "ω_0, fan reference speed of Eq. 6",
-        f"{CALIBRATION}: Eq. 6 gives the paper's 526.45 N·m load at 6000 r/min (MODEL.md §9)",
+        f"{CALIBRATION}: Eq. 6 gives the paper's 526.45 N·m load at 6000 r/min (docs/MODEL.md §9)",
         why="keeps the exponent of Eq. 6, ω/(b·ω_0), below 30 over the whole speed range",
     )
     load_scale_N_m: Any = _field(
@@ -576,7 +576,7 @@ class Thermal:
     The modelled body is one friction disc, r1 ≤ r ≤ r2 (the clutch radii), 0 ≤ z ≤ H_f,
     heated on both faces; a fraction ``heat_partition`` of each interface's frictional heat
     enters the disc (the rest goes to the mating plate). The paper puts all of it into the
-    disc (``heat_partition = 1``); MODEL.md §9 explains why about one half is physical.
+    disc (``heat_partition = 1``); docs/MODEL.md §9 explains why about one half is physical.
     """
 
     __post_init__ = _plain_numbers

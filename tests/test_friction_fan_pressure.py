@@ -59,7 +59,7 @@ def test_smooth_clip():
 def test_fan_load_eq6(params):
     f = params.fan
     w0 = cj.rpm_to_rad_s(8500.0)
-    # MODEL.md §9: ω_0 = 8500 r/min gives the paper's 526.45 N·m at 6000 r/min
+    # docs/MODEL.md §9: ω_0 = 8500 r/min gives the paper's 526.45 N·m at 6000 r/min
     assert float(cj.fan_load_Nm(f, cj.rpm_to_rad_s(6000.0))) == pytest.approx(526.45, abs=0.1)
     assert float(cj.fan_load_Nm(f, 0.1 * w0)) == 0.0
     at = 92.14025 * math.exp(0.5 / 0.36064) - 125.92074

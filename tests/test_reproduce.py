@@ -46,7 +46,7 @@ def test_outputs_are_written(reproduced):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     with open(out / "targets.csv") as fh:
         targets = list(csv.DictReader(fh))
-    assert len(targets) == len(cj.paper.TARGETS) == 38  # every number of MODEL.md §8
+    assert len(targets) == len(cj.paper.TARGETS) == 38  # every number of docs/MODEL.md §8
     assert summary["n"] == 38 and summary["median_abs_pct"] >= 0
 
 
