@@ -1,7 +1,11 @@
 """Command line: ``clutchjax params``, ``simulate``, ``reproduce``, ``calibrate``, ``optimize``,
 ``sweep``, ``sensitivity`` and ``doctor``.
 
-Bad input of any kind ends with exit status 2 and one line on stderr, without traceback.
+Bad input of any kind ends with exit status 2 and one line on stderr, without traceback; an
+interrupt with status 130 and one line. What every command-line entry point shares (the
+``clutchjax`` command and the scripts of the repository's ``optimize/`` studies): the argument
+parser :class:`Parser`, the error handling :func:`guarded`, the interrupt notes
+:func:`interrupt_note`, and :func:`enable_x64`, called once per entry point.
 """
 
 from __future__ import annotations
@@ -15,17 +19,78 @@ import signal
 import sys
 import threading
 import time
+from pathlib import Path
+
+__all__ = ["Parser", "UsageError", "guarded", "interrupt_note", "enable_x64", "RESUME_FROM_CHECKPOINT", "RESUME_FROM_CHUNKS", "main", "run"]
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (exit status 2)."""
+class UsageError(Exception):
+    """A command-line usage error: its text is the one line to print (exit status 2)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse whose errors raise :class:`UsageError` (one line, ``prog: error: ...``)
+    instead of printing the usage and exiting, so that :func:`guarded` reports them."""
 
     def error(self, message):
-        raise _UsageError(f"{self.prog}: {message}")
+        raise UsageError(f"{self.prog}: error: {message}")
 
 
-class _UsageError(Exception):
-    pass
+RESUME_FROM_CHECKPOINT = "rerun the same command to resume from the last checkpoint"
+RESUME_FROM_CHUNKS = "rerun with --resume to continue from the chunks already stored"
+_INTERRUPT_NOTES = {
+    "optimize": f"clutchjax optimize: interrupted ({RESUME_FROM_CHECKPOINT})",
+    "calibrate": f"clutchjax calibrate: interrupted ({RESUME_FROM_CHECKPOINT})",
+    "sweep": f"clutchjax: interrupted ({RESUME_FROM_CHUNKS})",
+    "sensitivity": f"clutchjax: interrupted ({RESUME_FROM_CHUNKS})",
+}
+
+
+def interrupt_note(command: str) -> str:
+    """The one line an interrupted ``clutchjax <command>`` prints (how to continue, where
+    the command can)."""
+    return _INTERRUPT_NOTES.get(command, "clutchjax: interrupted")
+
+
+def enable_x64() -> bool:
+    """Switch JAX to float64 (every entry point calls this once, before any computation; the
+    library never flips global flags on import). Returns whether it was on before."""
+    import jax
+
+    before = bool(jax.config.jax_enable_x64)
+    jax.config.update("jax_enable_x64", True)
+    return before
+
+
+def _error_line(text: str) -> None:
+    print(text.replace("\n", " "), file=sys.stderr)
+
+
+def guarded(body, prog: str = "clutchjax", interrupted: str = "clutchjax: interrupted") -> int:
+    """``body()`` (which returns an exit status) under the command line's error handling: a
+    :class:`UsageError`, a :class:`~clutchjax.params.ParameterError` (bad input) or an
+    ``OSError`` (a file that cannot be read or written) prints one line on stderr
+    (``prog: error: ...``) and gives status 2; ``KeyboardInterrupt`` prints ``interrupted``
+    and gives 130."""
+    from .params import ParameterError
+
+    try:
+        return body()
+    except UsageError as e:
+        _error_line(str(e))
+        return 2
+    except (ParameterError, OSError) as e:
+        text = str(e)
+        _error_line(text if text.startswith(prog) else f"{prog}: error: {text}")
+        return 2
+    except KeyboardInterrupt:
+        _error_line(interrupted)
+        return 130
+
+
+def _progress(message: str) -> None:
+    """Progress goes to stderr, one line each, at once."""
+    print(message, file=sys.stderr, flush=True)
 
 
 def _positive_float(name):
@@ -77,16 +142,34 @@ _RESUME_HELP = (
 )
 
 
-def _build_parser():
-    from .params import ENGINE_MODELS
-    from .pressure import STRATEGIES
-
-    parser = _Parser(prog="clutchjax", description="Differentiable dry friction clutch engagement model (JAX).")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def _build_parser(defaults=None):
+    """The ``clutchjax`` parser; ``defaults`` (command -> {option dest: value}) replaces
+    option defaults of subcommands (the ``optimize/`` studies point ``--out`` at their
+    committed results)."""
+    parser = Parser(prog="clutchjax", description="Differentiable dry friction clutch engagement model (JAX).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     p = sub.add_parser("params", help="print the default parameters (TOML, or JSON with --format json)")
     p.add_argument("--format", choices=("toml", "json"), default="toml")
     p.add_argument("--params", metavar="FILE", help="print this parameter file merged over the defaults instead")
+    commands = {
+        "simulate": _add_simulate,
+        "reproduce": _add_reproduce,
+        "calibrate": _add_calibrate,
+        "optimize": _add_optimize,
+        "sweep": _add_sweep,
+        "doctor": lambda sub: sub.add_parser("doctor", help="print versions, devices and precision, and run a short self-check (for bug reports)"),
+        "sensitivity": _add_sensitivity,
+    }
+    for name, add in commands.items():
+        parser_of_command = add(sub)
+        parser_of_command.set_defaults(**(defaults or {}).get(name, {}))
+    return parser
+
+
+def _add_simulate(sub):
+    from .params import ENGINE_MODELS
+    from .pressure import STRATEGIES
 
     s = sub.add_parser("simulate", help="simulate one engagement and print its metrics")
     s.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid", help="pressure loading strategy (paper Eq. 20)")
@@ -103,15 +186,68 @@ def _build_parser():
         "--thermal-dt", type=_positive_float("--thermal-dt"), default=None, metavar="SECONDS", help="thermal step [s] (default: the largest stable one)"
     )
     s.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    return s
 
+
+def _add_reproduce(sub):
     r = sub.add_parser("reproduce", help="run the paper's cases; write Table 2, every reported number beside ours, Figures 6-11")
     r.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-reproduce-<time> folder)")
     r.add_argument("--force", action="store_true", help="overwrite: write into an existing --out folder, replacing its files")
     r.add_argument("--params", metavar="FILE", help="parameter file over the defaults")
     r.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
+    return r
 
-    sub.add_parser("calibrate", help="fit the unknown parameters to the paper (python -m optimize.calibrate --help)")
-    sub.add_parser("optimize", help="optimise the pressure profile against the paper's strategies (clutchjax optimize --help)")
+
+def _add_calibrate(sub):
+    c = sub.add_parser("calibrate", help="fit the parameters the paper does not state to the numbers it reports (gradient descent, resumable)")
+    out_help = "output folder: checkpoint, fitted parameters, report (default ./clutchjax-calibrate); a rerun with the same settings resumes there"
+    c.add_argument("--out", type=Path, default=Path("clutchjax-calibrate"), help=out_help)
+    c.add_argument("--steps", type=int, default=150, help="optimiser steps (default 150)")
+    c.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space (default 0.05)")
+    c.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
+    c.add_argument("--params", type=Path, help="starting parameter file (default: the package's calibration_start.toml, a first fit from estimates)")
+    c.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
+    return c
+
+
+def _float(text):
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def _add_optimize(sub):
+    from .profile_optimization import DEFAULT_OUT, Settings
+
+    d = Settings()
+    o = sub.add_parser("optimize", help="optimise the pressure profile against each of the paper's four strategies")
+    o.add_argument("--family", default=d.family, help=f"profile family: bernstein or monotone (default {d.family})")
+    o.add_argument("--knots", type=int, default=d.knots, help=f"profile parameters K (default {d.knots})")
+    o.add_argument("--steps", type=int, default=d.steps, help=f"optimiser steps (default {d.steps})")
+    o.add_argument("--optimizer", default=d.optimizer, help="adam (default) or lbfgs")
+    o.add_argument("--lr", type=_float, default=d.lr, help=f"adam learning rate (default {d.lr})")
+    o.add_argument("--temperature-limit", type=_float, default=d.temperature_limit_C, help="peak temperature limit [°C] (default 250)")
+    o.add_argument("--torque-cap", type=_float, default=d.torque_cap_Nm, help="peak friction torque cap [N·m] (default none)")
+    o.add_argument("--rate-limit", type=_float, default=d.rate_limit_Pa_s, help="actuator limit on dP/dt [Pa/s] (default none)")
+    o.add_argument("--patience", type=int, default=d.patience, help=f"stop after this many steps without improvement (default {d.patience})")
+    o.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="steps between checkpoints (default 10)")
+    o.add_argument("--params", type=Path, help="parameter file over the defaults")
+    o.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
+    o.add_argument(
+        "--out",
+        type=Path,
+        default=Path(DEFAULT_OUT),
+        help=f"output folder (default ./{DEFAULT_OUT}); a rerun with the same settings resumes from its verified checkpoint, other settings start afresh",
+    )
+    o.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
+    o.add_argument("--no-plots", action="store_true", help="skip the figures")
+    o.add_argument("--json", action="store_true", help="print one JSON object (the profile that dominates the most strategies)")
+    return o
+
+
+def _add_sweep(sub):
+    from .pressure import STRATEGIES
 
     w = sub.add_parser("sweep", help="simulate a range of input speeds in one batched call")
     w.add_argument("--strategy", choices=tuple(STRATEGIES), default="linear")
@@ -126,7 +262,11 @@ def _build_parser():
     g.add_argument("--force", action="store_true", help=_FORCE_HELP)
     g.add_argument("--resume", action="store_true", help=_RESUME_HELP)
 
-    sub.add_parser("doctor", help="print versions, devices and precision, and run a short self-check (for bug reports)")
+    return w
+
+
+def _add_sensitivity(sub):
+    from .pressure import STRATEGIES
 
     n = sub.add_parser("sensitivity", help="elasticities (reverse mode) and Sobol' indices (batched) of the main metrics")
     n.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid")
@@ -137,7 +277,7 @@ def _build_parser():
     g = n.add_mutually_exclusive_group()
     g.add_argument("--force", action="store_true", help=_FORCE_HELP)
     g.add_argument("--resume", action="store_true", help=_RESUME_HELP)
-    return parser
+    return n
 
 
 def _cmd_params(args):
@@ -180,7 +320,6 @@ _THERMAL_TABLE = [
 def _cmd_simulate(args):
     import jax
 
-    jax.config.update("jax_enable_x64", True)
     from . import limits
     from .config import SimConfig, check_step, thermal_plan
     from .files import load_params, load_profile
@@ -250,9 +389,6 @@ def _cmd_simulate(args):
 
 
 def _cmd_reproduce(args):
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
     from .config import SimConfig
     from .files import load_params
     from .params import default_params
@@ -361,9 +497,6 @@ def _step_config(params, dt, config):
 
 
 def _cmd_sweep(args):
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
     from . import plots
     from .batch import run_batch
     from .config import SimConfig
@@ -430,9 +563,6 @@ def _cmd_sweep(args):
 
 
 def _cmd_sensitivity(args):
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
     from . import plots
     from .config import SimConfig
     from .files import atomic_write_text, load_params
@@ -473,18 +603,69 @@ def _cmd_sensitivity(args):
     return 0
 
 
+def _out_dir(out: Path) -> Path:
+    """``--out`` of a checkpointing command: a folder, new or existing (it resumes there)."""
+    from .params import ParameterError
+
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
+    return out
+
+
+def _cmd_calibrate(args):
+    from . import calibration
+    from .files import load_params
+    from .limits import with_step
+    from .params import ParameterError
+
+    if args.steps < 1:
+        raise ParameterError(f"--steps = {args.steps} must be at least 1")
+    if not (0 < args.lr < 10):
+        raise ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
+    out = _out_dir(args.out)
+    base = load_params(args.params if args.params else calibration.START)
+    config = with_step(calibration.FIT_CONFIG, _chosen_step(base, args.dt))
+    report = calibration.calibrate(out, args.steps, args.lr, restart=args.restart, base=base, log=_progress, config=config)
+    s = report["summary_all"]
+    print(f"calibrated: median |error| {s['median_abs_error_pct']:.1f} %, worst {s['worst_abs_error_pct']:.1f} % over {s['n']} numbers")
+    return 0
+
+
+def _cmd_optimize(args):
+    from . import check_step, default_params
+    from . import profile_optimization as po
+    from .files import load_params
+    from .limits import with_step
+
+    options = ("family", "knots", "steps", "optimizer", "lr", "temperature_limit", "torque_cap", "rate_limit")
+    settings = po.validate_settings(po.Settings(*(getattr(args, k) for k in options), po.Settings.span_factor, args.patience, args.checkpoint_every))
+    params = load_params(args.params) if args.params else default_params()
+    out = _out_dir(args.out)
+    dt = _chosen_step(params, args.dt)
+    opt_config, final_config = with_step(po.OPT_CONFIG, dt), with_step(po.FINAL_CONFIG, dt)
+    check_step(params, final_config)
+    best_theta, problem, history = po.optimise(params, settings, out, args.restart, _progress, config=opt_config)
+    summary = po.summarise(params, settings, best_theta, problem, history, out, plots=not args.no_plots, opt_config=opt_config, final_config=final_config)
+    if args.json:
+        keys = ("friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C", "engagement_time_s", "profile_file", "dominates", "against")
+        print(json.dumps({**{k: summary[k] for k in keys}, "profiles": summary["profiles"]}))
+    else:
+        print(po.summary_markdown(summary))
+        print(f"wrote {out}/ (profile_*.json, summary.json, summary.md" + ("" if args.no_plots else ", profiles.png, progress.png") + ")")
+    return 0
+
+
 # The self-check case: the paper's sigmoid engagement at 6000 r/min, thermal grid 21 x 11,
 # 1.5 s. Reference values measured in float64 on x86-64 CPU with jax 0.10 (2026-12-13).
 _SELF_CHECK = {"friction_work_J": 141148.3757, "engagement_time_s": 1.1106535, "peak_temperature_C": 130.30550}
 
 
-def _cmd_doctor(args):
+def _cmd_doctor(args, x64_before: bool):
     import importlib.metadata
     import platform
 
     import jax
 
-    x64_before = bool(jax.config.jax_enable_x64)
     print(f"clutchjax {importlib.metadata.version('clutchjax')}  python {platform.python_version()}  {platform.platform()}")
     for pkg in ("jax", "jaxlib", "optax", "numpy", "matplotlib"):
         try:
@@ -495,7 +676,6 @@ def _cmd_doctor(args):
     print(f"  backend     {jax.default_backend()}; devices: {', '.join(str(d) for d in jax.devices())}")
     hint = "the CLI turns it on; in scripts: jax.config.update('jax_enable_x64', True)"
     print(f"  x64         {'on' if x64_before else 'off'} in this process before the check ({hint})")
-    jax.config.update("jax_enable_x64", True)
     from .config import SimConfig
     from .params import default_params
     from .simulate import simulate
@@ -519,49 +699,33 @@ def _cmd_doctor(args):
     return 0
 
 
-def main(argv=None) -> int:
-    from .params import ParameterError
-
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if argv[:1] == ["calibrate"]:
-        # Its own parser and error handling (exit status 2, one line): optimize/calibrate.py.
-        from optimize.calibrate import main as calibrate_main
-
-        return calibrate_main(argv[1:])
-    if argv[:1] == ["optimize"]:
-        from optimize.profiles import main as optimize_main
-
-        return optimize_main(argv[1:])
-    try:
-        args = _build_parser().parse_args(argv)
-        if args.command == "params":
-            return _cmd_params(args)
-        if args.command == "reproduce":
-            return _cmd_reproduce(args)
-        if args.command == "sweep":
-            return _cmd_sweep(args)
-        if args.command == "sensitivity":
-            return _cmd_sensitivity(args)
-        if args.command == "doctor":
-            return _cmd_doctor(args)
-        return _cmd_simulate(args)
-    except (_UsageError, ParameterError) as e:
-        print(f"clutchjax: error: {e}".replace("\n", " ") if not str(e).startswith("clutchjax") else str(e).replace("\n", " "), file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"clutchjax: error: {e}".replace("\n", " "), file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("clutchjax: interrupted", file=sys.stderr)
-        return 130
-
-
-_INTERRUPT_NOTES = {
-    "optimize": "clutchjax optimize: interrupted (rerun the same command to resume from the last checkpoint)",
-    "calibrate": "clutchjax calibrate: interrupted (rerun the same command to resume from the last checkpoint)",
-    "sweep": "clutchjax: interrupted (rerun with --resume to continue from the chunks already stored)",
-    "sensitivity": "clutchjax: interrupted (rerun with --resume to continue from the chunks already stored)",
+_COMMANDS = {
+    "params": _cmd_params,
+    "simulate": _cmd_simulate,
+    "reproduce": _cmd_reproduce,
+    "calibrate": _cmd_calibrate,
+    "optimize": _cmd_optimize,
+    "sweep": _cmd_sweep,
+    "sensitivity": _cmd_sensitivity,
 }
+
+
+def main(argv=None, defaults=None) -> int:
+    """Run ``clutchjax`` with the arguments ``argv`` (default: ``sys.argv[1:]``) in this
+    process; returns the exit status (0, 1 for a failed self-check, 2 for bad input, 130
+    for an interrupt). ``defaults`` (command -> {option dest: value}) replaces option
+    defaults (see :func:`_build_parser`). float64 is switched on here, once, after the
+    arguments are parsed and before any command runs."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+
+    def dispatch():
+        args = _build_parser(defaults).parse_args(argv)
+        x64_before = enable_x64()
+        if args.command == "doctor":
+            return _cmd_doctor(args, x64_before)
+        return _COMMANDS[args.command](args)
+
+    return guarded(dispatch, "clutchjax", interrupt_note(argv[0] if argv else ""))
 
 
 def _wait_for_sigint(note):
@@ -595,7 +759,7 @@ def run() -> None:
     import warnings
 
     argv = sys.argv[1:]
-    note = _INTERRUPT_NOTES.get(argv[0] if argv else "", "clutchjax: interrupted")
+    note = interrupt_note(argv[0] if argv else "")
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     # Blocked in this thread before any other starts (XLA's threads inherit the mask), so
     # that only the watcher receives it.

@@ -5,10 +5,7 @@ from clutchjax import cli
 
 
 def run(capsys, *argv):
-    try:
-        rc = cli.main([str(a) for a in argv])
-    except SystemExit as e:  # argparse's own errors in the optimize/calibrate parsers
-        rc = e.code
+    rc = cli.main([str(a) for a in argv])  # every command's errors come back as a status, never as SystemExit
     out, err = capsys.readouterr()
     return rc, out, err
 

@@ -1,24 +1,57 @@
-"""The calibration machinery: bounded transform, residuals, checkpoint and resume."""
+"""The calibration machinery (clutchjax.calibration): bounded transform, targets, residuals;
+the paper study's entry point (optimize/calibrate.py). The kill-and-resume test of the
+calibration: tests/test_resume.py."""
+
+import dataclasses
 
 import jax.numpy as jnp
 import pytest
 
 import clutchjax as cj
-from optimize import calibrate as cal
+from clutchjax import calibration as cal
+from clutchjax import cli
 
 
 def test_transform_respects_bounds_and_round_trips(params):
     u = cal.to_unconstrained(params)
     back = cal.to_params(u, params)
-    for sub, field, lo, hi, _ in cal.FREE:
+    for sub, field, lo, hi, _ in cal.PAPER_FREE:
         v = float(getattr(getattr(params, sub), field))
         b = float(getattr(getattr(back, sub), field))
         assert lo <= b <= hi
         if lo < v < hi:
             assert b == pytest.approx(v, rel=1e-9)
-    extreme = cal.to_params(jnp.full(len(cal.FREE), 50.0), params)
-    for sub, field, _lo, hi, _ in cal.FREE:
+    extreme = cal.to_params(jnp.full(len(cal.PAPER_FREE), 50.0), params)
+    for sub, field, _lo, hi, _ in cal.PAPER_FREE:
         assert float(getattr(getattr(extreme, sub), field)) == pytest.approx(hi)
+
+
+def test_other_free_parameters_and_targets(params):
+    """Parameters in, targets in: any bounded fields, any targets of the paper's cases."""
+    free = (("fan", "damping_N_m_s", 1e-4, 0.05, "test"),)
+    u = cal.to_unconstrained(params, free)
+    assert u.shape == (1,)
+    moved = cal.to_params(jnp.array([0.0]), params, free)
+    assert float(moved.fan.damping_N_m_s) == pytest.approx(0.5 * (1e-4 + 0.05))
+    assert moved.clutch == params.clutch  # nothing else moves
+    one = cj.paper.TARGETS[0]
+    mine = dataclasses.replace(one, weight=2.0)
+    targets, cases = cal.select_targets([mine])
+    assert targets == (mine,) and cases == (one.case,)
+
+    class Fake:  # a result whose measure gives 10 % above the target
+        pass
+
+    fake = Fake()
+    res = cal.residuals(params, {one.case: fake}, [dataclasses.replace(one, measure=lambda p, r: 1.1 * one.paper)])
+    assert float(res[0]) == pytest.approx(0.1 if one.paper > 0 else -0.1)
+
+
+def test_cases_must_be_distinct_known_names():
+    assert cal.select_targets(None, ["quartic", "sigmoid"])[1] == ("sigmoid", "quartic")  # the targets' order
+    for bad in ([], ["sigmoid", "sigmoid"], ["cubic"]):
+        with pytest.raises(cj.ParameterError, match="must be distinct names among sigmoid, linear, exponential, quartic"):
+            cal.select_targets(None, bad)
 
 
 def test_every_reported_number_is_a_target():
@@ -29,4 +62,16 @@ def test_every_reported_number_is_a_target():
     assert all(t.weight == 0 or not t.key.endswith("_time_s") or t.key == "engagement_time_s" for t in cj.paper.TARGETS)
 
 
-# The kill-and-resume test of the calibration: tests/test_resume.py.
+def test_the_start_is_package_data():
+    assert cal.START.is_file() and cal.START.parent.name == "data"
+    cj.load_params(cal.START)
+
+
+def test_the_paper_study_writes_into_its_committed_results_by_default(capsys, tmp_path):
+    from optimize import calibrate as study
+
+    args = cli._build_parser({"calibrate": {"out": study.RESULTS}}).parse_args(["calibrate"])
+    assert args.out == study.RESULTS and study.RESULTS.parts[-3:] == ("optimize", "results", "calibration")
+    assert cli._build_parser().parse_args(["calibrate"]).out.name == "clutchjax-calibrate"
+    assert study.main(["--steps", "0"]) == 2
+    assert "--steps = 0 must be at least 1" in capsys.readouterr().err

@@ -136,9 +136,42 @@ def test_entry_point_has_no_traceback():
     ],
 )
 def test_calibrate_bad_input(capsys, argv, match):
-    try:
-        rc = cli.main(argv)
-    except SystemExit as e:  # argparse's own errors
-        rc = e.code
+    rc = cli.main(argv)
     _, err = capsys.readouterr()
     assert rc == 2 and match in err and err.count("\n") == 1
+
+
+def test_one_error_handler_for_every_entry_point(capsys):
+    """guarded: bad input (usage, parameters, files) is one line and status 2; an interrupt
+    is the command's one note and status 130."""
+    import clutchjax as cj
+
+    def raising(exc):
+        def body():
+            raise exc
+
+        return body
+
+    assert cli.guarded(raising(cli.UsageError("prog: error: bad option")), "prog") == 2
+    assert capsys.readouterr().err == "prog: error: bad option\n"
+    assert cli.guarded(raising(cj.ParameterError("x = 1 is\noutside")), "prog") == 2
+    assert capsys.readouterr().err == "prog: error: x = 1 is outside\n"
+    assert cli.guarded(raising(FileNotFoundError("no such file")), "prog") == 2
+    assert capsys.readouterr().err == "prog: error: no such file\n"
+    assert cli.guarded(raising(KeyboardInterrupt()), "prog", cli.interrupt_note("optimize")) == 130
+    assert capsys.readouterr().err == "clutchjax optimize: interrupted (rerun the same command to resume from the last checkpoint)\n"
+    assert cli.guarded(lambda: 0) == 0
+    assert cli.interrupt_note("simulate") == "clutchjax: interrupted"
+    assert cli.interrupt_note("sweep").endswith(f"({cli.RESUME_FROM_CHUNKS})")
+
+
+def test_x64_is_switched_on_once_in_main_not_per_command():
+    """cli.main switches float64 on (once, before dispatch); no command does it itself."""
+    import inspect
+
+    source = inspect.getsource(cli)
+    assert source.count('jax.config.update("jax_enable_x64", True)') == 1  # in enable_x64
+    assert "enable_x64()" in inspect.getsource(cli.main)
+    for name, fn in vars(cli).items():
+        if name.startswith("_cmd_"):
+            assert 'jax.config.update("jax_enable_x64"' not in inspect.getsource(fn), name

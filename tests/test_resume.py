@@ -3,8 +3,9 @@ resumed, sent SIGKILL mid-run, resumed again to the end; the result equals an un
 run's, bit for bit, and no temporary or half-written file is left.
 
 The sweep goes through the command line (``clutchjax sweep --out``, chunk files); optimise
-and calibrate through their library entry points on tiny grids (the command line runs them
-on the full grids, minutes per step), which hold the same checkpoint code.
+and calibrate through their library entry points (clutchjax.profile_optimization.optimise,
+clutchjax.calibration.calibrate) on tiny grids (the command line runs them on the full
+grids, minutes per step), which hold the same checkpoint code (clutchjax.checkpoint).
 """
 
 import csv
@@ -29,7 +30,7 @@ OPTIMISE = textwrap.dedent("""
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
-    from optimize import profiles as P
+    from clutchjax import profile_optimization as P
     tiny = cj.SimConfig(n_radial=5, n_axial=11, t_end_s=1.0, save_dt_s=1e-2, snapshot_times_s=())
     settings = P.Settings(knots=4, steps=int(sys.argv[2]), lr=0.002, checkpoint_every=1)
     try:
@@ -45,7 +46,7 @@ CALIBRATE = textwrap.dedent("""
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
-    from optimize import calibrate as cal
+    from clutchjax import calibration as cal
     cfg = cj.SimConfig(dt_s=2e-4, save_dt_s=2e-3, n_radial=11, n_axial=5, snapshot_times_s=())  # 37 steps per shaft period
     try:
         r = cal.calibrate(sys.argv[1], steps=int(sys.argv[2]), lr=0.05, checkpoint_every=1, config=cfg, write_report=False,

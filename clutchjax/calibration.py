@@ -1,0 +1,361 @@
+"""``clutchjax calibrate``: fit bounded parameters to target numbers by gradient descent
+through the coupled model (optax), checkpointed and resumable.
+
+Parameters in, targets in, fit out:
+
+- the *free parameters*: a sequence of ``(subsystem, field, lower, upper, why)``; each is
+  mapped to an unconstrained number u by ``value = lower + (upper − lower)·sigmoid(u)``, so
+  that every iterate stays inside its bounds. :data:`PAPER_FREE` are the 13 parameters the
+  paper does not state, bounded by the friction material's published ranges;
+- the *targets*: a sequence of :class:`clutchjax.paper.Target` (a case, a measure of a
+  :class:`~clutchjax.Result`, the reported value, a weight; weight 0: shown, not fitted).
+  A case is the name of a paper loading strategy, simulated at the parameter set's speed.
+  Default: every number the paper reports (:data:`clutchjax.paper.TARGETS`);
+- the *fit*: the parameter set that minimises the weighted mean of the squared relative
+  residuals (ours − target)/|target|, with a report of every target's residual.
+
+The parameters the paper does state (fan inertia, load curve, input speed, power, P_max,
+the pressure strategies) stay at the starting set's values (:data:`START`: the result of a
+first fit from engineering estimates). The fit runs on a reduced thermal grid
+(:data:`FIT_CONFIG`, 101 × 61) and the report compares it with the default grid.
+
+Outputs in the output folder, each written atomically: ``checkpoint.npz`` every few steps (a
+rerun with the same settings resumes from it), ``calibrated.toml`` (the fitted parameter
+set, commented), ``report.json`` and ``report.md`` (every target's residual on the fit grid
+and on the default grid).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from . import SimConfig, rollout, strategy, thermal_plan
+from . import paper as _paper
+from .checkpoint import CHECKPOINT_FILE, Checkpoint, run_identity
+from .files import atomic_write_text, load_params, remove_stale_temporaries, save_params
+from .limits import with_step
+from .params import ParameterError
+
+__all__ = [
+    "PAPER_FREE",
+    "FIT_CONFIG",
+    "START",
+    "DEFAULT_OUT",
+    "CHECKPOINT_KIND",
+    "to_unconstrained",
+    "to_params",
+    "simulate_cases",
+    "residuals",
+    "select_targets",
+    "make_loss",
+    "calibrate",
+    "evaluate",
+    "summary",
+    "build_report",
+    "report_markdown",
+]
+
+# (subsystem, field, lower bound, upper bound, why these bounds)
+PAPER_FREE = (
+    ("clutch", "mu_static", 0.15, 0.60, "dry copper-based sintered material on steel: 0.2–0.5"),
+    ("clutch", "mu_coulomb", 0.15, 0.60, "dry copper-based sintered material on steel: 0.2–0.5"),
+    ("clutch", "stribeck_speed_rad_s", 5.0, 600.0, "Stribeck velocity; within the slip range of the engagement"),
+    ("clutch", "stribeck_exponent", 1.0, 3.0, "Stribeck exponent; 1–2 in the literature"),
+    ("clutch", "inertia_driven_kg_m2", 0.02, 0.30, "driven discs and hub of a 0.1 m clutch pack"),
+    ("clutch", "radius_inner_m", 0.03, 0.085, "inner friction radius, below r2 = 0.1 m"),
+    ("shafts", "output_stiffness_N_m_rad", 1.0e4, 2.0e5, "hollow steel shaft, 0.5–2 m"),
+    ("fan", "damping_N_m_s", 1e-4, 0.05, "bearing and seal drag of the fan rotor"),
+    ("thermal", "thickness_m", 3e-3, 4e-2, "friction disc thickness"),
+    ("thermal", "density_kg_m3", 5000.0, 7500.0, "copper-based sintered friction material, porous to dense"),
+    ("thermal", "specific_heat_J_kg_K", 380.0, 550.0, "copper-based sintered friction material"),
+    ("thermal", "conductivity_W_m_K", 15.0, 60.0, "copper-based sintered friction material"),
+    ("thermal", "heat_partition", 0.3, 1.0, "share of the interface heat entering the disc"),
+)
+
+# The fit grid keeps the paper's 61 axial nodes: the uniformity coefficient (Eq. 19) is a
+# plain standard deviation over the nodes of a line, so it depends on their number (first
+# order); on 101 × 16 it reads 9 % above the default grid. 101 radial nodes cost little.
+FIT_CONFIG = SimConfig(n_radial=101, n_axial=61, snapshot_times_s=())
+# The fit starts from our first stage's result (not from the fitted defaults), so that
+# rerunning it reproduces the committed result (optimize/results/calibration).
+START = Path(__file__).resolve().parent / "data" / "calibration_start.toml"
+DEFAULT_OUT = "clutchjax-calibrate"
+CHECKPOINT_KIND = "calibrate-checkpoint"
+
+
+def _logit(x):
+    return math.log(x / (1 - x))
+
+
+def to_unconstrained(params, free=PAPER_FREE):
+    """The unconstrained vector u of the ``free`` parameters of ``params`` (values within
+    1e-3 of the range of a bound are moved that far inside)."""
+    u = []
+    for sub, field, lo, hi, _ in free:
+        v = float(getattr(getattr(params, sub), field))
+        frac = min(max((v - lo) / (hi - lo), 1e-3), 1 - 1e-3)
+        u.append(_logit(frac))
+    return jnp.asarray(u)
+
+
+def to_params(u, base, free=PAPER_FREE):
+    """``base`` with each ``free`` parameter set to lower + (upper − lower)·sigmoid(u_i)."""
+    values = {}
+    for i, (sub, field, lo, hi, _) in enumerate(free):
+        values.setdefault(sub, {})[field] = lo + (hi - lo) * jax.nn.sigmoid(u[i])
+    return dataclasses.replace(base, **{sub: dataclasses.replace(getattr(base, sub), **kw) for sub, kw in values.items()})
+
+
+def simulate_cases(params, config, plan, remat=False, cases=None):
+    """``{case: Result}`` of the named loading strategies (default: the paper's four)."""
+    return {case: rollout(params, strategy(case), config, plan, remat) for case in (cases or _paper.CASES)}
+
+
+def residuals(params, results, targets=None):
+    """Relative residuals (ours − target)/|target| of the ``targets`` (default: the paper's)
+    whose case is in ``results``, in the targets' order."""
+    targets = _paper.TARGETS if targets is None else targets
+    return jnp.stack([(t.measure(params, results[t.case]) - t.paper) / abs(t.paper) for t in targets if t.case in results])
+
+
+def select_targets(targets=None, cases=None):
+    """``(targets, cases)``: the targets of ``cases`` (default: all) and their cases in the
+    order the targets first name them. An unknown, repeated or empty set of cases is a
+    :class:`ParameterError`."""
+    targets = tuple(_paper.TARGETS if targets is None else targets)
+    known = tuple(dict.fromkeys(t.case for t in targets))
+    if cases is None:
+        return targets, known
+    cases = tuple(cases)
+    bad = [c for c in cases if c not in known]
+    if not cases or bad or len(set(cases)) != len(cases):
+        raise ParameterError(f"cases = {cases!r} must be distinct names among {', '.join(known)}")
+    return tuple(t for t in targets if t.case in cases), tuple(c for c in known if c in cases)
+
+
+def make_loss(base, config, plan, targets=None, free=PAPER_FREE):
+    """``(value_and_grad, targets, weights)``: the jit-compiled loss
+    Σ w_i·r_i² / Σ w_i over the relative residuals r of ``targets`` (default: the paper's)
+    as a function of the unconstrained vector u of ``free``, with its gradient (and the
+    residuals as auxiliary output)."""
+    targets, cases = select_targets(targets)
+    weights = np.array([t.weight for t in targets])
+
+    def loss(u):
+        params = to_params(u, base, free)
+        res = residuals(params, simulate_cases(params, config, plan, remat=True, cases=cases), targets)
+        return jnp.sum(weights * res**2) / np.sum(weights), res
+
+    return jax.jit(jax.value_and_grad(loss, has_aux=True)), targets, weights
+
+
+@dataclasses.dataclass
+class _Fit:
+    """A calibration between two steps: the iterate, the optimiser's state, the best point
+    so far and the loss history."""
+
+    u: jax.Array
+    state: object
+    best_u: jax.Array
+    step: int = 0
+    best_loss: float = math.inf
+    history: list = dataclasses.field(default_factory=list)
+
+    def arrays(self):
+        return dict(
+            u=np.asarray(self.u),
+            best_u=np.asarray(self.best_u),
+            step=np.asarray(self.step),
+            best_loss=np.asarray(self.best_loss),
+            history=np.asarray(self.history, dtype=float),
+        )
+
+
+def _checkpoint(out, base, lr, config, free, targets, cases):
+    """The run's checkpoint; its identity holds everything but the step count (a finished
+    run can be extended with more steps) and the patience."""
+    fitted = [(t.case, t.key, t.weight, t.paper) for t in targets]
+    ident = run_identity(free=free, lr=lr, base=base, config=config, targets=fitted, cases=cases)
+    return Checkpoint(Path(out) / CHECKPOINT_FILE, CHECKPOINT_KIND, ident, foreign="belongs to another configuration")
+
+
+def _resume(fit, ckpt, restart, log):
+    found = ckpt.resume(fit.state, {"u": fit.u}, log, restart)
+    if found is not None:
+        fit.state, data = found
+        fit.u, fit.best_u = jnp.asarray(data["u"]), jnp.asarray(data["best_u"])
+        fit.step, fit.best_loss, fit.history = int(data["step"]), float(data["best_loss"]), [float(x) for x in data["history"]]
+        log(f"resuming from {ckpt.path} at step {fit.step} (best loss {fit.best_loss:.4g})")
+
+
+def _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every, patience, ckpt, log):
+    """Adam steps until ``steps`` or ``patience`` steps without a relative improvement of
+    1e-4, checkpointing every ``checkpoint_every`` steps and at the end."""
+    t0 = time.perf_counter()
+    since_best = 0
+    while fit.step < steps:
+        (loss, res), grad = value_and_grad(fit.u)
+        loss = float(loss)
+        if not math.isfinite(loss):
+            raise ParameterError(f"the calibration loss became {loss} at step {fit.step}; check the parameters and the time step")
+        fit.history.append(loss)
+        if loss < fit.best_loss * (1 - 1e-4):
+            fit.best_loss, fit.best_u, since_best = loss, fit.u, 0
+        else:
+            since_best += 1
+        updates, fit.state = opt.update(grad, fit.state, fit.u)
+        fit.u = optax.apply_updates(fit.u, updates)
+        fit.step += 1
+        worst = int(np.argmax(np.abs(np.asarray(res)) * (weights > 0)))
+        t = targets[worst]
+        log(
+            f"step {fit.step:4d}/{steps}  loss {loss:.5f}  best {fit.best_loss:.5f}  worst fitted: {t.case} {t.key} "
+            f"{float(res[worst]) * 100:+.1f} %  ({time.perf_counter() - t0:.0f} s)"
+        )
+        if fit.step % checkpoint_every == 0 or fit.step == steps:
+            ckpt.save(fit.state, **fit.arrays())
+        if since_best >= patience:
+            log(f"no improvement in {patience} steps: stopping early")
+            ckpt.save(fit.state, **fit.arrays())
+            break
+
+
+def calibrate(
+    out=DEFAULT_OUT,
+    steps: int = 300,
+    lr: float = 0.05,
+    checkpoint_every: int = 10,
+    restart: bool = False,
+    base=None,
+    patience: int = 40,
+    log=print,
+    config: SimConfig = FIT_CONFIG,
+    write_report: bool = True,
+    cases=None,
+    free=PAPER_FREE,
+    targets=None,
+) -> dict:
+    """Run (or resume from ``out/checkpoint.npz``) the calibration of ``free`` against
+    ``targets`` (default: the paper's) from ``base`` (default: :data:`START`), by adam at
+    learning rate ``lr`` in the unconstrained space (gradients clipped to norm 1). Returns
+    the report dict, or with ``write_report=False`` ``{"u": best unconstrained vector,
+    "last_u": the last one, "loss": best loss, "steps": steps run}``. ``cases`` fits the
+    targets of those cases only (a report needs all)."""
+    base = base or load_params(START)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out)
+    plan = thermal_plan(base, config)
+    if write_report and cases is not None:
+        raise ParameterError("a calibration report compares every case: cases must be None with write_report=True")
+    targets, cases_run = select_targets(targets, cases)
+    value_and_grad, targets, weights = make_loss(base, config, plan, targets, free)
+    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
+    u = to_unconstrained(base, free)
+    fit = _Fit(u, opt.init(u), u)
+    ckpt = _checkpoint(out, base, lr, config, free, targets, cases_run)
+    _resume(fit, ckpt, restart, log)
+    _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every, patience, ckpt, log)
+    if not write_report:
+        return {"u": np.asarray(fit.best_u), "last_u": np.asarray(fit.u), "loss": fit.best_loss, "steps": fit.step}
+    fitted = to_params(fit.best_u, base, free)
+    fitted = jax.tree_util.tree_map(lambda x: float(x) if isinstance(x, jax.Array) and x.ndim == 0 else x, fitted)
+    report = build_report(fitted, fit.best_loss, fit.step, fit.history, config, free, targets)
+    save_params(fitted, out / "calibrated.toml")
+    atomic_write_text(out / "report.json", json.dumps(report, indent=2) + "\n")
+    atomic_write_text(out / "report.md", report_markdown(report))
+    log(f"wrote {out / 'calibrated.toml'}, {out / 'report.md'}")
+    return report
+
+
+def evaluate(params, config=None, targets=None):
+    """Every target (default: the paper's) on ``config`` (default: the default grid), as a
+    list of rows: case, key, label, unit, the target value, ours, the error [%], weight, note."""
+    targets, cases = select_targets(targets)
+    config = config or SimConfig(snapshot_times_s=())
+    plan = thermal_plan(params, config)
+    results = simulate_cases(params, config, plan, cases=cases)
+    rows = []
+    for t in targets:
+        ours = float(t.measure(params, results[t.case]))
+        rows.append(
+            {
+                "case": t.case,
+                "key": t.key,
+                "label": t.label,
+                "unit": t.unit,
+                "paper": t.paper,
+                "ours": ours,
+                "error_pct": 100 * (ours - t.paper) / abs(t.paper),
+                "weight": t.weight,
+                "note": t.note,
+            }
+        )
+    return rows
+
+
+def summary(rows, fitted_only=False):
+    """Median and worst |error| [%] over ``rows`` (with ``fitted_only``: the fitted ones)."""
+    errs = np.array([abs(r["error_pct"]) for r in rows if r["weight"] > 0 or not fitted_only])
+    return {"median_abs_error_pct": float(np.median(errs)), "worst_abs_error_pct": float(np.max(errs)), "n": int(errs.size)}
+
+
+def build_report(params, loss, steps, history, fit_config=FIT_CONFIG, free=PAPER_FREE, targets=None):
+    """The report of a fit: the fitted ``free`` parameters with their bounds, and every
+    target on the fit grid and on the default grid (at the fit's driveline step)."""
+    fit_rows = evaluate(params, fit_config, targets)
+    rows = evaluate(params, with_step(SimConfig(snapshot_times_s=()), fit_config.dt_s), targets)
+    fitted = [
+        {"parameter": f"{sub}.{field}", "value": float(getattr(getattr(params, sub), field)), "lower": lo, "upper": hi, "bounds": why}
+        for sub, field, lo, hi, why in free
+    ]
+    return {
+        "loss": loss,
+        "steps": steps,
+        "loss_history": history,
+        "free_parameters": fitted,
+        "fit_grid": [fit_config.n_radial, fit_config.n_axial],
+        "dt_s": fit_config.dt_s,
+        "targets_fit_grid": fit_rows,
+        "targets": rows,
+        "summary_all": summary(rows),
+        "summary_fitted": summary(rows, fitted_only=True),
+    }
+
+
+def report_markdown(report) -> str:
+    """The report as Markdown: the fitted parameters, then every target beside ours."""
+    lines = [
+        "# Calibration report",
+        "",
+        f"Loss {report['loss']:.5g} after {report['steps']} steps (weighted mean squared relative residual, fit grid "
+        f"{report['fit_grid'][0]} × {report['fit_grid'][1]}). Residuals below on the default 401 × 61 grid.",
+        "",
+        "| parameter | fitted | bounds | why these bounds |",
+        "|---|---|---|---|",
+    ]
+    for f in report["free_parameters"]:
+        lines.append(f"| `{f['parameter']}` | {f['value']:.5g} | [{f['lower']:g}, {f['upper']:g}] | {f['bounds']} |")
+    lines += ["", "| case | quantity | paper | ours | error | fitted | note |", "|---|---|---|---|---|---|---|"]
+    for r in report["targets"]:
+        lines.append(
+            f"| {r['case']} | {r['label']} [{r['unit']}] | {r['paper']:.5g} | {r['ours']:.5g} | {r['error_pct']:+.1f} % | "
+            f"{'weight ' + format(r['weight'], 'g') if r['weight'] else 'no'} | {r['note']} |"
+        )
+    a, f = report["summary_all"], report["summary_fitted"]
+    lines += [
+        "",
+        f"All {a['n']} numbers: median |error| {a['median_abs_error_pct']:.1f} %, worst {a['worst_abs_error_pct']:.1f} %.",
+        f"The {f['n']} fitted numbers: median |error| {f['median_abs_error_pct']:.1f} %, worst {f['worst_abs_error_pct']:.1f} %.",
+        "",
+    ]
+    return "\n".join(lines)
