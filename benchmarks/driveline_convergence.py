@@ -20,7 +20,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax.simulate import _rollout  # noqa: E402
 
 KEYS = ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3")
 
@@ -44,14 +43,14 @@ def main():
         m = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=dt, t_end_s=1.3)).metrics
         jerk.append({"dt_s": dt, "peak_raw_jerk_rad_s3": float(m.peak_raw_jerk_rad_s3), "peak_sensor_jerk_rad_s3": float(m.peak_jerk_rad_s3)})
         print(f"dt {dt:.2e}: raw d2w/dt2 peak {jerk[-1]['peak_raw_jerk_rad_s3']:.4g}, sensor jerk (tau 1 ms) {jerk[-1]['peak_sensor_jerk_rad_s3']:.6g}")
-    cfg = cj.SimConfig(t_end_s=1.3)
+    cfg = cj.SimConfig(thermal=False, t_end_s=1.3)
     grads = []
     for name, make, x0, h in (
         ("Sigmoid.rate_per_s", lambda r: cj.Sigmoid(rate_per_s=r), 10.0, 1e-4),
         ("Linear.rate_Pa_s", lambda r: cj.Linear(rate_Pa_s=r), 793625.45, 0.05),
     ):
         for key in ("friction_work_J", "engagement_time_s", "peak_torque_Nm"):
-            f = lambda x, make=make, key=key: getattr(_rollout(cj.default_params(), make(x), cfg).metrics, key)
+            f = lambda x, make=make, key=key: getattr(cj.rollout(cj.default_params(), make(x), cfg).metrics, key)
             g = float(jax.grad(f)(x0))
             fd = float((f(x0 + h) - f(x0 - h)) / (2 * h))
             grads.append({"parameter": name, "metric": key, "ad": g, "central_fd": fd, "fd_step": h, "rel_err": abs(g - fd) / abs(fd)})

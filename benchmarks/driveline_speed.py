@@ -23,7 +23,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax.simulate import _rollout  # noqa: E402
 
 
 def python_loop(params, n_steps, dt, eps):
@@ -80,15 +79,15 @@ def python_loop(params, n_steps, dt, eps):
 
 def main():
     params = cj.default_params()
-    config = cj.SimConfig()  # 3 s at 1e-4 s
+    config = cj.SimConfig(thermal=False)  # 3 s at 1e-4 s, the driveline alone
     profile = cj.Sigmoid()
     t0 = time.perf_counter()
-    compiled = _rollout.lower(params, profile, config=config).compile()
+    compiled = cj.Simulation(params, config).compile(profile)
     compile_s = time.perf_counter() - t0
     runs = []
     for _ in range(5):
         t0 = time.perf_counter()
-        result = jax.block_until_ready(compiled(params, profile))
+        result = jax.block_until_ready(compiled(profile))
         runs.append(time.perf_counter() - t0)
     jax_s = min(runs)
     n = config.n_steps

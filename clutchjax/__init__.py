@@ -21,11 +21,11 @@ _EXPORTS = {
     "BatchResult": ("batch", "BatchResult"),
     "run_batch": ("batch", "run_batch"),
     "SimConfig": ("config", "SimConfig"),
-    "StepWarning": ("config", "StepWarning"),
-    "ThermalPlan": ("config", "ThermalPlan"),
-    "check_step": ("config", "check_step"),
-    "natural_periods_s": ("config", "natural_periods_s"),
-    "thermal_plan": ("config", "thermal_plan"),
+    "StepWarning": ("driveline", "StepWarning"),
+    "ThermalPlan": ("thermal", "ThermalPlan"),
+    "check_step": ("driveline", "check_step"),
+    "natural_periods_s": ("driveline", "natural_periods_s"),
+    "thermal_plan": ("thermal", "thermal_plan"),
     "fan_load_Nm": ("fan", "fan_load_Nm"),
     "atomic_save_figure": ("files", "atomic_save_figure"),
     "atomic_save_npz": ("files", "atomic_save_npz"),
@@ -74,19 +74,27 @@ _EXPORTS = {
     "Quartic": ("pressure", "Quartic"),
     "STRATEGIES": ("pressure", "STRATEGIES"),
     "Sigmoid": ("pressure", "Sigmoid"),
+    "Shifted": ("pressure", "Shifted"),
     "Tabulated": ("pressure", "Tabulated"),
     "pressure_Pa": ("pressure", "pressure_Pa"),
     "strategy": ("pressure", "strategy"),
     "simulate_hard_switch": ("reference", "simulate_hard_switch"),
     "elasticities": ("sensitivity", "elasticities"),
     "sobol_study": ("sensitivity", "sobol_study"),
-    "History": ("simulate", "History"),
-    "Metrics": ("simulate", "Metrics"),
-    "Result": ("simulate", "Result"),
-    "ThermalHistory": ("simulate", "ThermalHistory"),
-    "ThermalMetrics": ("simulate", "ThermalMetrics"),
-    "ThermalResult": ("simulate", "ThermalResult"),
+    "History": ("results", "History"),
+    "Metrics": ("results", "Metrics"),
+    "Result": ("results", "Result"),
+    "ThermalHistory": ("results", "ThermalHistory"),
+    "ThermalMetrics": ("results", "ThermalMetrics"),
+    "ThermalResult": ("results", "ThermalResult"),
     "rollout": ("simulate", "rollout"),
+    "Simulation": ("simulate", "Simulation"),
+    "State": ("state", "State"),
+    "DrivelineState": ("state", "DrivelineState"),
+    "initial_state": ("state", "initial_state"),
+    "check_state": ("state", "check_state"),
+    "save_state": ("state", "save_state"),
+    "load_state": ("state", "load_state"),
     "simulate": ("simulate", "simulate"),
     "RecordError": ("store", "RecordError"),
     "load_record": ("store", "load_record"),
@@ -140,11 +148,9 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .batch import BatchResult as BatchResult
     from .batch import run_batch as run_batch
     from .config import SimConfig as SimConfig
-    from .config import StepWarning as StepWarning
-    from .config import ThermalPlan as ThermalPlan
-    from .config import check_step as check_step
-    from .config import natural_periods_s as natural_periods_s
-    from .config import thermal_plan as thermal_plan
+    from .driveline import StepWarning as StepWarning
+    from .driveline import check_step as check_step
+    from .driveline import natural_periods_s as natural_periods_s
     from .fan import fan_load_Nm as fan_load_Nm
     from .files import atomic_save_figure as atomic_save_figure
     from .files import atomic_save_npz as atomic_save_npz
@@ -191,22 +197,32 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .pressure import Linear as Linear
     from .pressure import Monotone as Monotone
     from .pressure import Quartic as Quartic
+    from .pressure import Shifted as Shifted
     from .pressure import Sigmoid as Sigmoid
     from .pressure import Tabulated as Tabulated
     from .pressure import pressure_Pa as pressure_Pa
     from .pressure import strategy as strategy
     from .reference import simulate_hard_switch as simulate_hard_switch
+    from .results import History as History
+    from .results import Metrics as Metrics
+    from .results import Result as Result
+    from .results import ThermalHistory as ThermalHistory
+    from .results import ThermalMetrics as ThermalMetrics
+    from .results import ThermalResult as ThermalResult
     from .sensitivity import elasticities as elasticities
     from .sensitivity import sobol_study as sobol_study
-    from .simulate import History as History
-    from .simulate import Metrics as Metrics
-    from .simulate import Result as Result
-    from .simulate import ThermalHistory as ThermalHistory
-    from .simulate import ThermalMetrics as ThermalMetrics
-    from .simulate import ThermalResult as ThermalResult
+    from .simulate import Simulation as Simulation
     from .simulate import rollout as rollout
     from .simulate import simulate as simulate
+    from .state import DrivelineState as DrivelineState
+    from .state import State as State
+    from .state import check_state as check_state
+    from .state import initial_state as initial_state
+    from .state import load_state as load_state
+    from .state import save_state as save_state
     from .store import RecordError as RecordError
     from .store import identity as record_identity  # noqa: F401
     from .store import load_record as load_record
     from .store import save_record as save_record
+    from .thermal import ThermalPlan as ThermalPlan
+    from .thermal import thermal_plan as thermal_plan

@@ -1,20 +1,10 @@
 """The 4-DOF driveline (paper Eq. 1, 2) as one pure time step with a smoothed lock-up.
 
-State (one packed array, so the scan carry has few leaves):
-
-======  =======================================================  =========
-index   quantity                                                 unit
-======  =======================================================  =========
-0       φ_ec = θ_e − θ_c1, input shaft twist                     rad
-1       φ_cv = θ_c2 − θ_v, output shaft twist                    rad
-2–5     ω_e, ω_c1, ω_c2, ω_v                                     rad/s
-6       governor integral state x_i                              N·m
-7, 8    speed-sensor filter states (two lags of dω_c2/dt)      rad/s²
-9       ω_c2 at the previous step (for the raw jerk)             rad/s
-======  =======================================================  =========
-
-Twists rather than absolute angles are integrated: the angles grow to thousands of rad
-while the twists stay small, which keeps their differences exact.
+The state is a :class:`~clutchjax.state.DrivelineState` (shaft twists, the four speeds,
+the governor's integral, the speed sensor); :func:`step` advances it by one step and returns
+what happened during the step (:class:`StepOutputs`: torques, powers, jerk, slips), from
+which :mod:`clutchjax.metrics` keeps its running tallies. :func:`natural_periods_s` and
+:func:`check_step` say whether a time step resolves the shafts.
 
 Scheme: semi-implicit (symplectic) Euler, with the clutch friction treated as a
 velocity-level stick constraint (Moreau-type time stepping). Each step computes the
@@ -30,117 +20,121 @@ As the corner width ε → 0 the step is the hard switch of Eq. 5.
 
 from __future__ import annotations
 
-import jax
-import jax.numpy as jnp
+import math
+import warnings
+from typing import Any
 
+import jax.numpy as jnp
+import numpy as np
+
+from ._pytree import pytree_dataclass
+from .config import SimConfig
 from .engine import governor_torque_Nm, torque_limit_Nm
 from .fan import fan_load_Nm
 from .friction import sliding_torque_Nm, smooth_clip
-from .params import rpm_to_rad_s
+from .params import ParameterError, Params, _show, check_number, is_real_number, rpm_to_rad_s
+from .state import DrivelineState
 
-__all__ = ["N_STATE", "N_ACC", "initial_state", "initial_accumulators", "step", "kinetic_energy_J", "spring_energy_J", "ACC"]
-
-N_STATE = 10
-PHI_EC, PHI_CV, W_E, W_C1, W_C2, W_V, X_GOV, J1, J2, W_C2_PREV = range(N_STATE)
-
-# Accumulated scalar metrics, carried through the scan.
-ACC = (
-    "friction_work_J",
-    "engine_work_J",
-    "damping_loss_J",
-    "load_work_J",
-    "peak_torque_Nm",
-    "peak_torque_time_s",
-    "peak_jerk_rad_s3",
-    "peak_jerk_time_s",
-    "peak_raw_jerk_rad_s3",
-    "engagement_time_s",
-    "response_time_s",
-    # streaming log-sum-exp of |jerk| (the smooth peak jerk): running max and scaled sum
-    "jerk_smooth_shift",
-    "jerk_smooth_sum",
-    # the last step's values, for the decimated histories
-    "pressure_Pa",
-    "friction_torque_Nm",
-    "engine_torque_Nm",
-    "jerk_rad_s3",
-)
-N_ACC = len(ACC)
-A = {name: i for i, name in enumerate(ACC)}
+__all__ = ["StepOutputs", "step", "shaft_torques_Nm", "kinetic_energy_J", "spring_energy_J", "natural_periods_s", "check_step", "StepWarning"]
 
 # Absolute part of the smooth-clip corner width [N·m]: keeps sqrt differentiable when the
 # sliding torque is exactly zero (P = 0).
 _WIDTH_FLOOR_NM = 1e-6
 
 
-def initial_state(params, dtype=None):
-    """Steady pre-engagement state: engine and driving discs at the set speed, the input
-    shaft pre-twisted to carry the driving discs' drag, driven discs and fan at rest."""
-    e, s, c = params.engine, params.shafts, params.clutch
-    w_in = rpm_to_rad_s(e.speed_rpm)
-    zero = 0.0 * w_in
-    phi_ec = c.damping_driving_N_m_s * w_in / s.input_stiffness_N_m_rad
-    x_gov = (e.damping_N_m_s + c.damping_driving_N_m_s) * w_in
-    y = jnp.stack([phi_ec, zero, w_in, w_in, zero, zero, x_gov, zero, zero, zero])
-    return y if dtype is None else y.astype(dtype)
+class StepWarning(UserWarning):
+    """The time step resolves the shortest shaft mode only coarsely."""
 
 
-def initial_accumulators(dtype):
-    acc = jnp.zeros(N_ACC, dtype)
-    nan = jnp.asarray(jnp.nan, dtype)
-    return acc.at[A["engagement_time_s"]].set(nan).at[A["response_time_s"]].set(nan)
+@pytree_dataclass
+class StepOutputs:
+    """What happened during one driveline step (the inputs of the running metrics).
+
+    Attributes:
+        pressure_Pa: engagement pressure over the step [Pa].
+        friction_torque_Nm: T_f on the driven discs [N·m]; engine_torque_Nm: T_e [N·m].
+        jerk_rad_s3: d²ω_c2/dt² through the speed sensor at the end of the step [rad/s³];
+            raw_jerk_rad_s3: the step-wise second difference of ω_c2 [rad/s³].
+        friction_power_W, engine_power_W, damping_power_W, load_power_W: mean powers over
+            the step (midpoint speeds) [W].
+        slip_rad_s, slip_end_rad_s: ω_c1 − ω_c2 at the start and the end of the step;
+            slip_sliding_rad_s: the end slip had the clutch kept sliding at full torque.
+        speed_driven_rad_s, speed_driven_end_rad_s: ω_c2 at the start and the end [rad/s].
+    """
+
+    pressure_Pa: Any
+    friction_torque_Nm: Any
+    engine_torque_Nm: Any
+    jerk_rad_s3: Any
+    raw_jerk_rad_s3: Any
+    friction_power_W: Any
+    engine_power_W: Any
+    damping_power_W: Any
+    load_power_W: Any
+    slip_rad_s: Any
+    slip_end_rad_s: Any
+    slip_sliding_rad_s: Any
+    speed_driven_rad_s: Any
+    speed_driven_end_rad_s: Any
 
 
-def kinetic_energy_J(params, y):
-    e, c, f = params.engine, params.clutch, params.fan
-    w = y[..., W_E : W_V + 1]
-    ie = e.inertia_kg_m2 if e.model == "governed" else 0.0 * e.inertia_kg_m2
-    inertia = jnp.stack([ie, c.inertia_driving_kg_m2, c.inertia_driven_kg_m2, f.inertia_kg_m2])
-    return 0.5 * jnp.sum(inertia * w**2, axis=-1)
-
-
-def spring_energy_J(params, y):
+def shaft_torques_Nm(params, y: DrivelineState):
+    """Torques in the input and the output shaft, T_ec and T_cv [N·m] (spring + damper)."""
     s = params.shafts
-    return 0.5 * (s.input_stiffness_N_m_rad * y[..., PHI_EC] ** 2 + s.output_stiffness_N_m_rad * y[..., PHI_CV] ** 2)
+    t_ec = s.input_stiffness_N_m_rad * y.input_twist_rad + s.input_damping_N_m_s * (y.speed_engine_rad_s - y.speed_driving_rad_s)
+    t_cv = s.output_stiffness_N_m_rad * y.output_twist_rad + s.output_damping_N_m_s * (y.speed_driven_rad_s - y.speed_fan_rad_s)
+    return t_ec, t_cv
 
 
-def step(params, config, y, acc, t, pressure, mu_scale=1.0):
-    """Advance the driveline by ``config.dt_s`` from time ``t`` [s].
+def _engine(params, y, t_ec, dt):
+    """Engine torque [N·m], acceleration [rad/s²] and the governor's next integral state."""
+    e = params.engine
+    w_e = y.speed_engine_rad_s
+    d_e = e.damping_N_m_s * w_e
+    if e.model == "ideal":
+        # Ideal speed source: the engine supplies whatever holds ω_e constant.
+        return t_ec + d_e, 0.0 * w_e, y.governor_integral_Nm
+    t_e = governor_torque_Nm(e, w_e, y.governor_integral_Nm)
+    # Anti-windup: the integral state never leaves the engine's torque range.
+    x_gov = jnp.clip(y.governor_integral_Nm + dt * e.governor_ki_N_m * (rpm_to_rad_s(e.speed_rpm) - w_e), 0.0, torque_limit_Nm(e, w_e))
+    return t_e, (t_e - t_ec - d_e) / e.inertia_kg_m2, x_gov
+
+
+def _sensor(y, w_2_new, dt, tau):
+    """Jerk through the speed sensor H(s) = 1/(τs + 1)²: J = d²(Hω_c2)/dt² = d(H a)/dt.
+    Returns the two lag states and the jerk [rad/s³]."""
+    # The scheme's acceleration a is constant over the step, so the two lags fed with a are
+    # advanced exactly (zero-order hold): no O(dt/τ) filter error.
+    decay = jnp.exp(-dt / tau)
+    accel = (w_2_new - y.speed_driven_rad_s) / dt
+    j1, j2 = y.sensor_lag_1_rad_s2, y.sensor_lag_2_rad_s2
+    j1_new = accel + (j1 - accel) * decay
+    j2_new = accel + ((j2 - accel) + (j1 - accel) * (dt / tau)) * decay
+    return j1_new, j2_new, (j1_new - j2_new) / tau
+
+
+def step(params, config, y: DrivelineState, pressure_Pa, mu_scale=1.0):
+    """Advance the driveline by ``config.dt_s`` (paper Eq. 1–5, lock-up as a stick
+    constraint; see the module docstring).
 
     Args:
         params: :class:`~clutchjax.params.Params`.
         config: static :class:`~clutchjax.config.SimConfig`.
-        y: packed state (see module docstring).
-        acc: accumulated metrics, indexed by :data:`ACC`.
-        t: time at the start of the step [s].
-        pressure: engagement pressure over this step [Pa] (already clipped).
+        y: the :class:`~clutchjax.state.DrivelineState` at the start of the step.
+        pressure_Pa: engagement pressure over this step [Pa] (already clipped).
         mu_scale: factor on the friction coefficient (the μ(T) fade of the two-way
             thermal coupling; 1 otherwise).
 
     Returns:
-        ``(y_new, acc_new, info)``; ``info`` holds the step's friction torque [N·m], the
-        mean slip over the step [rad/s] and the friction power [W], for the thermal model.
+        ``(y_new, outputs)``: the state at the end of the step and its :class:`StepOutputs`.
     """
-    e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
+    s, c, f = params.shafts, params.clutch, params.fan
     dt = config.dt_s
-    w_e, w_1, w_2, w_v = y[W_E], y[W_C1], y[W_C2], y[W_V]
-    w_set = rpm_to_rad_s(e.speed_rpm)
-
-    t_ec = s.input_stiffness_N_m_rad * y[PHI_EC] + s.input_damping_N_m_s * (w_e - w_1)
-    t_cv = s.output_stiffness_N_m_rad * y[PHI_CV] + s.output_damping_N_m_s * (w_2 - w_v)
+    w_e, w_1, w_2, w_v = y.speed_engine_rad_s, y.speed_driving_rad_s, y.speed_driven_rad_s, y.speed_fan_rad_s
+    t_ec, t_cv = shaft_torques_Nm(params, y)
     t_v = fan_load_Nm(f, w_v)
-    d_e, d_1, d_2, d_v = e.damping_N_m_s * w_e, c.damping_driving_N_m_s * w_1, c.damping_driven_N_m_s * w_2, f.damping_N_m_s * w_v
-
-    if e.model == "ideal":
-        # Ideal speed source: the engine supplies whatever holds ω_e constant.
-        t_e = t_ec + d_e
-        a_e = 0.0 * w_e
-        x_gov = y[X_GOV]
-    else:
-        t_e = governor_torque_Nm(e, w_e, y[X_GOV])
-        a_e = (t_e - t_ec - d_e) / e.inertia_kg_m2
-        # Anti-windup: the integral state never leaves the engine's torque range.
-        x_gov = jnp.clip(y[X_GOV] + dt * e.governor_ki_N_m * (w_set - w_e), 0.0, torque_limit_Nm(e, w_e))
+    d_e, d_1, d_2, d_v = params.engine.damping_N_m_s * w_e, c.damping_driving_N_m_s * w_1, c.damping_driven_N_m_s * w_2, f.damping_N_m_s * w_v
+    t_e, a_e, x_gov = _engine(params, y, t_ec, dt)
 
     # Accelerations without friction, then the friction torque as a stick constraint.
     a_1 = (t_ec - d_1) / c.inertia_driving_kg_m2
@@ -150,81 +144,153 @@ def step(params, config, y, acc, t, pressure, mu_scale=1.0):
     slip = w_1 - w_2
     slip_free = slip + dt * (a_1 - a_2)
     t_stick = slip_free / (dt * inv_sum)
-    t_cap = mu_scale * sliding_torque_Nm(c, pressure, slip)
+    t_cap = mu_scale * sliding_torque_Nm(c, pressure_Pa, slip)
     t_f = smooth_clip(t_stick, t_cap, config.lockup_smoothing * t_cap + _WIDTH_FLOOR_NM)
 
     w_e_n = w_e + dt * a_e
     w_1_n = w_1 + dt * (a_1 - t_f / c.inertia_driving_kg_m2)
     w_2_n = w_2 + dt * (a_2 + t_f / c.inertia_driven_kg_m2)
     w_v_n = w_v + dt * a_v
-    phi_ec = y[PHI_EC] + dt * (w_e_n - w_1_n)
-    phi_cv = y[PHI_CV] + dt * (w_2_n - w_v_n)
-
-    # Jerk through the speed sensor H(s) = 1/(τs + 1)²: J = d²(Hω_c2)/dt² = d(H a)/dt.
-    # The scheme's acceleration a is constant over the step, so the two lags fed with a
-    # are advanced exactly (zero-order hold): no O(dt/τ) filter error.
-    tau = config.jerk_filter_s
-    decay = jnp.exp(-dt / tau)
-    accel = (w_2_n - w_2) / dt
-    j1 = accel + (y[J1] - accel) * decay
-    j2 = accel + ((y[J2] - accel) + (y[J1] - accel) * (dt / tau)) * decay
-    jerk = (j1 - j2) / tau
-    raw_jerk = (w_2_n - 2.0 * w_2 + y[W_C2_PREV]) / dt**2
-
-    y_new = jnp.stack([phi_ec, phi_cv, w_e_n, w_1_n, w_2_n, w_v_n, x_gov, j1, j2, w_2])
+    j1, j2, jerk = _sensor(y, w_2_n, dt, config.jerk_filter_s)
+    y_new = DrivelineState(
+        input_twist_rad=y.input_twist_rad + dt * (w_e_n - w_1_n),
+        output_twist_rad=y.output_twist_rad + dt * (w_2_n - w_v_n),
+        speed_engine_rad_s=w_e_n,
+        speed_driving_rad_s=w_1_n,
+        speed_driven_rad_s=w_2_n,
+        speed_fan_rad_s=w_v_n,
+        governor_integral_Nm=x_gov,
+        sensor_lag_1_rad_s2=j1,
+        sensor_lag_2_rad_s2=j2,
+        speed_driven_previous_rad_s=w_2,
+    )
 
     # Work terms with midpoint speeds: with this scheme ΔKE = Σ torque·ω_mid·dt exactly.
     m_e, m_1, m_2, m_v = 0.5 * (w_e + w_e_n), 0.5 * (w_1 + w_1_n), 0.5 * (w_2 + w_2_n), 0.5 * (w_v + w_v_n)
-    slip_mid = m_1 - m_2
-    friction_power = t_f * slip_mid
     damping_power = (
         d_e * m_e + d_1 * m_1 + d_2 * m_2 + d_v * m_v + s.input_damping_N_m_s * (w_e - w_1) * (m_e - m_1) + s.output_damping_N_m_s * (w_2 - w_v) * (m_2 - m_v)
     )
-
-    t_end = t + dt
-    abs_tf, abs_jerk = jnp.abs(t_f), jnp.abs(jerk)
-    new_peak_t = abs_tf > acc[A["peak_torque_Nm"]]
-    new_peak_j = abs_jerk > acc[A["peak_jerk_rad_s3"]]
-
-    # Lock-up time, on the step where the slip falls below Δω: where the slip would
-    # cross zero if the clutch kept sliding at full torque, t + dt·s/(s − s_slide). Not
-    # clipped to the step: when the smooth clip leaves a residual slip below Δω the
-    # fraction is slightly above 1, which keeps t_lock continuous and differentiable as
-    # the crossing moves from one step to the next.
-    slip_slide = slip_free - dt * inv_sum * t_cap * jnp.sign(slip)
-    locking = (jnp.abs(slip) >= c.lock_tolerance_rad_s) & (jnp.abs(w_1_n - w_2_n) < c.lock_tolerance_rad_s)
-    frac = jnp.clip(slip / jnp.where(locking, slip - slip_slide, 1.0), 0.0, 2.0)
-    t_lock = jnp.where(locking, t + dt * frac, acc[A["engagement_time_s"]])
-
-    w_resp = config.response_speed_fraction * w_set
-    rising = jnp.isnan(acc[A["response_time_s"]]) & (w_2 < w_resp) & (w_2_n >= w_resp)
-    beta_j = config.jerk_sharpness_s3_per_rad
-    # The shift only keeps exp in range; the log-sum-exp does not depend on it.
-    j_shift = jax.lax.stop_gradient(jnp.maximum(acc[A["jerk_smooth_shift"]], abs_jerk))
-    j_sum = acc[A["jerk_smooth_sum"]] * jnp.exp(beta_j * (acc[A["jerk_smooth_shift"]] - j_shift)) + jnp.exp(beta_j * (abs_jerk - j_shift))
-
-    t_resp = jnp.where(rising, t + dt * (w_resp - w_2) / jnp.where(rising, w_2_n - w_2, 1.0), acc[A["response_time_s"]])
-
-    acc_new = jnp.stack(
-        [
-            acc[A["friction_work_J"]] + dt * friction_power,
-            acc[A["engine_work_J"]] + dt * t_e * m_e,
-            acc[A["damping_loss_J"]] + dt * damping_power,
-            acc[A["load_work_J"]] + dt * t_v * m_v,
-            jnp.where(new_peak_t, abs_tf, acc[A["peak_torque_Nm"]]),
-            jnp.where(new_peak_t, t_end, acc[A["peak_torque_time_s"]]),
-            jnp.where(new_peak_j, abs_jerk, acc[A["peak_jerk_rad_s3"]]),
-            jnp.where(new_peak_j, t_end, acc[A["peak_jerk_time_s"]]),
-            jnp.maximum(jnp.abs(raw_jerk), acc[A["peak_raw_jerk_rad_s3"]]),
-            t_lock,
-            t_resp,
-            j_shift,
-            j_sum,
-            pressure,
-            t_f,
-            t_e,
-            jerk,
-        ]
+    outputs = StepOutputs(
+        pressure_Pa=pressure_Pa,
+        friction_torque_Nm=t_f,
+        engine_torque_Nm=t_e,
+        jerk_rad_s3=jerk,
+        raw_jerk_rad_s3=(w_2_n - 2.0 * w_2 + y.speed_driven_previous_rad_s) / dt**2,
+        friction_power_W=t_f * (m_1 - m_2),
+        engine_power_W=t_e * m_e,
+        damping_power_W=damping_power,
+        load_power_W=t_v * m_v,
+        slip_rad_s=slip,
+        slip_end_rad_s=w_1_n - w_2_n,
+        slip_sliding_rad_s=slip_free - dt * inv_sum * t_cap * jnp.sign(slip),
+        speed_driven_rad_s=w_2,
+        speed_driven_end_rad_s=w_2_n,
     )
-    info = {"friction_torque_Nm": t_f, "slip_mid_rad_s": slip_mid, "friction_power_W": friction_power}
-    return y_new, acc_new, info
+    return y_new, outputs
+
+
+def kinetic_energy_J(params, y: DrivelineState):
+    """Kinetic energy of the four inertias [J] (the ideal engine's counts as zero)."""
+    e, c, f = params.engine, params.clutch, params.fan
+    ie = e.inertia_kg_m2 if e.model == "governed" else 0.0 * e.inertia_kg_m2
+    inertia = jnp.stack([ie, c.inertia_driving_kg_m2, c.inertia_driven_kg_m2, f.inertia_kg_m2])
+    w = jnp.stack([y.speed_engine_rad_s, y.speed_driving_rad_s, y.speed_driven_rad_s, y.speed_fan_rad_s], axis=-1)
+    return 0.5 * jnp.sum(inertia * w**2, axis=-1)
+
+
+def spring_energy_J(params, y: DrivelineState):
+    """Elastic energy in the two shafts [J]."""
+    s = params.shafts
+    return 0.5 * (s.input_stiffness_N_m_rad * y.input_twist_rad**2 + s.output_stiffness_N_m_rad * y.output_twist_rad**2)
+
+
+def natural_periods_s(params: Params) -> dict:
+    """Undamped natural periods [s] of the slipping (4-DOF, Eq. 1) and locked (3-DOF,
+    Eq. 2) driveline, from the eigenvalues of M⁻¹K (rigid-body modes excluded). With the
+    ideal speed source the engine is fixed. Returns ``{"slipping": [...], "locked": [...]}``,
+    shortest first."""
+    e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
+    kec, kcv = float(s.input_stiffness_N_m_rad), float(s.output_stiffness_N_m_rad)
+    ie, i1, i2, iv = (float(x) for x in (e.inertia_kg_m2, c.inertia_driving_kg_m2, c.inertia_driven_kg_m2, f.inertia_kg_m2))
+    ideal = e.model == "ideal"
+
+    def periods(inertias, springs):
+        n = len(inertias)
+        k = np.zeros((n, n))
+        for a, b, kk in springs:
+            for i, j, sgn in ((a, a, 1), (b, b, 1), (a, b, -1), (b, a, -1)):
+                if i is not None and j is not None:
+                    k[i, j] += sgn * kk
+        lam = np.linalg.eigvals(np.diag(1.0 / np.asarray(inertias)) @ k).real
+        lam = np.sort(lam[lam > 1e-9 * max(lam.max(), 1e-30)])[::-1]
+        return [2 * math.pi / math.sqrt(x) for x in lam]
+
+    if ideal:  # engine held: its node is ground (None)
+        slipping = periods([i1, i2, iv], [(None, 0, kec), (1, 2, kcv)])
+        locked = periods([i1 + i2, iv], [(None, 0, kec), (0, 1, kcv)])
+    else:
+        slipping = periods([ie, i1, i2, iv], [(0, 1, kec), (2, 3, kcv)])
+        locked = periods([ie, i1 + i2, iv], [(0, 1, kec), (1, 2, kcv)])
+    return {"slipping": slipping, "locked": locked}
+
+
+def _check_damping(params, dt):
+    """The explicit dampers (and the governor's proportional gain) are stable while
+    dt·c/I < 2 and free of step-to-step oscillation below 1; we require < 1."""
+    e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
+    ie, i1, i2, iv = (float(x) for x in (e.inertia_kg_m2, c.inertia_driving_kg_m2, c.inertia_driven_kg_m2, f.inertia_kg_m2))
+    terms = [
+        ("clutch.damping_driving_N_m_s", float(c.damping_driving_N_m_s), 1 / i1),
+        ("clutch.damping_driven_N_m_s", float(c.damping_driven_N_m_s), 1 / i2),
+        ("fan.damping_N_m_s", float(f.damping_N_m_s), 1 / iv),
+        ("shafts.output_damping_N_m_s", float(s.output_damping_N_m_s), 1 / i2 + 1 / iv),
+    ]
+    if e.model == "governed":
+        terms += [
+            ("engine.damping_N_m_s", float(e.damping_N_m_s), 1 / ie),
+            ("engine.governor_kp_N_m_s", float(e.governor_kp_N_m_s), 1 / ie),
+            ("shafts.input_damping_N_m_s", float(s.input_damping_N_m_s), 1 / ie + 1 / i1),
+        ]
+    else:
+        terms.append(("shafts.input_damping_N_m_s", float(s.input_damping_N_m_s), 1 / i1))
+    for name, value, inv_inertia in terms:
+        if dt * value * inv_inertia >= 1.0:
+            raise ParameterError(
+                f"{name} = {value:g} is too large for dt_s = {dt:g} s: the explicit damping needs dt·c/I < 1 "
+                f"(here {dt * value * inv_inertia:.3g}); valid: {name} < {1 / (dt * inv_inertia):.4g}"
+            )
+
+
+def check_step(params: Params, config: SimConfig | float) -> float:
+    """Check that the time step (``config.dt_s``, or a step in s) resolves the shortest natural period. Returns the number
+    of steps per shortest period. Raises :class:`ParameterError` below 10 steps per period
+    (the explicit scheme is inaccurate and, below π, unstable), warns below 30.
+
+    ``config`` is a :class:`SimConfig` or a step [s]: a real number in (0, 0.1] s, as
+    ``SimConfig.dt_s`` (not a string, a bool, NaN or inf), checked first. With traced or
+    batched parameters the periods cannot be computed here and NaN is returned (the caller
+    checks each sample, as :func:`clutchjax.run_batch` does)."""
+    if isinstance(config, SimConfig):
+        dt = config.dt_s
+    elif is_real_number(config) or isinstance(config, (bool, np.bool_, str)):
+        dt = check_number("dt_s", config, 0.0, 0.1, "s", lo_open=True, scalar=True, what="a finite number")
+    else:
+        raise ParameterError(f"config = {_show(config)} must be a clutchjax.SimConfig or a time step dt_s in (0, 0.1] s, got {type(config).__name__}")
+    try:
+        p = natural_periods_s(params)
+    except (TypeError, ValueError):
+        return float("nan")  # traced or batched parameters: checked by the caller
+    _check_damping(params, dt)
+    shortest = min(p["slipping"] + p["locked"])
+    ratio = shortest / dt
+    if ratio < 10:
+        raise ParameterError(
+            f"dt_s = {dt:g} s does not resolve the shortest shaft period {shortest:.3g} s ({ratio:.1f} steps per period); valid: dt_s <= {shortest / 10:.3g} s"
+        )
+    if ratio < 30:
+        warnings.warn(
+            f"dt_s = {dt:g} s gives only {ratio:.1f} steps per shortest shaft period ({shortest:.3g} s); use dt_s <= {shortest / 30:.3g} s for accuracy",
+            StepWarning,
+            stacklevel=3,
+        )
+    return ratio

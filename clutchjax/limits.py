@@ -24,7 +24,8 @@ import math
 import os
 import warnings
 
-from .config import SimConfig, StepWarning, check_step
+from .config import SimConfig
+from .driveline import StepWarning, check_step
 from .params import ParameterError, is_real_number
 
 __all__ = ["memory_available_bytes", "run_bytes", "run_seconds", "check_grid", "check_budget", "choose_step", "with_step", "MAX_ESTIMATED_S"]
@@ -67,7 +68,7 @@ def _budget_bytes() -> float:
 
 
 def _bytes(n_saved: int, n_radial: int, n_axial: int, thermal: bool, n_snapshots: int) -> float:
-    from .simulate import HISTORY_FIELDS
+    from .results import HISTORY_FIELDS
 
     cols = len(HISTORY_FIELDS) + ((5 + n_radial + n_axial) if thermal else 0)
     nodes = n_radial * n_axial if thermal else 0

@@ -43,6 +43,7 @@ __all__ = [
     "Quartic",
     "Tabulated",
     "FunctionProfile",
+    "Shifted",
     "Monotone",
     "Bernstein",
     "FAMILIES",
@@ -195,6 +196,29 @@ class FunctionProfile:
 
     def raw(self, t, p_max, xp=jnp):
         return self.fn(t)
+
+
+@pytree_dataclass
+class Shifted:
+    """P(t) = ``profile``(t + offset_s): the profile as a run sees it that starts
+    ``offset_s`` into it, for example one continued from another run's final state
+    (``simulate(..., Shifted(profile, t1), initial_state=first.final_state)`` continues a
+    run of ``profile`` that stopped at t1).
+
+    Attributes:
+        profile: any profile (a pytree, a strategy name or a callable).
+        offset_s: the time into ``profile`` at which this run starts [s], in [0, 3600].
+    """
+
+    profile: Any
+    offset_s: Any = 0.0
+
+    def __post_init__(self):
+        object.__setattr__(self, "profile", as_profile(self.profile))
+        object.__setattr__(self, "offset_s", check_number("Shifted.offset_s", self.offset_s, lo=0.0, hi=T_MAX_S, unit="s", why=_WHY_TIME))
+
+    def raw(self, t, p_max, xp=jnp):
+        return self.profile.raw(t + self.offset_s, p_max, xp)
 
 
 def _values(a, limit=8) -> str:

@@ -18,11 +18,13 @@ import jax
 import numpy as np
 
 from . import paper, plots
-from .config import SimConfig, check_step, thermal_plan
+from .config import SimConfig
+from .driveline import check_step
 from .files import atomic_write_text, output_folder, rename_into_place, track_inflight, untrack_inflight
 from .params import ParameterError, Params, default_params, validate
 from .pressure import strategy
 from .simulate import rollout
+from .thermal import thermal_plan
 
 __all__ = ["run_cases", "table2_rows", "target_rows", "error_summary", "reproduce", "TABLE2"]
 
@@ -114,7 +116,7 @@ def table2_rows(results: dict) -> list[dict]:
 
 
 def target_rows(params: Params, results: dict) -> list[dict]:
-    """Every number the paper reports (MODEL.md §8) with ours beside it."""
+    """Every number the paper reports (docs/MODEL.md §8) with ours beside it."""
     measured = paper.measure(params, results)
     return [
         {

@@ -21,10 +21,12 @@ import numpy as np
 
 from . import limits
 from .batch import get_leaf, run_batch
-from .config import SimConfig, check_step, thermal_plan
+from .config import SimConfig
+from .driveline import check_step
 from .params import SUBSYSTEMS, ParameterError, Params, validate
 from .pressure import as_profile
 from .simulate import rollout
+from .thermal import thermal_plan
 
 __all__ = ["elasticities", "scalar_parameter_paths", "saltelli_design", "sobol_indices", "sobol_budget", "sobol_study", "SOBOL_RANGES", "MAIN_METRICS"]
 

@@ -1,8 +1,24 @@
-"""Roll the driveline step out in time: one jit-compiled nested ``lax.scan``.
+"""The coupled simulation: one jit-compiled scan over named state.
+
+A run is the driveline (:mod:`clutchjax.driveline`) and the disc's temperature field
+(:mod:`clutchjax.thermal`) advanced together, with the running metrics
+(:mod:`clutchjax.metrics`) accumulated in the same carry. Three pure functions make it:
+
+- :func:`macro_step` advances the whole model by one macro step: ``plan.every`` driveline
+  steps, then one thermal update with their mean friction power (the two-way coupling's
+  μ(T) fade is read from the field at the start of the step);
+- :func:`observe` returns one row of the decimated histories (named fields);
+- :func:`finalize` turns the final carry into the :class:`~clutchjax.results.Result`.
 
 The outer scan runs one block of ``config.save_every`` steps per saved history point; the
-inner scan runs the steps. Scalar metrics are accumulated in the carry every step, so the
-saved (decimated) histories never hold every step unless asked to (``save_dt_s = dt_s``).
+inner scan runs the macro steps. Scalar metrics are accumulated every step, so the saved
+histories never hold every step unless asked to (``save_dt_s = dt_s``).
+
+:class:`Simulation` is the entry point for transformed use: built once from concrete
+parameters and a configuration (validated, step checked, thermal sub-cycling planned), it is
+called with a profile, optionally traced parameters and an initial state, and can be lowered
+and compiled ahead of time. :func:`simulate` is one validated call of it; :func:`rollout`
+the same scan for callers that hold their own thermal plan.
 """
 
 from __future__ import annotations
@@ -19,233 +35,242 @@ import numpy as np
 from . import driveline as dl
 from . import thermal
 from ._pytree import pytree_dataclass
-from .config import SimConfig, check_step, thermal_plan
+from .config import SimConfig
+from .driveline import check_step
 from .fan import fan_load_Nm
 from .friction import sliding_torque_Nm
-from .metrics import N_TACC, TACC, edges, field_max, line_delta, line_indices, uniformity
+from .metrics import (
+    DrivelineTally,
+    ThermalTally,
+    driveline_tally,
+    field_max,
+    line_delta,
+    line_indices,
+    smooth_max_value,
+    thermal_tally,
+    uniformity,
+    update_driveline_tally,
+    update_field_peak,
+    update_thermal_tally,
+)
 from .params import ParameterError, Params, _show, rpm_to_rad_s, validate
 from .pressure import as_profile, pressure_Pa
-from .thermal import convection_coefficient, heat_content_J, make_grid
+from .results import HISTORY_FIELDS, History, Metrics, Result, ThermalHistory, ThermalMetrics, ThermalResult, plain_value
+from .state import State, check_state, initial_state
+from .thermal import ThermalPlan, heat_content_J, make_grid, thermal_plan
 
-__all__ = ["simulate", "rollout", "Metrics", "History", "Result", "ThermalMetrics", "ThermalHistory", "ThermalResult", "HISTORY_FIELDS"]
+__all__ = ["simulate", "rollout", "Simulation", "macro_step", "observe", "finalize", "Model", "Carry"]
 
-
-@pytree_dataclass
-class Metrics:
-    """Engagement metrics (paper Sec. 2.4, 3.2). All arrays (batched under vmap).
-
-    Attributes:
-        engagement_time_s: lock-up time, where the slip reaches zero [s] (NaN if never).
-        response_time_s: when the driven disc first reaches ``config.response_speed_fraction``
-            of the input speed [s] (our definition; the paper does not define its 0.314 s).
-        initial_torque_Nm: sliding friction torque at t = 0 [N·m].
-        peak_torque_Nm, peak_torque_time_s: largest |T_f| and when [N·m, s].
-        friction_work_J: W_f = ∫ T_f·|ω_rel| dt, Eq. 8 [J].
-        peak_jerk_rad_s3, peak_jerk_time_s: largest |d²ω_c2/dt²| seen through the speed
-            sensor of time constant ``config.jerk_filter_s`` (step-converged) [rad/s³, s].
-        peak_jerk_smooth_rad_s3: the smooth maximum of the sensor jerk over all steps
-            (sharpness ``config.jerk_sharpness_s3_per_rad``), for gradients; ≥ the true peak.
-        peak_raw_jerk_rad_s3: largest step-wise second difference of ω_c2 [rad/s³]; grows
-            like 1/dt at lock-up (MODEL.md §4), reported only to show that dependence.
-        locked: True when the final slip is below the lock tolerance Δω.
-        final_slip_rad_s, final_fan_speed_rad_s, final_engine_speed_rad_s: at t_end.
-        min_engine_speed_rad_s: lowest engine speed seen in the saved history [rad/s].
-        engine_work_J, damping_loss_J, load_work_J: work of the engine, losses in all
-            dampers, work against the fan load [J].
-        kinetic_energy_change_J, spring_energy_change_J: over the run [J].
-        energy_residual_J: engine work − (ΔKE + ΔPE + damping + load + W_f) [J]; O(dt).
-        finite: False if any state went non-finite.
-    """
-
-    engagement_time_s: Any
-    response_time_s: Any
-    initial_torque_Nm: Any
-    peak_torque_Nm: Any
-    peak_torque_time_s: Any
-    friction_work_J: Any
-    peak_jerk_rad_s3: Any
-    peak_jerk_time_s: Any
-    peak_jerk_smooth_rad_s3: Any
-    peak_raw_jerk_rad_s3: Any
-    locked: Any
-    final_slip_rad_s: Any
-    final_fan_speed_rad_s: Any
-    final_engine_speed_rad_s: Any
-    min_engine_speed_rad_s: Any
-    engine_work_J: Any
-    damping_loss_J: Any
-    load_work_J: Any
-    kinetic_energy_change_J: Any
-    spring_energy_change_J: Any
-    energy_residual_J: Any
-    finite: Any
+# Re-exported for callers that import them from here (their home is clutchjax.results).
+_RESULT_NAMES = (HISTORY_FIELDS, plain_value, Metrics, History, ThermalMetrics, ThermalHistory, ThermalResult)
 
 
-HISTORY_FIELDS = {
-    "time_s": "s",
-    "pressure_Pa": "Pa",
-    "speed_engine_rad_s": "rad/s",
-    "speed_driving_rad_s": "rad/s",
-    "speed_driven_rad_s": "rad/s",
-    "speed_fan_rad_s": "rad/s",
-    "friction_torque_Nm": "N·m",
-    "engine_torque_Nm": "N·m",
-    "input_shaft_torque_Nm": "N·m",
-    "output_shaft_torque_Nm": "N·m",
-    "fan_load_Nm": "N·m",
-    "jerk_rad_s3": "rad/s³",
-    "friction_work_J": "J",
-}
+@pytree_dataclass(static=("config", "plan", "lines"))
+class Model:
+    """What every step reads and none changes: ``params`` and ``profile`` (differentiable),
+    the thermal ``grid`` (None without the field), and the static ``config``, thermal
+    ``plan`` and ``lines`` (the nodes (j, k) of the axial and the radial line)."""
+
+    params: Params
+    profile: Any
+    grid: Any
+    config: SimConfig
+    plan: ThermalPlan
+    lines: tuple
+
+    @property
+    def thermal_on(self) -> bool:
+        return self.config.thermal
+
+    @property
+    def every(self) -> int:
+        """Driveline steps per macro step."""
+        return self.plan.every if self.config.thermal else 1
 
 
 @pytree_dataclass
-class History:
-    """Decimated time histories, one row per saved point, t = 0 first (units in
-    :data:`HISTORY_FIELDS`). Each field has shape ``(n_saved,)`` (plus batch axes)."""
+class Recent:
+    """The last driveline step's values that the history rows show."""
 
-    time_s: Any
     pressure_Pa: Any
-    speed_engine_rad_s: Any
-    speed_driving_rad_s: Any
-    speed_driven_rad_s: Any
-    speed_fan_rad_s: Any
     friction_torque_Nm: Any
     engine_torque_Nm: Any
-    input_shaft_torque_Nm: Any
-    output_shaft_torque_Nm: Any
-    fan_load_Nm: Any
     jerk_rad_s3: Any
-    friction_work_J: Any
 
 
 @pytree_dataclass
-class Result:
-    """What :func:`simulate` returns: driveline ``metrics``, decimated ``history`` and,
-    when the thermal field is solved, ``thermal`` (a :class:`ThermalResult`, else None)."""
+class Carry:
+    """The scan's carry: the model ``state``, the running ``driveline`` and ``thermal``
+    tallies (the latter None without the field) and the ``recent`` step's values."""
 
-    metrics: Metrics
-    history: History
-    thermal: Any = None
-
-    def metrics_dict(self) -> dict:
-        """Driveline and thermal metrics as plain Python values (floats, bools; NaN becomes
-        None)."""
-        out = {}
-        sources = [(self.metrics, Metrics)] + ([(self.thermal.metrics, ThermalMetrics)] if self.thermal is not None else [])
-        for obj, f in ((o, f) for o, cls in sources for f in dataclasses.fields(cls)):
-            v = np.asarray(getattr(obj, f.name))
-            out[f.name] = [plain_value(x) for x in v.ravel()] if v.ndim else plain_value(v)
-        return out
+    state: State
+    driveline: DrivelineTally
+    thermal: Any
+    recent: Recent
 
 
-def plain_value(x):
-    """A scalar metric as a plain Python value for JSON and CSV: bools stay bools, numbers
-    become floats, NaN and infinities become None."""
-    x = np.asarray(x)
-    if x.dtype == bool:
-        return bool(x)
-    x = float(x)
-    return x if math.isfinite(x) else None
+def _driveline_step(model: Model, inner, n, mu_scale):
+    """One driveline step number ``n`` (from t = n·dt) inside a macro step; ``inner`` is
+    (state, tally, recent, friction energy of the macro step so far [J])."""
+    p, config = model.params, model.config
+    y, tally, _, energy = inner
+    dt = config.dt_s
+    t = n * dt
+    pressure = pressure_Pa(model.profile, t + 0.5 * dt, p.clutch.pressure_max_Pa)
+    y, out = dl.step(p, config, y, pressure, mu_scale)
+    w_resp = config.response_speed_fraction * rpm_to_rad_s(p.engine.speed_rpm)
+    tally = update_driveline_tally(tally, out, t, dt, p.clutch.lock_tolerance_rad_s, w_resp, config.jerk_sharpness_s3_per_rad)
+    recent = Recent(pressure, out.friction_torque_Nm, out.engine_torque_Nm, out.jerk_rad_s3)
+    return (y, tally, recent, energy + dt * out.friction_power_W), None
 
 
-def _record(params, y, acc):
-    s, f = params.shafts, params.fan
-    t_ec = s.input_stiffness_N_m_rad * y[dl.PHI_EC] + s.input_damping_N_m_s * (y[dl.W_E] - y[dl.W_C1])
-    t_cv = s.output_stiffness_N_m_rad * y[dl.PHI_CV] + s.output_damping_N_m_s * (y[dl.W_C2] - y[dl.W_V])
-    return jnp.stack(
-        [
-            acc[dl.A["pressure_Pa"]],
-            y[dl.W_E],
-            y[dl.W_C1],
-            y[dl.W_C2],
-            y[dl.W_V],
-            acc[dl.A["friction_torque_Nm"]],
-            acc[dl.A["engine_torque_Nm"]],
-            t_ec,
-            t_cv,
-            fan_load_Nm(f, y[dl.W_V]),
-            acc[dl.A["jerk_rad_s3"]],
-            acc[dl.A["friction_work_J"]],
-        ]
+def _fade(model: Model, field_C):
+    """Factor on μ from the mean friction-face temperature (the two-way coupling), else 1."""
+    th = model.params.thermal
+    if not model.thermal_on or th.coupling != "two-way":
+        return 1.0
+    dtype = field_C.dtype
+    face_mean = jnp.sum(model.grid.face_weight * field_C[:, -1])
+    return jnp.interp(face_mean, jnp.asarray(th.fade_temperatures_C, dtype), jnp.asarray(th.fade_factors, dtype))
+
+
+def macro_step(model: Model, carry: Carry, n0) -> Carry:
+    """Advance the whole model by one macro step from step number ``n0``: ``model.every``
+    driveline steps, then (with the field) one thermal update with their mean friction
+    power and the running thermal metrics at its end."""
+    every, dt = model.every, model.config.dt_s
+    mu_scale = _fade(model, carry.state.field_C)
+    inner = (carry.state.driveline, carry.driveline, carry.recent, jnp.zeros((), n0.dtype))
+    if every <= _INLINE_STEPS:
+        # A few steps are traced inline: a loop of two iterations cost more in its
+        # bookkeeping than its steps, and much more in reverse mode.
+        for i in range(every):
+            inner, _ = _driveline_step(model, inner, n0 + i, mu_scale)
+    else:
+        steps = n0 + jnp.arange(every, dtype=n0.dtype)
+        inner, _ = jax.lax.scan(lambda cr, n: _driveline_step(model, cr, n, mu_scale), inner, steps, unroll=_unroll(every))
+    y, tally, recent, energy = inner
+    field, ttally = carry.state.field_C, carry.thermal
+    if model.thermal_on:
+        p = model.params
+        speed = y.speed_driven_rad_s if p.thermal.disc_speed == "driven" else y.speed_driving_rad_s
+        field, heat, loss = thermal.advance(p, model.grid, field, model.plan, energy / (every * dt), speed)
+        ttally = update_thermal_tally(ttally, field, model.lines, heat, loss, (n0 + every) * dt, model.config.peak_sharpness_per_K)
+    return Carry(State(y, field), tally, ttally, recent)
+
+
+def observe(model: Model, carry: Carry, time_s):
+    """One row of the decimated histories at ``time_s`` [s]: a :class:`History` of
+    scalars and, with the field, a :class:`ThermalHistory` of the lines (else None)."""
+    p, y, recent = model.params, carry.state.driveline, carry.recent
+    t_ec, t_cv = dl.shaft_torques_Nm(p, y)
+    row = History(
+        time_s=time_s,
+        pressure_Pa=recent.pressure_Pa,
+        speed_engine_rad_s=y.speed_engine_rad_s,
+        speed_driving_rad_s=y.speed_driving_rad_s,
+        speed_driven_rad_s=y.speed_driven_rad_s,
+        speed_fan_rad_s=y.speed_fan_rad_s,
+        friction_torque_Nm=recent.friction_torque_Nm,
+        engine_torque_Nm=recent.engine_torque_Nm,
+        input_shaft_torque_Nm=t_ec,
+        output_shaft_torque_Nm=t_cv,
+        fan_load_Nm=fan_load_Nm(p.fan, y.speed_fan_rad_s),
+        jerk_rad_s3=recent.jerk_rad_s3,
+        friction_work_J=carry.driveline.friction_work_J,
+    )
+    if not model.thermal_on:
+        return row, None
+    field = carry.state.field_C
+    j_line, k_line = model.lines
+    axial, radial = field[j_line, :], field[:, k_line]
+    lines = ThermalHistory(field_max(field), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial), radial, axial)
+    return row, lines
+
+
+def _all_finite(*trees):
+    leaves = [x for t in trees for x in jax.tree_util.tree_leaves(t)]
+    return functools.reduce(jnp.logical_and, [jnp.all(jnp.isfinite(x)) for x in leaves])
+
+
+def _driveline_metrics(model: Model, start: State, carry: Carry, history: History, finite) -> Metrics:
+    p, config = model.params, model.config
+    c, y0, y, tally = p.clutch, start.driveline, carry.state.driveline, carry.driveline
+    d_ke = dl.kinetic_energy_J(p, y) - dl.kinetic_energy_J(p, y0)
+    d_pe = dl.spring_energy_J(p, y) - dl.spring_energy_J(p, y0)
+    p0 = pressure_Pa(model.profile, 0.0 * config.dt_s, c.pressure_max_Pa)
+    losses = d_ke + d_pe + tally.damping_loss_J + tally.load_work_J + tally.friction_work_J
+    return Metrics(
+        engagement_time_s=tally.engagement_time_s,
+        response_time_s=tally.response_time_s,
+        initial_torque_Nm=sliding_torque_Nm(c, p0, y0.speed_driving_rad_s - y0.speed_driven_rad_s),
+        peak_torque_Nm=tally.peak_torque.value,
+        peak_torque_time_s=tally.peak_torque.time_s,
+        friction_work_J=tally.friction_work_J,
+        peak_jerk_rad_s3=tally.peak_jerk.value,
+        peak_jerk_time_s=tally.peak_jerk.time_s,
+        peak_jerk_smooth_rad_s3=smooth_max_value(tally.smooth_jerk, config.jerk_sharpness_s3_per_rad),
+        peak_raw_jerk_rad_s3=tally.peak_raw_jerk_rad_s3,
+        locked=jnp.abs(y.speed_driving_rad_s - y.speed_driven_rad_s) < c.lock_tolerance_rad_s,
+        final_slip_rad_s=y.speed_driving_rad_s - y.speed_driven_rad_s,
+        final_fan_speed_rad_s=y.speed_fan_rad_s,
+        final_engine_speed_rad_s=y.speed_engine_rad_s,
+        min_engine_speed_rad_s=jnp.min(history.speed_engine_rad_s),
+        engine_work_J=tally.engine_work_J,
+        damping_loss_J=tally.damping_loss_J,
+        load_work_J=tally.load_work_J,
+        kinetic_energy_change_J=d_ke,
+        spring_energy_change_J=d_pe,
+        energy_residual_J=tally.engine_work_J - losses,
+        finite=finite,
     )
 
 
-@pytree_dataclass
-class ThermalMetrics:
-    """Thermal metrics of the friction disc (paper Sec. 3.2, Eq. 19). Temperatures in °C.
-
-    Attributes:
-        peak_temperature_C, peak_temperature_time_s: hottest node over the run, and when.
-        peak_temperature_smooth_C: the smooth maximum over face nodes and thermal steps
-            (sharpness ``config.peak_sharpness_per_K``), for gradients; ≥ the true peak.
-        max_axial_delta_C, max_axial_delta_time_s: largest max − min along the axial line.
-        max_radial_delta_C, max_radial_delta_time_s: the same along the radial line.
-        uniformity_radial_max(_time_s), uniformity_axial_max(_time_s): largest U_T (Eq. 19,
-            °C, n − 1) along the radial and the axial line.
-        final_peak_temperature_C: hottest node at t_end.
-        heat_in_J: heat that entered the disc through both faces; convective_loss_J: heat
-            lost from r1 and r2; heat_content_change_J: ρc∫(T − T0)dV at t_end;
-            thermal_energy_residual_J: heat_in − loss − content change (round-off).
-        axial_line_r_m, radial_line_z_m: where the lines are.
-        thermal_dt_s, thermal_steps, thermal_node_updates: the thermal step, the number of
-            thermal steps, and nodes × steps.
-    """
-
-    peak_temperature_C: Any
-    peak_temperature_time_s: Any
-    peak_temperature_smooth_C: Any
-    max_axial_delta_C: Any
-    max_axial_delta_time_s: Any
-    max_radial_delta_C: Any
-    max_radial_delta_time_s: Any
-    uniformity_radial_max: Any
-    uniformity_radial_max_time_s: Any
-    uniformity_axial_max: Any
-    uniformity_axial_max_time_s: Any
-    final_peak_temperature_C: Any
-    heat_in_J: Any
-    convective_loss_J: Any
-    heat_content_change_J: Any
-    thermal_energy_residual_J: Any
-    axial_line_r_m: Any
-    radial_line_z_m: Any
-    thermal_dt_s: Any
-    thermal_steps: Any
-    thermal_node_updates: Any
+def _thermal_metrics(model: Model, start: State, field, tally: ThermalTally, n_thermal: int) -> ThermalMetrics:
+    grid, th, config = model.grid, model.params.thermal, model.config
+    j_line, k_line = model.lines
+    dtype = field.dtype
+    content = heat_content_J(grid, field, th.initial_temperature_C) - heat_content_J(grid, start.field_C, th.initial_temperature_C)
+    return ThermalMetrics(
+        peak_temperature_C=tally.peak_temperature.value,
+        peak_temperature_time_s=tally.peak_temperature.time_s,
+        peak_temperature_smooth_C=smooth_max_value(tally.smooth_peak, config.peak_sharpness_per_K),
+        max_axial_delta_C=tally.max_axial_delta.value,
+        max_axial_delta_time_s=tally.max_axial_delta.time_s,
+        max_radial_delta_C=tally.max_radial_delta.value,
+        max_radial_delta_time_s=tally.max_radial_delta.time_s,
+        uniformity_radial_max=tally.uniformity_radial_max.value,
+        uniformity_radial_max_time_s=tally.uniformity_radial_max.time_s,
+        uniformity_axial_max=tally.uniformity_axial_max.value,
+        uniformity_axial_max_time_s=tally.uniformity_axial_max.time_s,
+        final_peak_temperature_C=jnp.max(field),
+        heat_in_J=tally.heat_in_J,
+        convective_loss_J=tally.convective_loss_J,
+        heat_content_change_J=content,
+        thermal_energy_residual_J=tally.heat_in_J - tally.convective_loss_J - content,
+        axial_line_r_m=grid.r_m[j_line],
+        radial_line_z_m=grid.z_m[k_line],
+        thermal_dt_s=jnp.asarray(model.plan.dt_s, dtype),
+        thermal_steps=jnp.asarray(n_thermal),
+        thermal_node_updates=jnp.asarray(n_thermal * config.n_radial * config.n_axial, jnp.float64 if dtype == jnp.float64 else jnp.float32),
+    )
 
 
-@pytree_dataclass
-class ThermalHistory:
-    """Decimated thermal histories at the saved times (``Result.history.time_s``).
-
-    ``peak_temperature_C``, ``max_axial_delta_C``, ``max_radial_delta_C``,
-    ``uniformity_radial``, ``uniformity_axial``: (n_saved,); ``radial_line_C``:
-    (n_saved, n_radial) along the radial line; ``axial_line_C``: (n_saved, n_axial)."""
-
-    peak_temperature_C: Any
-    max_axial_delta_C: Any
-    max_radial_delta_C: Any
-    uniformity_radial: Any
-    uniformity_axial: Any
-    radial_line_C: Any
-    axial_line_C: Any
-
-
-@pytree_dataclass
-class ThermalResult:
-    """The thermal part of a :class:`Result`: metrics, decimated histories, field
-    snapshots ``field_C`` (n_snapshots, n_radial, n_axial) at ``snapshot_times_s``, and the
-    grid coordinates ``r_m`` (n_radial,), ``z_m`` (n_axial,)."""
-
-    metrics: ThermalMetrics
-    history: ThermalHistory
-    snapshot_times_s: Any
-    field_C: Any
-    r_m: Any
-    z_m: Any
-
-
-_METRIC_NAMES = {f.name for f in dataclasses.fields(Metrics)}
+def finalize(model: Model, start: State, carry: Carry, history: History, lines, snapshots) -> Result:
+    """The :class:`Result` of a run that started from ``start`` and ended with ``carry``,
+    with its saved ``history`` and ``lines`` (a :class:`ThermalHistory` or None) and the
+    field ``snapshots`` (times, fields)."""
+    finite = _all_finite(carry.state, history, lines)
+    metrics = _driveline_metrics(model, start, carry, history, finite)
+    if not model.thermal_on:
+        return Result(metrics, history, None, carry.state)
+    config = model.config
+    n_blocks = config.n_steps // config.save_every
+    n_macro = n_blocks * (config.save_every // model.every) + (config.n_steps - n_blocks * config.save_every) // model.every
+    tm = _thermal_metrics(model, start, carry.state.field_C, carry.thermal, n_macro * model.plan.substeps)
+    times, fields = snapshots
+    grid = model.grid
+    return Result(metrics, history, ThermalResult(tm, lines, times, fields, grid.r_m, grid.z_m), carry.state)
 
 
 def _unroll(n: int) -> int:
@@ -258,20 +283,6 @@ def _unroll(n: int) -> int:
 
 # Inner loops this short are traced inline rather than as a scan.
 _INLINE_STEPS = 10
-
-_THERMAL_METRIC_NAMES = {f.name for f in dataclasses.fields(ThermalMetrics)}
-
-
-def _thermal_record(field, j_line, k_line, peak=None, lines=None):
-    axial, radial = (field[j_line, :], field[:, k_line]) if lines is None else lines
-    peak = field_max(field) if peak is None else peak
-    return jnp.concatenate(
-        [
-            jnp.stack([peak, line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial)]),
-            radial,
-            axial,
-        ]
-    )
 
 
 def _snapshot_blocks(config, n_blocks):
@@ -325,175 +336,71 @@ def _checkpointed_scan(body, carry, xs, n):
     return carry, ys
 
 
+def _macro_body(model: Model, carry: Carry, n0):
+    return macro_step(model, carry, n0), None
+
+
+def _block_step(model: Model, carry, xs):
+    """One saved block: ``config.save_every`` driveline steps (as macro steps), then one
+    history row, the whole-field peak and, where one is due, a field snapshot."""
+    b, slot = xs
+    state, snaps = carry
+    n_block, dt = model.config.save_every, model.config.dt_s
+    starts = b * n_block + model.every * jnp.arange(n_block // model.every, dtype=b.dtype)
+    state, _ = jax.lax.scan(functools.partial(_macro_body, model), state, starts, unroll=_unroll(n_block // model.every))
+    row, lines = observe(model, state, (b + 1) * (n_block * dt))
+    if model.thermal_on:
+        state = dataclasses.replace(state, thermal=update_field_peak(state.thermal, lines.peak_temperature_C, (b + 1) * n_block * dt))
+        if snaps.shape[0]:
+            field = state.state.field_C
+            snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
+    return (state, snaps), (row, lines)
+
+
+def _start(model: Model, start: State | None, dtype) -> State:
+    """The initial state in the run's dtype (default: the steady pre-engagement state)."""
+    if start is None:
+        return initial_state(model.params, model.config, dtype)
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x).astype(dtype), start)
+
+
+def _initial_carry(model: Model, start: State) -> Carry:
+    dtype = start.driveline.speed_engine_rad_s.dtype
+    p0 = pressure_Pa(model.profile, 0.0 * model.config.dt_s, model.params.clutch.pressure_max_Pa)
+    zero = jnp.zeros((), dtype)
+    thermal_tally0 = thermal_tally(start.field_C) if model.thermal_on else None
+    return Carry(start, driveline_tally(dtype), thermal_tally0, Recent(jnp.asarray(p0, dtype), zero, zero, zero))
+
+
+def _concat(first, rest):
+    return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b], axis=0), first, rest)
+
+
 @functools.partial(jax.jit, static_argnames=("config", "plan", "remat"))
-def _rollout(params, profile, config, plan=None, remat=False):
+def _rollout(params, profile, start, config, plan, remat=False):
     # Follow the dtype of the parameters (float64 under x64 for Python floats).
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(params))
-    thermal_on = plan is not None and plan.substeps > 0
-    every = plan.every if thermal_on else 1
-    c, th = params.clutch, params.thermal
-    y0 = dl.initial_state(params, dtype)
-    acc0 = dl.initial_accumulators(y0.dtype)
-    dt = config.dt_s
-    p_max = c.pressure_max_Pa
-    n_block = config.save_every
+    grid = make_grid(params.clutch, params.thermal, config.n_radial, config.n_axial) if config.thermal else None
+    model = Model(params, profile, grid, config, plan if config.thermal else ThermalPlan(1, 0, config.dt_s, math.inf), line_indices(config))
+    start = _start(model, start, dtype)
+    carry0 = _initial_carry(model, start)
+    n_block, every = config.save_every, model.every
     n_blocks = config.n_steps // n_block
     n_tail = (config.n_steps - n_blocks * n_block) // every
-    acc0 = acc0.at[dl.A["pressure_Pa"]].set(pressure_Pa(profile, 0.0 * dt, p_max))
-
-    if thermal_on:
-        grid = make_grid(c, th, config.n_radial, config.n_axial)
-        j_line, k_line = line_indices(config)
-        t0 = jnp.asarray(th.initial_temperature_C, dtype)
-        field0 = jnp.full((config.n_radial, config.n_axial), t0, dtype)
-        tacc0 = jnp.zeros(N_TACC, dtype).at[TACC.index("peak_temperature_C")].set(t0)
-        tacc0 = tacc0.at[TACC.index("smooth_shift_C")].set(t0).at[TACC.index("smooth_sum")].set(0.0)
-        slots, snap_times, initial_snapshot = _snapshot_blocks(config, n_blocks)
-        snaps0 = jnp.zeros((len(snap_times), config.n_radial, config.n_axial), dtype)
-        if initial_snapshot:
-            snaps0 = snaps0.at[0].set(field0)
-        beta = config.peak_sharpness_per_K
-        heat_share = th.heat_partition / c.n_pairs  # of the clutch's friction power, per disc face
-        if th.coupling == "two-way":
-            temps, factors = jnp.asarray(th.fade_temperatures_C, dtype), jnp.asarray(th.fade_factors, dtype)
-    else:
-        field0 = tacc0 = snaps0 = jnp.zeros((0,), dtype)
-        slots = np.full(n_blocks, -1, dtype=np.int32)
-
-    def driveline_step(carry, n, mu_scale):
-        y, acc, energy = carry
-        t = n * dt
-        pressure = pressure_Pa(profile, t + 0.5 * dt, p_max)
-        y, acc, info = dl.step(params, config, y, acc, t, pressure, mu_scale)
-        return (y, acc, energy + dt * info["friction_power_W"]), None
-
-    def thermal_update(field, tacc, power_W, w_disc, t_end):
-        h_in = convection_coefficient(th, w_disc, c.radius_inner_m)
-        h_out = convection_coefficient(th, w_disc, c.radius_outer_m)
-        q_face = heat_share * power_W
-        heat = loss = 0.0
-        for _ in range(plan.substeps):
-            field, q_in, q_out = thermal.step(grid, field, plan.dt_s, q_face, h_in, h_out, c.radius_inner_m, c.radius_outer_m, th.ambient_temperature_C)
-            heat, loss = heat + q_in * plan.dt_s, loss + q_out * plan.dt_s
-        # The running peak is taken over the two heated faces every thermal step (the
-        # hottest nodes while heat flows in: the flux enters there) and over the whole
-        # field at every saved point (block_peak): a full-field maximum every thermal step
-        # cost 40 % of the forward pass and more of the backward one.
-        face_0, face_1, axial, radial = edges(field, j_line, k_line)
-        faces = jnp.concatenate([face_0, face_1])
-        rec = _thermal_record(field, j_line, k_line, peak=field_max(faces), lines=(axial, radial))
-        g = lambda k: tacc[TACC.index(k)]  # noqa: E731
-        out = []
-        for value, key in zip(rec[:5], ("peak_temperature_C", "max_axial_delta_C", "max_radial_delta_C", "uniformity_radial_max", "uniformity_axial_max")):
-            better = value > g(key)
-            out += [jnp.where(better, value, g(key)), jnp.where(better, t_end, g(key.removesuffix("_C") + "_time_s"))]
-        # The log-sum-exp does not depend on the shift (it only keeps exp in range), so it
-        # carries no derivative: that saves differentiating a max over the faces.
-        shift = jax.lax.stop_gradient(jnp.maximum(g("smooth_shift_C"), jnp.max(faces)))
-        total = g("smooth_sum") * jnp.exp(beta * (g("smooth_shift_C") - shift)) + jnp.sum(jnp.exp(beta * (faces - shift)))
-        out += [shift, total, g("heat_in_J") + heat, g("convective_loss_J") + loss]
-        return field, jnp.stack(out)
-
-    def macro(carry, n0):
-        y, acc, field, tacc = carry
-        if thermal_on and th.coupling == "two-way":
-            face_mean = jnp.sum(grid.face_weight * field[:, -1])
-            mu_scale = jnp.interp(face_mean, temps, factors)
-        else:
-            mu_scale = 1.0
-        inner = (y, acc, jnp.zeros((), dtype))
-        if every <= _INLINE_STEPS:
-            # A few steps are traced inline: a loop of two iterations cost more in its
-            # bookkeeping than its steps, and much more in reverse mode.
-            for i in range(every):
-                inner, _ = driveline_step(inner, n0 + i, mu_scale)
-        else:
-            steps = n0 + jnp.arange(every, dtype=y0.dtype)
-            inner, _ = jax.lax.scan(lambda cr, n: driveline_step(cr, n, mu_scale), inner, steps, unroll=_unroll(every))
-        y, acc, energy = inner
-        if thermal_on:
-            w_disc = y[dl.W_C2] if th.disc_speed == "driven" else y[dl.W_C1]
-            field, tacc = thermal_update(field, tacc, energy / (every * dt), w_disc, (n0 + every) * dt)
-        return (y, acc, field, tacc), None
-
-    def block(carry, xs):
-        b, slot = xs
-        state, snaps = carry
-        starts = b * n_block + every * jnp.arange(n_block // every, dtype=y0.dtype)
-        state, _ = jax.lax.scan(macro, state, starts, unroll=_unroll(n_block // every))
-        y, acc, field, tacc = state
-        rec = _record(params, y, acc)
-        if thermal_on:
-            trec = _thermal_record(field, j_line, k_line)
-            i_peak = TACC.index("peak_temperature_C")
-            hotter = trec[0] > tacc[i_peak]
-            tacc = tacc.at[i_peak].set(jnp.where(hotter, trec[0], tacc[i_peak]))
-            tacc = tacc.at[i_peak + 1].set(jnp.where(hotter, (b + 1) * n_block * dt, tacc[i_peak + 1]))
-            state = (y, acc, field, tacc)
-            rec = jnp.concatenate([rec, trec])
-            if snaps.shape[0]:
-                snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
-        return (state, snaps), rec
-
-    state0 = (y0, acc0, field0, tacc0)
-    xs = (jnp.arange(n_blocks, dtype=y0.dtype), jnp.asarray(slots))
-    if remat:
-        (state, snaps), rows = _checkpointed_scan(block, (state0, snaps0), xs, n_blocks)
-    else:
-        (state, snaps), rows = jax.lax.scan(block, (state0, snaps0), xs)
+    slots, snap_times, initial_snapshot = _snapshot_blocks(config, n_blocks) if config.thermal else (np.full(n_blocks, -1, np.int32), [], False)
+    snaps0 = jnp.zeros((len(snap_times), config.n_radial, config.n_axial), dtype)
+    if initial_snapshot:
+        snaps0 = snaps0.at[0].set(start.field_C)
+    xs = (jnp.arange(n_blocks, dtype=dtype), jnp.asarray(slots))
+    body = functools.partial(_block_step, model)
+    scan = functools.partial(_checkpointed_scan, n=n_blocks) if remat else jax.lax.scan
+    (carry, snaps), (rows, lines) = scan(body, (carry0, snaps0), xs)
     if n_tail:
-        state, _ = jax.lax.scan(macro, state, n_blocks * n_block + every * jnp.arange(n_tail, dtype=y0.dtype))
-    y, acc, field, tacc = state
-    row0 = _record(params, y0, acc0)
-    if thermal_on:
-        row0 = jnp.concatenate([row0, _thermal_record(field0, j_line, k_line)])
-    rows = jnp.concatenate([row0[None], rows], axis=0)
-    times = jnp.arange(n_blocks + 1, dtype=y0.dtype) * (n_block * dt)
-
-    w_in = rpm_to_rad_s(params.engine.speed_rpm)
-    d_ke = dl.kinetic_energy_J(params, y) - dl.kinetic_energy_J(params, y0)
-    d_pe = dl.spring_energy_J(params, y) - dl.spring_energy_J(params, y0)
-    g = lambda k: acc[dl.A[k]]  # noqa: E731
-    n_dl = len(HISTORY_FIELDS) - 1
-    # Accumulators named like Metrics fields go straight in; the rest are derived here.
-    carried = {name: acc[i] for i, name in enumerate(dl.ACC) if name in _METRIC_NAMES}
-    metrics = Metrics(
-        **carried,
-        initial_torque_Nm=sliding_torque_Nm(c, pressure_Pa(profile, 0.0 * dt, p_max), w_in),
-        peak_jerk_smooth_rad_s3=g("jerk_smooth_shift") + jnp.log(g("jerk_smooth_sum")) / config.jerk_sharpness_s3_per_rad,
-        locked=jnp.abs(y[dl.W_C1] - y[dl.W_C2]) < c.lock_tolerance_rad_s,
-        final_slip_rad_s=y[dl.W_C1] - y[dl.W_C2],
-        final_fan_speed_rad_s=y[dl.W_V],
-        final_engine_speed_rad_s=y[dl.W_E],
-        min_engine_speed_rad_s=jnp.min(rows[:, 1]),
-        kinetic_energy_change_J=d_ke,
-        spring_energy_change_J=d_pe,
-        energy_residual_J=g("engine_work_J") - (d_ke + d_pe + g("damping_loss_J") + g("load_work_J") + g("friction_work_J")),
-        finite=jnp.all(jnp.isfinite(y)) & jnp.all(jnp.isfinite(rows)) & jnp.all(jnp.isfinite(field)),
-    )
-    history = History(times, *(rows[:, i] for i in range(n_dl)))
-    thermal_result = None
-    if thermal_on:
-        tg = lambda k: tacc[TACC.index(k)]  # noqa: E731
-        trows = rows[:, n_dl:]
-        nr, nz = config.n_radial, config.n_axial
-        content = heat_content_J(grid, field, th.initial_temperature_C)
-        n_thermal = (n_blocks * (n_block // every) + n_tail) * plan.substeps
-        tm = ThermalMetrics(
-            **{name: tacc[i] for i, name in enumerate(TACC) if name in _THERMAL_METRIC_NAMES},
-            peak_temperature_smooth_C=tg("smooth_shift_C") + jnp.log(tg("smooth_sum")) / beta,
-            final_peak_temperature_C=jnp.max(field),
-            heat_content_change_J=content,
-            thermal_energy_residual_J=tg("heat_in_J") - tg("convective_loss_J") - content,
-            axial_line_r_m=grid.r_m[j_line],
-            radial_line_z_m=grid.z_m[k_line],
-            thermal_dt_s=jnp.asarray(plan.dt_s, dtype),
-            thermal_steps=jnp.asarray(n_thermal),
-            thermal_node_updates=jnp.asarray(n_thermal * nr * nz, jnp.float64 if dtype == jnp.float64 else jnp.float32),
-        )
-        th_hist = ThermalHistory(trows[:, 0], trows[:, 1], trows[:, 2], trows[:, 3], trows[:, 4], trows[:, 5 : 5 + nr], trows[:, 5 + nr :])
-        thermal_result = ThermalResult(tm, th_hist, jnp.asarray(snap_times, dtype), snaps, grid.r_m, grid.z_m)
-    return Result(metrics, history, thermal_result)
+        carry, _ = jax.lax.scan(functools.partial(_macro_body, model), carry, n_blocks * n_block + every * jnp.arange(n_tail, dtype=dtype))
+    row0, lines0 = observe(model, carry0, jnp.zeros((), dtype))
+    history = _concat(row0, rows)
+    lines = _concat(lines0, lines) if config.thermal else None
+    return finalize(model, start, carry, history, lines, (jnp.asarray(snap_times, dtype), snaps))
 
 
 def _check_entry(params, config, default_hint=""):
@@ -505,51 +412,137 @@ def _check_entry(params, config, default_hint=""):
         raise ParameterError(f"config = {_show(config)} must be a clutchjax.SimConfig{default_hint}, got {type(config).__name__}")
 
 
-def rollout(params: Params, profile, config: SimConfig, plan=None, remat: bool = False) -> Result:
-    """The jit-compiled simulation itself, for use inside ``jax.grad``/``vmap``/``jit``.
+class Simulation:
+    """A simulation prepared for many calls and for ``jax.grad``/``vmap``/``jit``.
 
-    Unlike :func:`simulate` it validates nothing (the parameters may be tracers): validate
-    concrete parameters first with :func:`~clutchjax.params.validate` and
-    :func:`~clutchjax.config.check_step`, and pass the static thermal ``plan`` from
-    :func:`~clutchjax.config.thermal_plan` (``None``: driveline only). ``profile`` must be a
-    profile pytree (see :func:`~clutchjax.pressure.as_profile`). ``remat=True`` checkpoints
-    the scan over saved blocks in segments of about √n blocks (``jax.checkpoint``):
-    reverse mode then stores about √n states and one segment's intermediates instead of
-    every step's, for one extra forward pass. Use it for gradients of long or
-    finely-gridded coupled runs (``benchmarks/gradient_memory.py`` measures both).
+    Built once from concrete parameters and a configuration, it validates the parameters
+    (:func:`~clutchjax.params.validate`), checks the time step against the shafts
+    (:func:`~clutchjax.driveline.check_step`) and plans the thermal sub-cycling
+    (:func:`~clutchjax.thermal.thermal_plan`). Then::
+
+        sim = Simulation(params, config)
+        result = sim("sigmoid")                                      # a Result
+        grad = jax.grad(lambda p: sim(profile, p).metrics.friction_work_J)(params)
+        batch = jax.vmap(lambda q: sim(q).metrics)(profiles)
+        compiled = sim.lower(profile).compile()                      # ahead of time
+        later = sim(profile, initial_state=result.final_state)       # continue a run
+
+    Parameters passed to a call are not validated (they may be tracers): they must keep the
+    thermal plan stable (validate concrete ones, or plan from the worst case). An
+    ``initial_state`` is checked against the grid when it is concrete
+    (:func:`~clutchjax.state.check_state`).
+
+    Args:
+        params: :class:`~clutchjax.params.Params` (default: the built-in set).
+        config: static :class:`~clutchjax.config.SimConfig` (default: the paper's run).
+        remat: checkpoint the scan over saved blocks in segments of about √n blocks
+            (``jax.checkpoint``): reverse mode then stores about √n states and one
+            segment's intermediates instead of every step's, for one extra forward pass
+            (``benchmarks/gradient_memory.py`` measures both).
 
     Raises:
-        ParameterError: when ``params`` is not a :class:`Params` or ``config`` not a
-            :class:`SimConfig` (the only checks made here)."""
+        ParameterError: ``params`` not a :class:`Params`, ``config`` not a
+            :class:`SimConfig`, any value invalid or the step too coarse (named, with the
+            valid range), before anything is computed.
+    """
+
+    def __init__(self, params: Params | None = None, config: SimConfig | None = None, *, remat: bool = False):
+        params = Params() if params is None else params
+        config = SimConfig() if config is None else config
+        _check_entry(params, config, " (or None for the defaults)")
+        validate(params)
+        check_step(params, config)
+        self.params, self.config, self.remat = params, config, bool(remat)
+        self.plan = thermal_plan(params, config) if config.thermal else None
+
+    def _arguments(self, profile, params, initial_state):
+        params = self.params if params is None else params
+        if not isinstance(params, Params):
+            raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
+        if initial_state is not None:
+            check_state(initial_state, self.config)
+        return params, as_profile(profile), initial_state
+
+    def __call__(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None) -> Result:
+        """Run: a :class:`Result` for ``profile`` (a profile pytree, a strategy name or a
+        callable ``t_s -> P_Pa``), with ``params`` (default: the ones built with) from
+        ``initial_state`` (default: the steady pre-engagement state)."""
+        params, profile, start = self._arguments(profile, params, initial_state)
+        return _rollout(params, profile, start, self.config, self.plan, self.remat)
+
+    def lower(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
+        """The run lowered for these arguments (``jax.stages.Lowered``: ``.compile()``,
+        ``.as_text()``, ``.cost_analysis()``)."""
+        params, profile, start = self._arguments(profile, params, initial_state)
+        return _rollout.lower(params, profile, start, config=self.config, plan=self.plan, remat=self.remat)
+
+    def compile(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
+        """Compile ahead of time for arguments shaped like these; returns
+        ``run(profile, params=None, initial_state=None) -> Result``, which neither traces
+        nor compiles again (arguments of other shapes or dtypes are refused by JAX)."""
+        compiled = self.lower(profile, params, initial_state).compile()
+        default = profile
+
+        def run(profile=default, params: Params | None = None, initial_state: State | None = None) -> Result:
+            return compiled(*self._arguments(profile, params, initial_state))
+
+        return run
+
+    def initial_state(self, params: Params | None = None) -> State:
+        """The default initial state: the steady pre-engagement state of ``params``."""
+        return initial_state(self.params if params is None else params, self.config)
+
+
+def rollout(params: Params, profile, config: SimConfig, plan=None, remat: bool = False, initial_state: State | None = None) -> Result:
+    """The jit-compiled simulation for callers that hold their own thermal ``plan``
+    (for example one plan for a whole batch, from its worst case).
+
+    Unlike :func:`simulate` it validates nothing about the parameters (they may be tracers):
+    validate concrete ones first with :func:`~clutchjax.params.validate` and
+    :func:`~clutchjax.driveline.check_step`, or use :class:`Simulation`, which does.
+    ``profile`` must be a profile pytree (:func:`~clutchjax.pressure.as_profile`);
+    ``plan`` is the static :func:`~clutchjax.thermal.thermal_plan` and is required when
+    ``config.thermal`` is on; ``remat`` as for :class:`Simulation`.
+
+    Raises:
+        ParameterError: when ``params`` is not a :class:`Params`, ``config`` not a
+            :class:`SimConfig`, ``config.thermal`` is on without a ``plan``, or a concrete
+            ``initial_state`` does not fit the grid."""
     _check_entry(params, config)
-    return _rollout(params, profile, config, plan, remat)
+    if config.thermal and not isinstance(plan, ThermalPlan):
+        raise ParameterError(
+            f"plan = {_show(plan)} must be a clutchjax.ThermalPlan when config.thermal is True: "
+            "pass thermal_plan(params, config), or use clutchjax.Simulation, which plans it"
+        )
+    if initial_state is not None:
+        check_state(initial_state, config)
+    return _rollout(params, profile, initial_state, config, plan, remat)
 
 
-def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig | None = None) -> Result:
+def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig | None = None, initial_state: State | None = None) -> Result:
     """Simulate one clutch engagement.
 
     Args:
         params: a :class:`~clutchjax.params.Params` (default: the built-in set). Validated
-            here when its values are concrete; under ``jax.jit``/``vmap``/``grad`` call
-            :func:`~clutchjax.params.validate` yourself before transforming.
+            here when its values are concrete; under ``jax.jit``/``vmap``/``grad`` use
+            :class:`Simulation` (validated once, called with traced parameters).
         profile: a pressure profile pytree (:mod:`clutchjax.pressure`), a strategy name or
             a callable ``t_s -> P_Pa``; clipped to ``[0, P_max]``.
         config: a static :class:`~clutchjax.config.SimConfig` (default step 1e-4 s, 3 s,
             thermal field on the paper's 401 × 61 grid; ``thermal=False`` skips it).
+        initial_state: a :class:`~clutchjax.state.State` to start from (for example the
+            ``final_state`` of an earlier run, or :func:`~clutchjax.state.load_state`);
+            default the steady pre-engagement state (fan at rest, disc at T0). The profile
+            and every reported time start at 0 at this state.
 
     Returns:
-        :class:`Result` with ``metrics``, decimated ``history`` and ``thermal``. The dtype follows
-        JAX's default float (enable ``jax_enable_x64`` for float64, as the CLI does).
+        :class:`~clutchjax.results.Result` with ``metrics``, decimated ``history``,
+        ``thermal`` and ``final_state``. The dtype follows the parameters' (enable
+        ``jax_enable_x64`` for float64, as the CLI does).
 
     Raises:
         ParameterError: ``params`` not a :class:`Params`, ``config`` not a
-            :class:`SimConfig`, or any value invalid (named, with its valid range), before
-            anything is computed.
+            :class:`SimConfig`, any value invalid, or an initial state that does not fit the
+            grid (named, with its valid range), before anything is computed.
     """
-    params = Params() if params is None else params
-    config = SimConfig() if config is None else config
-    _check_entry(params, config, " (or None for the defaults)")
-    validate(params)
-    check_step(params, config)
-    plan = thermal_plan(params, config) if config.thermal else None
-    return _rollout(params, as_profile(profile), config, plan)
+    return Simulation(params, config)(profile, initial_state=initial_state)

@@ -27,13 +27,14 @@ r-variation of the cells next to r1 and the (small) convection term.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 import jax.numpy as jnp
 
 from ._pytree import pytree_dataclass
-from .params import rpm_to_rad_s
+from .params import ParameterError, rpm_to_rad_s
 
 __all__ = [
     "Grid",
@@ -43,6 +44,10 @@ __all__ = [
     "convection_coefficient",
     "step",
     "heat_content_J",
+    "face_heat_W",
+    "advance",
+    "ThermalPlan",
+    "thermal_plan",
 ]
 
 # Rotating-disc convection, paper Eq. 13 as printed: h = C·(λ_air/r)·Re^m.
@@ -181,3 +186,96 @@ def step(grid: Grid, field_C, dt_s, face_heat_W, h_in, h_out, r1, r2, ambient_C,
     net = net.at[0, :].add(-loss_in).at[-1, :].add(-loss_out)
     new = t + dt_s * net / grid.capacity_J_K
     return new, 2.0 * jnp.sum(q), jnp.sum(loss_in) + jnp.sum(loss_out)
+
+
+def face_heat_W(params, friction_power_W):
+    """Heat rate entering each friction face of one disc [W] (Eq. 11 integrated over the
+    face): the share η of the clutch's friction power that enters the discs, split over
+    its N friction interfaces (two faces per disc)."""
+    return params.thermal.heat_partition / params.clutch.n_pairs * friction_power_W
+
+
+def advance(params, grid: Grid, field_C, plan, friction_power_W, disc_speed_rad_s):
+    """The field after one macro step of the :class:`ThermalPlan`: ``plan.substeps``
+    explicit steps of ``plan.dt_s`` with the mean friction power of the step [W] entering
+    both faces (:func:`face_heat_W`, distributed ∝ r) and rim convection at the disc's
+    speed [rad/s] (Eq. 13–14). Returns ``(field, heat_in_J, convective_loss_J)``."""
+    c, th = params.clutch, params.thermal
+    h_in = convection_coefficient(th, disc_speed_rad_s, c.radius_inner_m)
+    h_out = convection_coefficient(th, disc_speed_rad_s, c.radius_outer_m)
+    q_face = face_heat_W(params, friction_power_W)
+    heat = loss = 0.0
+    for _ in range(plan.substeps):
+        field_C, q_in, q_out = step(grid, field_C, plan.dt_s, q_face, h_in, h_out, c.radius_inner_m, c.radius_outer_m, th.ambient_temperature_C)
+        heat, loss = heat + q_in * plan.dt_s, loss + q_out * plan.dt_s
+    return field_C, heat, loss
+
+
+@dataclasses.dataclass(frozen=True)
+class ThermalPlan:
+    """How the thermal solver is sub-cycled against the driveline (static).
+
+    ``every`` driveline steps make one macro step, in which ``substeps`` thermal steps of
+    ``dt_s`` each advance the field with the mean friction power of those driveline steps
+    (so the heat entering the disc is exactly the friction work times the partition)."""
+
+    every: int
+    substeps: int
+    dt_s: float
+    stable_dt_s: float
+
+
+def thermal_plan(params, config) -> ThermalPlan:
+    """Choose the thermal sub-cycling for ``config`` (or check the user's ``thermal_dt_s``).
+
+    Raises:
+        ParameterError: when ``config.thermal_dt_s`` exceeds the stable step (Eq. 18), or is
+            neither a whole multiple nor a whole fraction of ``dt_s``.
+    """
+    if not config.thermal:
+        return ThermalPlan(1, 0, config.dt_s, math.inf)
+    try:
+        stable = stable_step_s(params, config.n_radial, config.n_axial)
+        n_pairs = float(params.clutch.n_pairs)
+    except TypeError:
+        raise ParameterError("thermal_plan needs scalar parameters (plan a batch from its worst case)") from None
+    if n_pairs % 2:
+        raise ParameterError(
+            f"clutch.n_pairs = {n_pairs:g} must be an even whole number for the thermal model (it heats both faces of each of the N/2 friction discs)"
+        )
+    dt = config.dt_s
+    # A thermal step must divide the save interval and the steps after the last saved point,
+    # so that every driveline step is run and its heat reaches the disc.
+    tail = config.n_steps % config.save_every
+
+    def fits(k):
+        return config.save_every % k == 0 and (tail % k == 0)
+
+    if config.thermal_dt_s is None:
+        if stable >= dt:
+            every = max(k for k in range(1, config.save_every + 1) if fits(k) and k * dt <= stable)
+            return ThermalPlan(every, 1, every * dt, stable)
+        sub = math.ceil(dt / stable)
+        return ThermalPlan(1, sub, dt / sub, stable)
+    tdt = config.thermal_dt_s
+    if tdt > stable * (1 + 1e-12):
+        raise ParameterError(
+            f"config.thermal_dt_s = {tdt:g} s exceeds the stable explicit step {stable:.4g} s on the "
+            f"{config.n_radial} x {config.n_axial} grid (Eq. 18); valid: thermal_dt_s <= {stable:.4g} s"
+        )
+    ratio = tdt / dt
+    if abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1:
+        every = int(round(ratio))
+        if not fits(every):
+            raise ParameterError(
+                f"config.thermal_dt_s = {tdt:g} s must divide the save interval {config.save_every * dt:g} s and the {tail * dt:g} s after the last saved point"
+            )
+        return ThermalPlan(every, 1, tdt, stable)
+    inv = dt / tdt
+    if not math.isfinite(inv) or inv > 1e12:  # a count of sub-steps no run could take (and inf would not round)
+        raise ParameterError(
+            f"config.thermal_dt_s = {tdt:g} s is {inv:.3g} thermal steps per driveline step of {dt:g} s; valid: thermal_dt_s >= {dt / 1e12:.3g} s"
+        )
+    if abs(inv - round(inv)) < 1e-9:
+        return ThermalPlan(1, int(round(inv)), tdt, stable)
+    raise ParameterError(f"config.thermal_dt_s = {tdt:g} s must be a whole multiple or a whole fraction of dt_s = {dt:g} s")

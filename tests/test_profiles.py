@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.simulate import _rollout
 
 P_MAX = 1e6
 
@@ -183,7 +182,7 @@ def test_objectives_of_a_run(params):
     cfg = _small()
     plan = cj.thermal_plan(params, cfg)
     prof = cj.strategy("sigmoid")
-    res = _rollout(params, prof, cfg, plan)
+    res = cj.rollout(params, prof, cfg, plan)
     obj = cj.objectives(res, params, prof, cfg)
     assert float(obj.friction_work_J) == float(res.metrics.friction_work_J)
     assert float(obj.engagement_time_s) == float(res.metrics.engagement_time_s)
@@ -196,12 +195,12 @@ def test_objectives_of_a_run(params):
 def test_engagement_time_continues_past_t_end_when_not_locked(params):
     cfg = _small(thermal=False, t_end_s=0.8)
     prof = cj.strategy("sigmoid")  # locks at 1.11 s
-    res = _rollout(params, prof, cfg, None)
+    res = cj.rollout(params, prof, cfg)
     assert not bool(res.metrics.locked)
     obj = cj.objectives(res, params, prof, cfg)
     slip = abs(float(res.metrics.final_slip_rad_s))
     assert float(obj.engagement_time_s) == pytest.approx(0.8 * (1 + slip / (6000 * math.pi / 30)))
-    g = jax.grad(lambda mid: cj.objectives(_rollout(params, cj.Sigmoid(10.0, mid), cfg, None), params, None, cfg).engagement_time_s)(0.5)
+    g = jax.grad(lambda mid: cj.objectives(cj.rollout(params, cj.Sigmoid(10.0, mid), cfg), params, None, cfg).engagement_time_s)(0.5)
     assert float(g) > 0  # a later rise locks later
 
 
@@ -240,7 +239,7 @@ def _objective_fn(params, cfg, key):
     def f(x):
         theta = jnp.asarray(base.coefficients).at[2].add(x)  # 0.046: inside its box [0, 1]
         prof = cj.Bernstein(theta, 1.4)
-        return getattr(cj.objectives(_rollout(params, prof, cfg, plan), params, prof, cfg), key)
+        return getattr(cj.objectives(cj.rollout(params, prof, cfg, plan), params, prof, cfg), key)
 
     return f
 
@@ -289,7 +288,7 @@ def test_checkpointed_gradient_equals_the_plain_one(params):
     base = jnp.asarray(cj.Bernstein.from_profile("sigmoid", P_MAX, 6, 1.2).coefficients)
 
     def f(theta, remat):
-        res = _rollout(params, cj.Bernstein(theta, 1.2), cfg, plan, remat)
+        res = cj.rollout(params, cj.Bernstein(theta, 1.2), cfg, plan, remat)
         return res.metrics.friction_work_J / 1e5 + res.thermal.metrics.peak_temperature_smooth_C / 100
 
     g0 = np.asarray(jax.grad(f)(base, False))
@@ -306,7 +305,7 @@ def test_gradients_stay_finite_when_the_pressure_starts_at_zero(params):
     b = jnp.array([0.0, 0.0, 0.0, 0.02, 0.5, 1.0, 1.0])
 
     def f(b):
-        res = _rollout(params, cj.Bernstein(b, 1.0), cfg, plan)
+        res = cj.rollout(params, cj.Bernstein(b, 1.0), cfg, plan)
         return res.thermal.metrics.uniformity_axial_max + res.thermal.metrics.peak_temperature_smooth_C + res.metrics.friction_work_J / 1e5
 
     g = np.asarray(jax.grad(f)(b))

@@ -10,8 +10,7 @@ import pytest
 
 import clutchjax as cj
 from clutchjax import thermal as th
-from clutchjax.config import thermal_plan
-from clutchjax.simulate import _rollout
+from clutchjax.thermal import thermal_plan
 
 
 def _replace(obj, **kw):
@@ -195,7 +194,7 @@ def test_peak_temperature_gradient_matches_finite_differences(params):
     plan = thermal_plan(params, cfg)
 
     def peak(rate):
-        return _rollout(params, cj.Sigmoid(rate_per_s=rate), cfg, plan).thermal.metrics.peak_temperature_smooth_C
+        return cj.rollout(params, cj.Sigmoid(rate_per_s=rate), cfg, plan).thermal.metrics.peak_temperature_smooth_C
 
     g = float(jax.grad(peak)(10.0))
     h = 1e-4
@@ -208,9 +207,9 @@ def test_vmap_over_speeds_equals_loop_coupled(params):
     cfg = _small()
     plan = thermal_plan(params, cfg)
     speeds = jnp.array([4000.0, 6000.0])
-    batched = jax.vmap(lambda s: _rollout(_sub(params, "engine", speed_rpm=s), cj.Sigmoid(), cfg, plan).thermal.metrics)(speeds)
+    batched = jax.vmap(lambda s: cj.rollout(_sub(params, "engine", speed_rpm=s), cj.Sigmoid(), cfg, plan).thermal.metrics)(speeds)
     for i, s in enumerate(speeds):
-        single = _rollout(_sub(params, "engine", speed_rpm=float(s)), cj.Sigmoid(), cfg, plan).thermal.metrics
+        single = cj.rollout(_sub(params, "engine", speed_rpm=float(s)), cj.Sigmoid(), cfg, plan).thermal.metrics
         assert float(batched.peak_temperature_C[i]) == pytest.approx(float(single.peak_temperature_C), rel=1e-12)
     assert float(batched.peak_temperature_C[1]) > float(batched.peak_temperature_C[0])  # faster: hotter
 
@@ -253,8 +252,7 @@ def test_forward_memory_does_not_grow_with_steps(params):
     sizes = []
     for t_end in (0.5, 2.0):
         cfg = cj.SimConfig(t_end_s=t_end, save_dt_s=0.1, snapshot_times_s=())
-        plan = thermal_plan(params, cfg)
-        compiled = _rollout.lower(params, cj.Sigmoid(), config=cfg, plan=plan).compile()
+        compiled = cj.Simulation(params, cfg).lower(cj.Sigmoid()).compile()
         analysis = compiled.memory_analysis()
         if analysis is None:
             pytest.skip("memory analysis not available on this backend")

@@ -2,6 +2,7 @@
 dtype preserved."""
 
 import dataclasses
+import logging
 
 import jax
 import jax.numpy as jnp
@@ -9,7 +10,6 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.simulate import _rollout
 
 CFG = cj.SimConfig(thermal=False, t_end_s=1.3)
 
@@ -20,7 +20,7 @@ def _with_speed(params, rpm):
 
 def test_vmap_over_speeds_equals_loop(params):
     speeds = jnp.array([3000.0, 4500.0, 6000.0])
-    batched = jax.vmap(lambda s: _rollout(_with_speed(params, s), cj.Sigmoid(), CFG).metrics)(speeds)
+    batched = jax.vmap(lambda s: cj.rollout(_with_speed(params, s), cj.Sigmoid(), CFG).metrics)(speeds)
     for i, s in enumerate(speeds):
         single = cj.simulate(_with_speed(params, float(s)), "sigmoid", CFG).metrics
         for key in ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3"):
@@ -30,7 +30,7 @@ def test_vmap_over_speeds_equals_loop(params):
 
 
 def _metric(profile_fn, key):
-    return lambda x: getattr(_rollout(cj.default_params(), profile_fn(x), CFG).metrics, key)
+    return lambda x: getattr(cj.rollout(cj.default_params(), profile_fn(x), CFG).metrics, key)
 
 
 @pytest.mark.parametrize("key", ["friction_work_J", "engagement_time_s"])
@@ -61,7 +61,7 @@ def test_grad_jacfwd_and_vmap_grad_agree():
 
 def test_gradients_wrt_physical_parameters_are_finite(params):
     def wf(p):
-        return _rollout(p, cj.Sigmoid(), CFG).metrics.friction_work_J
+        return cj.rollout(p, cj.Sigmoid(), CFG).metrics.friction_work_J
 
     grads = jax.grad(wf)(params)
     leaves = jax.tree_util.tree_leaves(grads)
@@ -70,13 +70,15 @@ def test_gradients_wrt_physical_parameters_are_finite(params):
     assert float(grads.fan.inertia_kg_m2) > 0
 
 
-def test_no_recompilation_on_second_call(params):
+def test_no_recompilation_on_second_call(params, caplog):
     cfg = cj.SimConfig(thermal=False, t_end_s=0.05)
     cj.simulate(params, cj.Sigmoid(rate_per_s=9.0), cfg)
-    before = _rollout._cache_size()
-    cj.simulate(params, cj.Sigmoid(rate_per_s=11.0), cfg)
-    cj.simulate(_with_speed(params, 5000.0), cj.Sigmoid(rate_per_s=8.0), cfg)
-    assert _rollout._cache_size() == before
+    with caplog.at_level(logging.WARNING), jax.log_compiles(True):
+        cj.simulate(params, cj.Sigmoid(rate_per_s=11.0), cfg)
+        cj.simulate(_with_speed(params, 5000.0), cj.Sigmoid(rate_per_s=8.0), cfg)
+        cj.simulate(params, cj.Bernstein((0.0, 0.5, 1.0), 1.0), cfg)  # another profile structure: must compile
+    compiled = [r.getMessage() for r in caplog.records if r.getMessage().startswith("Compiling jit(_rollout)")]
+    assert len(compiled) == 1, compiled
 
 
 def test_float32_is_preserved(params):
