@@ -41,7 +41,7 @@ def throughput(config, batch, devices=None):
 
 def loop(config, n):
     params = cj.default_params()
-    plan = cj.thermal_plan(params, config) if config.thermal else None
+    plan = cj.thermal_plan(params, config)
     runs = [set_leaf(params, cj.Linear(), "engine.speed_rpm", s)[0] for s in np.linspace(3000.0, 6000.0, n)]
     jax.block_until_ready(cj.rollout(runs[0], cj.Linear(), config, plan))
     t0 = time.perf_counter()

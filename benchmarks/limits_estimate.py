@@ -37,7 +37,7 @@ BATCH = 4
 
 def measure(config):
     params = cj.default_params()
-    plan = cj.thermal_plan(params, config) if config.thermal else None
+    plan = cj.thermal_plan(params, config)
 
     def one(s):
         p, _ = set_leaf(params, None, "engine.speed_rpm", s)

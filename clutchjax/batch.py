@@ -26,12 +26,15 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import limits
-from .config import SimConfig, ThermalPlan, check_step, thermal_plan
+from .config import SimConfig
+from .driveline import check_step
 from .files import remove_stale_temporaries
 from .params import SUBSYSTEMS, ParameterError, Params, validate
 from .pressure import as_profile
-from .simulate import Metrics, ThermalMetrics, plain_value, rollout
+from .results import Metrics, ThermalMetrics, plain_value
+from .simulate import rollout
 from .store import RecordError, identity, load_record, save_record
+from .thermal import ThermalPlan, thermal_plan
 
 __all__ = ["run_batch", "BatchResult", "set_leaf", "get_leaf", "metric_unit", "METRIC_NAMES"]
 
@@ -176,7 +179,28 @@ def run_batch(
     Returns:
         :class:`BatchResult` with one entry per sample and metric (driveline and thermal).
     """
-    profile = as_profile(profile)
+    profile, arrays, n, plan = _checked_inputs(params, profile, config, samples, chunk_size, plan)
+    mesh = _mesh(devices)
+    chunk = _chunk_length(chunk_size, n, mesh.devices.size)
+    limits.check_budget(config, plan, runs=n, chunk=chunk, chunk_option=chunk_option, runs_option=runs_option, runs_per_unit=runs_per_unit)
+    sharding = NamedSharding(mesh, PartitionSpec("batch"))
+    paths = list(arrays)
+    runner = _Runner(_batched_call(params, profile, config, plan, paths, sharding), sharding)
+
+    if on_start is not None:
+        on_start()
+    out_dir = Path(out) if out is not None else None
+    matrix = np.stack([arrays[p] for p in paths], axis=1)
+    run_id = _open_folder(out_dir, params, profile, config, plan, paths, chunk, matrix, progress)
+    results = []
+    for ch in _plan_chunks(n, chunk, out_dir, run_id, matrix):
+        stored = _load_chunk(ch, config, progress)
+        results.append(stored if stored is not None else _compute_chunk(runner, matrix, ch, chunk, progress))
+    return _assemble(arrays, results, runner)
+
+
+def _sample_arrays(params, profile, samples):
+    """The sample set as float 1-D arrays (each path and its values checked) and their common length."""
     if not isinstance(samples, dict) or not samples:
         raise ParameterError("samples must be a non-empty dict {path: values}")
     arrays = {}
@@ -191,29 +215,39 @@ def run_batch(
     n = {v.size for v in arrays.values()}
     if len(n) != 1:
         raise ParameterError(f"all sample arrays must have the same length, got {sorted(n)}")
-    n = n.pop()
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise ParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
-    if not isinstance(config, SimConfig):
-        raise ParameterError(f"config = {config!r} must be a clutchjax.SimConfig")
-    limits.check_grid(config)  # before the thermal plan builds the grid
-    # Validate every sample at the boundary (ranges, radii order) before any computation.
+    return arrays, n.pop()
+
+
+def _validate_samples(params, profile, arrays):
+    """Validate every sample's parameters at once (ranges, radii order), before any computation."""
     batched_params = params
     for path, v in arrays.items():
         if not path.startswith("profile."):
             batched_params, _ = set_leaf(batched_params, profile, path, v)
     validate(batched_params)
-    needed = _plan_for(params, profile, config, arrays)  # also checks every sample's time step
-    plan = needed if plan is None else plan
 
-    mesh = _mesh(devices)
-    n_dev = mesh.devices.size
-    # No chunk larger than the batch (padding costs as much as real samples), then a whole
-    # number of samples per device.
-    chunk = int(math.ceil(min(int(chunk_size), n) / n_dev) * n_dev)
-    limits.check_budget(config, plan, runs=n, chunk=chunk, chunk_option=chunk_option, runs_option=runs_option, runs_per_unit=runs_per_unit)
-    sharding = NamedSharding(mesh, PartitionSpec("batch"))
-    paths = list(arrays)
+
+def _checked_inputs(params, profile, config, samples, chunk_size, plan):
+    """Validate and normalise every input: returns the profile pytree, the sample arrays, their length and the thermal plan."""
+    profile = as_profile(profile)
+    arrays, n = _sample_arrays(params, profile, samples)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ParameterError(f"chunk_size = {chunk_size!r} must be an integer >= 1")
+    if not isinstance(config, SimConfig):
+        raise ParameterError(f"config = {config!r} must be a clutchjax.SimConfig")
+    limits.check_grid(config)  # before the thermal plan builds the grid
+    _validate_samples(params, profile, arrays)
+    needed = _plan_for(params, profile, config, arrays)  # also checks every sample's time step
+    return profile, arrays, n, (needed if plan is None else plan)
+
+
+def _chunk_length(chunk_size, n, n_dev):
+    """Samples per compiled call: no more than the batch (padding costs as much as real samples), then a whole number per device."""
+    return int(math.ceil(min(int(chunk_size), n) / n_dev) * n_dev)
+
+
+def _batched_call(params, profile, config, plan, paths, sharding):
+    """The jit-compiled, vmapped map from a sharded block of sample rows (one value per path) to their metrics."""
 
     def one(values):
         p, q = params, profile
@@ -225,65 +259,117 @@ def run_batch(
             out.update({k: getattr(r.thermal.metrics, k) for k in METRIC_NAMES if hasattr(r.thermal.metrics, k)})
         return out
 
-    batched = jax.jit(jax.vmap(lambda v: one(list(v))), in_shardings=sharding, out_shardings=sharding)
+    return jax.jit(jax.vmap(lambda v: one(list(v))), in_shardings=sharding, out_shardings=sharding)
 
-    if on_start is not None:
-        on_start()
-    out_dir = Path(out) if out is not None else None
-    matrix = np.stack([arrays[p] for p in paths], axis=1)
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        remove_stale_temporaries(out_dir)  # what a killed run was writing; its finished chunks stay
-        try:
-            run_id = identity(params=params, profile=profile, config=config, plan=plan, paths=paths, chunk=chunk, samples=matrix)
-        except TypeError:
-            raise ParameterError(f"a profile of type {type(profile).__name__} cannot be stored and resumed; use a profile pytree, or out=None") from None
-        tag = run_id[:16]
-        others = [p for p in chunk_files(out_dir) if not p.name.startswith(f"chunk-{tag}-")]
-        if others and progress:
-            progress(f"{out_dir}: {len(others)} chunk file(s) of other runs there are left alone, never read")
-    results, compile_s, run_s = [], 0.0, 0.0
+
+@dataclasses.dataclass
+class _Runner:
+    """The batched call, compiled at its first block, with the time spent compiling it and running it."""
+
+    batched: object
+    sharding: object
+    compiled: object = None
+    compile_s: float = 0.0
+    run_s: float = 0.0
+
+    def run(self, block):
+        """Place a block on the mesh and run it (compiling first if need be); returns the sharded outputs and when the run began."""
+        x = _global_array(jnp.asarray(block), self.sharding)
+        if self.compiled is None:
+            t0 = time.perf_counter()
+            self.compiled = self.batched.lower(x).compile()
+            self.compile_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        res = jax.block_until_ready(self.compiled(x))
+        self.run_s += time.perf_counter() - t0
+        return res, t0
+
+
+def _open_folder(out_dir, params, profile, config, plan, paths, chunk, matrix, progress):
+    """Prepare the output folder and return the run's record identity (None without a folder)."""
+    if out_dir is None:
+        return None
+    out_dir.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out_dir)  # what a killed run was writing; its finished chunks stay
+    try:
+        run_id = identity(params=params, profile=profile, config=config, plan=plan, paths=paths, chunk=chunk, samples=matrix)
+    except TypeError:
+        raise ParameterError(f"a profile of type {type(profile).__name__} cannot be stored and resumed; use a profile pytree, or out=None") from None
+    tag = run_id[:16]
+    others = [p for p in chunk_files(out_dir) if not p.name.startswith(f"chunk-{tag}-")]
+    if others and progress:
+        progress(f"{out_dir}: {len(others)} chunk file(s) of other runs there are left alone, never read")
+    return run_id
+
+
+@dataclasses.dataclass(frozen=True)
+class _Chunk:
+    """One chunk: its index of ``count``, its samples ``lo:hi``, and its file and record identity (None without a folder)."""
+
+    index: int
+    count: int
+    lo: int
+    hi: int
+    path: Path | None
+    ident: str | None
+
+    @property
+    def label(self) -> str:
+        """How progress lines name the chunk."""
+        return f"chunk {self.index + 1}/{self.count}"
+
+
+def _plan_chunks(n, chunk, out_dir, run_id, matrix):
+    """Yield the chunks in order, each with its file and record identity (computed as it is reached)."""
     n_chunks = int(math.ceil(n / chunk))
-    compiled = None
     for c in range(n_chunks):
         lo, hi = c * chunk, min(n, (c + 1) * chunk)
-        path = out_dir / f"chunk-{tag}-{c:05d}.npz" if out_dir is not None else None
-        if path is not None:
-            # A chunk's identity: this run, its position and its own sample values, so that a
-            # file copied over another, or left by another run, is never taken for it.
-            chunk_id = identity(run=run_id, index=c, lo=lo, hi=hi, samples=matrix[lo:hi])
-            try:
-                stored = load_record(path, CHUNK_KIND, chunk_id)
-            except FileNotFoundError:
-                stored = None
-            except RecordError as e:
-                stored = None
-                if progress:
-                    progress(f"chunk {c + 1}/{n_chunks}: {path} {e.reason}; recomputing it")
-            if stored is not None and set(stored) == set(_metric_names(config)) and all(v.shape[:1] == (hi - lo,) for v in stored.values()):
-                results.append(stored)
-                if progress:
-                    progress(f"chunk {c + 1}/{n_chunks}: samples {lo}-{hi - 1} already done ({path.name}, verified)")
-                continue
-        block = np.empty((chunk, len(paths)))
-        block[: hi - lo] = matrix[lo:hi]
-        block[hi - lo :] = matrix[hi - 1]  # pad with a valid sample; dropped below
-        x = _global_array(jnp.asarray(block), sharding)
-        if compiled is None:
-            t0 = time.perf_counter()
-            compiled = batched.lower(x).compile()
-            compile_s = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        res = jax.block_until_ready(compiled(x))
-        run_s += time.perf_counter() - t0
-        res = {k: _gather(v)[: hi - lo] for k, v in res.items()}
-        results.append(res)
-        if path is not None:
-            save_record(path, CHUNK_KIND, chunk_id, **res)
+        if out_dir is None:
+            yield _Chunk(c, n_chunks, lo, hi, None, None)
+            continue
+        # A chunk's identity: this run, its position and its own sample values, so that a
+        # file copied over another, or left by another run, is never taken for it.
+        chunk_id = identity(run=run_id, index=c, lo=lo, hi=hi, samples=matrix[lo:hi])
+        yield _Chunk(c, n_chunks, lo, hi, out_dir / f"chunk-{run_id[:16]}-{c:05d}.npz", chunk_id)
+
+
+def _load_chunk(ch: _Chunk, config, progress):
+    """The chunk's stored result if its file is there, verified and of the expected metrics and length; else None."""
+    if ch.path is None:
+        return None
+    try:
+        stored = load_record(ch.path, CHUNK_KIND, ch.ident)
+    except FileNotFoundError:
+        stored = None
+    except RecordError as e:
+        stored = None
         if progress:
-            progress(f"chunk {c + 1}/{n_chunks}: samples {lo}-{hi - 1} in {time.perf_counter() - t0:.2f} s")
+            progress(f"{ch.label}: {ch.path} {e.reason}; recomputing it")
+    if stored is not None and set(stored) == set(_metric_names(config)) and all(v.shape[:1] == (ch.hi - ch.lo,) for v in stored.values()):
+        if progress:
+            progress(f"{ch.label}: samples {ch.lo}-{ch.hi - 1} already done ({ch.path.name}, verified)")
+        return stored
+    return None
+
+
+def _compute_chunk(runner: _Runner, matrix, ch: _Chunk, chunk, progress):
+    """Compute one chunk (padded to the compiled size with a valid sample), store it when there is a folder, and report it."""
+    block = np.empty((chunk, matrix.shape[1]))
+    block[: ch.hi - ch.lo] = matrix[ch.lo : ch.hi]
+    block[ch.hi - ch.lo :] = matrix[ch.hi - 1]  # pad with a valid sample; dropped below
+    res, t0 = runner.run(block)
+    res = {k: _gather(v)[: ch.hi - ch.lo] for k, v in res.items()}
+    if ch.path is not None:
+        save_record(ch.path, CHUNK_KIND, ch.ident, **res)
+    if progress:
+        progress(f"{ch.label}: samples {ch.lo}-{ch.hi - 1} in {time.perf_counter() - t0:.2f} s")
+    return res
+
+
+def _assemble(arrays, results, runner: _Runner) -> BatchResult:
+    """The BatchResult: the samples, each metric joined over the chunks in order, the units and the timings."""
     metrics = {k: np.concatenate([r[k] for r in results]) for k in results[0]}
-    return BatchResult(arrays, metrics, {k: metric_unit(k) for k in metrics}, compile_s, run_s)
+    return BatchResult(arrays, metrics, {k: metric_unit(k) for k in metrics}, runner.compile_s, runner.run_s)
 
 
 def _global_array(x, sharding):

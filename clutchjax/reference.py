@@ -12,6 +12,7 @@ quasi-static value). Slow (a Python loop), for tests and convergence studies onl
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -96,15 +97,75 @@ def simulate_hard_switch(params: Params | None = None, profile="sigmoid", config
     validate(params)
     profile = as_profile(profile)
     m = _Model(params, profile)
-    c = params.clutch
-    dt, n = config.dt_s, config.n_steps
+    tol = float(params.clutch.lock_tolerance_rad_s)
+    return _result(_integrate(m, config, tol), config, tol)
+
+
+def _initial_state(m: _Model) -> np.ndarray:
+    """The state at t = 0: engine and driving side at the set speed in steady state, driven side and fan at rest."""
     w_in = m.w_set
-    tol = float(c.lock_tolerance_rad_s)
-    z = np.array([m.c1 * w_in / m.kec, 0.0, w_in, w_in, 0.0, 0.0, (m.ce + m.c1) * w_in, 0.0])
+    return np.array([m.c1 * w_in / m.kec, 0.0, w_in, w_in, 0.0, 0.0, (m.ce + m.c1) * w_in, 0.0])
+
+
+def _lock_up(m: _Model, t, z, dt, direction):
+    """Lock-up within the step from (t, z): returns the state at the step's end, the lock time and |T_f| just before it."""
+    # Locate the zero of the slip by bisection on the sub-step length.
+    lo, hi = 0.0, dt
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        zm, _ = m.rk4(t, z, mid, False, direction)
+        if (zm[3] - zm[4]) * direction > 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-12:
+            break
+    zc, _ = m.rk4(t, z, hi, False, direction)
+    torque = abs(m.rhs(t + hi, zc, False, direction)[1])
+    wl = (m.i1 * zc[3] + m.i2 * zc[4]) / (m.i1 + m.i2)
+    zc[3] = zc[4] = wl
+    z_new = zc if hi >= dt else m.rk4(t + hi, zc, dt - hi, True, direction)[0]
+    return z_new, t + hi, torque
+
+
+def _step(m: _Model, t, z, dt, locked, direction, tol):
+    """One step from (t, z): unlock (Eq. 5), RK4, lock-up; returns (z, locked, direction, (t_lock, |T_f|) or None)."""
+    if locked:
+        _, t_stick, pressure = m.rhs(t, z, True, direction)
+        if abs(t_stick) > float(capacity_Nm(m.p.clutch, pressure)):
+            locked, direction = False, math.copysign(1.0, t_stick)
+    if not locked:
+        direction = math.copysign(1.0, z[3] - z[4]) if z[3] != z[4] else direction
+    z_new, _ = m.rk4(t, z, dt, locked, direction)
+    if not locked:
+        s1 = z_new[3] - z_new[4]
+        if s1 * direction <= 0.0 or abs(s1) < tol:
+            z_new, t_lock, torque = _lock_up(m, t, z, dt, direction)
+            return z_new, True, direction, (t_lock, torque)
+    return z_new, locked, direction, None
+
+
+@dataclasses.dataclass
+class _Run:
+    """One integration: the final state and lock status, the lock-up and response times, the peak |T_f|, the per-step records."""
+
+    z: np.ndarray
+    locked: bool
+    t_lock: float
+    t_resp: float
+    peak: float
+    w2: np.ndarray
+    tf: np.ndarray
+    slip: np.ndarray
+
+
+def _integrate(m: _Model, config: SimConfig, tol: float) -> _Run:
+    """Step from the initial state to t_end, recording the driven speed, friction torque and slip at every step."""
+    dt, n = config.dt_s, config.n_steps
+    z = _initial_state(m)
     locked, direction = False, 1.0
     t_lock, t_resp = math.nan, math.nan
-    w_resp = config.response_speed_fraction * w_in
-    times = np.arange(n + 1) * dt
+    w_resp = config.response_speed_fraction * m.w_set
     w2 = np.empty(n + 1)
     tf_hist = np.empty(n + 1)
     slip_hist = np.empty(n + 1)
@@ -113,59 +174,45 @@ def simulate_hard_switch(params: Params | None = None, profile="sigmoid", config
     peak = abs(tf_hist[0])
     for i in range(n):
         t = i * dt
-        if locked:
-            _, t_stick, pressure = m.rhs(t, z, True, direction)
-            if abs(t_stick) > float(capacity_Nm(c, pressure)):
-                locked, direction = False, math.copysign(1.0, t_stick)
-        if not locked:
-            direction = math.copysign(1.0, z[3] - z[4]) if z[3] != z[4] else direction
-        z_new, _ = m.rk4(t, z, dt, locked, direction)
-        if not locked:
-            s1 = z_new[3] - z_new[4]
-            if s1 * direction <= 0.0 or abs(s1) < tol:
-                # Locate the zero of the slip by bisection on the sub-step length.
-                lo, hi = 0.0, dt
-                for _ in range(60):
-                    mid = 0.5 * (lo + hi)
-                    zm, _ = m.rk4(t, z, mid, False, direction)
-                    if (zm[3] - zm[4]) * direction > 0.0:
-                        lo = mid
-                    else:
-                        hi = mid
-                    if hi - lo < 1e-12:
-                        break
-                zc, _ = m.rk4(t, z, hi, False, direction)
-                peak = max(peak, abs(m.rhs(t + hi, zc, False, direction)[1]))
-                wl = (m.i1 * zc[3] + m.i2 * zc[4]) / (m.i1 + m.i2)
-                zc[3] = zc[4] = wl
-                t_lock, locked = t + hi, True
-                z_new = zc if hi >= dt else m.rk4(t + hi, zc, dt - hi, True, direction)[0]
-        z = z_new
+        z, locked, direction, lock = _step(m, t, z, dt, locked, direction, tol)
+        if lock is not None:
+            t_lock = lock[0]
+            peak = max(peak, lock[1])
         if math.isnan(t_resp) and w2[i] < w_resp <= z[4]:
             t_resp = t + dt * (w_resp - w2[i]) / (z[4] - w2[i])
         w2[i + 1] = z[4]
         slip_hist[i + 1] = z[3] - z[4]
         tf_hist[i + 1] = m.rhs(t + dt, z, locked, direction)[1]
         peak = max(peak, abs(tf_hist[i + 1]))
-    # The same speed-sensor filter as the JAX model, fed with the per-step mean acceleration.
-    tau = config.jerk_filter_s
+    return _Run(z, locked, t_lock, t_resp, peak, w2, tf_hist, slip_hist)
+
+
+def _filtered_jerk(w2, dt, tau):
+    """The jerk per step through the same speed-sensor filter as the JAX model, fed with the per-step mean acceleration."""
     decay = math.exp(-dt / tau)
     j1 = j2 = 0.0
-    jerk = np.empty(n)
+    jerk = np.empty(len(w2) - 1)
     for i, a in enumerate(np.diff(w2) / dt):
         j1, j2 = a + (j1 - a) * decay, a + ((j2 - a) + (j1 - a) * (dt / tau)) * decay
         jerk[i] = (j1 - j2) / tau
+    return jerk
+
+
+def _result(run: _Run, config: SimConfig, tol: float) -> dict:
+    """The result dict of :func:`simulate_hard_switch` from one integration."""
+    dt, w2, z = config.dt_s, run.w2, run.z
+    jerk = _filtered_jerk(w2, dt, config.jerk_filter_s)
     raw = np.diff(np.concatenate([[w2[0]], w2]), 2) / dt**2
     return {
-        "engagement_time_s": t_lock,
-        "response_time_s": t_resp,
+        "engagement_time_s": run.t_lock,
+        "response_time_s": run.t_resp,
         "friction_work_J": float(z[7]),
-        "peak_torque_Nm": peak,
+        "peak_torque_Nm": run.peak,
         "peak_jerk_rad_s3": float(np.max(np.abs(jerk))),
         "peak_raw_jerk_rad_s3": float(np.max(np.abs(raw))),
-        "locked": bool(locked and abs(z[3] - z[4]) < tol),
-        "time_s": times,
+        "locked": bool(run.locked and abs(z[3] - z[4]) < tol),
+        "time_s": np.arange(config.n_steps + 1) * dt,
         "speed_driven_rad_s": w2,
-        "friction_torque_Nm": tf_hist,
-        "slip_rad_s": slip_hist,
+        "friction_torque_Nm": run.tf,
+        "slip_rad_s": run.slip,
     }

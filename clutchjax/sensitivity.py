@@ -69,12 +69,11 @@ def elasticities(params: Params, profile="sigmoid", config: SimConfig | None = N
     validate(params)
     check_step(params, config)
     profile = as_profile(profile)
-    plan = thermal_plan(params, config) if config.thermal else None
+    plan = thermal_plan(params, config)
     paths = scalar_parameter_paths(params)
     out = {}
     for name in metrics:
-        f = lambda p, name=name: _metric(rollout(p, profile, config, plan), name)
-        value, grads = jax.value_and_grad(f)(params)
+        value, grads = jax.value_and_grad(lambda p, name=name: _metric(rollout(p, profile, config, plan), name))(params)
         value = float(value)
         if value == 0 or not np.isfinite(value):
             raise ParameterError(f"metric {name} = {value} at the base point: its elasticities are undefined")
@@ -128,7 +127,7 @@ def sobol_budget(
     limits.check_grid(config)  # before the thermal plan builds the grid
     return limits.check_budget(
         config,
-        thermal_plan(params, config) if config.thermal else None,
+        thermal_plan(params, config),
         runs=runs,
         chunk=min(chunk_size, runs),
         chunk_option=chunk_option,

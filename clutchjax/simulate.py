@@ -336,6 +336,34 @@ def _checkpointed_scan(body, carry, xs, n):
     return carry, ys
 
 
+def _packed_scan(body, carry, xs, **kwargs):
+    """``lax.scan(body, carry, xs)`` with the carry's scalar leaves packed into one vector
+    at the loop boundary (the arrays, the field, stay as they are). The step functions see
+    the named carry; the loop carries one buffer instead of ~40 scalars, which is what a
+    CPU while-loop iteration pays for (measured in ``benchmarks/core_refactor.py``)."""
+    leaves, treedef = jax.tree_util.tree_flatten(carry)
+    scalar = [i for i, x in enumerate(leaves) if jnp.ndim(x) == 0]
+    if len(scalar) < 2 or len({jnp.result_type(leaves[i]) for i in scalar}) != 1:
+        return jax.lax.scan(body, carry, xs, **kwargs)
+    where = {i: k for k, i in enumerate(scalar)}
+
+    def pack(tree):
+        flat = jax.tree_util.tree_leaves(tree)
+        return jnp.stack([flat[i] for i in scalar]), [x for i, x in enumerate(flat) if i not in where]
+
+    def unpack(packed):
+        vector, arrays = packed
+        rest = iter(arrays)
+        return jax.tree_util.tree_unflatten(treedef, [vector[where[i]] if i in where else next(rest) for i in range(len(leaves))])
+
+    def packed_body(packed, x):
+        new, y = body(unpack(packed), x)
+        return pack(new), y
+
+    packed, ys = jax.lax.scan(packed_body, pack(carry), xs, **kwargs)
+    return unpack(packed), ys
+
+
 def _macro_body(model: Model, carry: Carry, n0):
     return macro_step(model, carry, n0), None
 
@@ -381,7 +409,7 @@ def _rollout(params, profile, start, config, plan, remat=False):
     # Follow the dtype of the parameters (float64 under x64 for Python floats).
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(params))
     grid = make_grid(params.clutch, params.thermal, config.n_radial, config.n_axial) if config.thermal else None
-    model = Model(params, profile, grid, config, plan if config.thermal else ThermalPlan(1, 0, config.dt_s, math.inf), line_indices(config))
+    model = Model(params, profile, grid, config, plan or ThermalPlan(1, 0, config.dt_s, math.inf), line_indices(config))
     start = _start(model, start, dtype)
     carry0 = _initial_carry(model, start)
     n_block, every = config.save_every, model.every
@@ -401,6 +429,11 @@ def _rollout(params, profile, start, config, plan, remat=False):
     history = _concat(row0, rows)
     lines = _concat(lines0, lines) if config.thermal else None
     return finalize(model, start, carry, history, lines, (jnp.asarray(snap_times, dtype), snaps))
+
+
+def _static_plan(config, plan):
+    # Without the field any plan gives the same program: one cache entry for all of them.
+    return plan if config.thermal else None
 
 
 def _check_entry(params, config, default_hint=""):
@@ -453,7 +486,7 @@ class Simulation:
         validate(params)
         check_step(params, config)
         self.params, self.config, self.remat = params, config, bool(remat)
-        self.plan = thermal_plan(params, config) if config.thermal else None
+        self.plan = thermal_plan(params, config)
 
     def _arguments(self, profile, params, initial_state):
         params = self.params if params is None else params
@@ -468,13 +501,13 @@ class Simulation:
         callable ``t_s -> P_Pa``), with ``params`` (default: the ones built with) from
         ``initial_state`` (default: the steady pre-engagement state)."""
         params, profile, start = self._arguments(profile, params, initial_state)
-        return _rollout(params, profile, start, self.config, self.plan, self.remat)
+        return _rollout(params, profile, start, self.config, _static_plan(self.config, self.plan), self.remat)
 
     def lower(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """The run lowered for these arguments (``jax.stages.Lowered``: ``.compile()``,
         ``.as_text()``, ``.cost_analysis()``)."""
         params, profile, start = self._arguments(profile, params, initial_state)
-        return _rollout.lower(params, profile, start, config=self.config, plan=self.plan, remat=self.remat)
+        return _rollout.lower(params, profile, start, config=self.config, plan=_static_plan(self.config, self.plan), remat=self.remat)
 
     def compile(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """Compile ahead of time for arguments shaped like these; returns
@@ -516,7 +549,7 @@ def rollout(params: Params, profile, config: SimConfig, plan=None, remat: bool =
         )
     if initial_state is not None:
         check_state(initial_state, config)
-    return _rollout(params, profile, initial_state, config, plan, remat)
+    return _rollout(params, profile, initial_state, config, _static_plan(config, plan), remat)
 
 
 def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig | None = None, initial_state: State | None = None) -> Result:

@@ -226,7 +226,8 @@ class ThermalPlan:
 
 
 def thermal_plan(params, config) -> ThermalPlan:
-    """Choose the thermal sub-cycling for ``config`` (or check the user's ``thermal_dt_s``).
+    """Choose the thermal sub-cycling for ``config`` (or check the user's ``thermal_dt_s``);
+    without the field (``config.thermal`` false) a plan of no thermal steps.
 
     Raises:
         ParameterError: when ``config.thermal_dt_s`` exceeds the stable step (Eq. 18), or is

@@ -322,7 +322,7 @@ def test_the_memory_estimate_bounds_what_xla_reserves(params):
     from clutchjax.batch import set_leaf
 
     for config in (cj.SimConfig(thermal=False, snapshot_times_s=()), cj.SimConfig(n_radial=41, n_axial=11, snapshot_times_s=())):
-        plan = cj.thermal_plan(params, config) if config.thermal else None
+        plan = cj.thermal_plan(params, config)
 
         def one(s, config=config, plan=plan):
             p, _ = set_leaf(params, None, "engine.speed_rpm", s)
