@@ -92,7 +92,7 @@ def main() -> int:
     diffs = {k: rel(old_m[k], new_m.get(k)) for k in old_m}
     gdiff = {k: rel(runs["old"][0]["gradient"][k], runs["new"][0]["gradient"][k]) for k in runs["old"][0]["gradient"]}
     result = {
-        "case": "paper case: sigmoid, 401 x 61, dt 1e-4 s, 3 s, float64; gradient of W_f/1.4e5 + T_smooth/130 + J_smooth/2.4e5 w.r.t. the sigmoid's 2 parameters",
+        "case": "paper case: sigmoid, 401 x 61, dt 1e-4 s, 3 s, float64; gradient of W_f/1.4e5 + T_smooth/130 + J_smooth/2.4e5 wrt the 2 sigmoid parameters",
         "machine": f"{os.cpu_count()} cores",
         "date": time.strftime("%Y-%m-%d"),
         "old_tree": str(args.old),

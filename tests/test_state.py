@@ -143,7 +143,10 @@ def _with(state, **driveline):
         (lambda s: _with(s, speed_engine_rad_s=jnp.inf), r"initial_state.driveline.speed_engine_rad_s = inf must be a finite number"),
         (lambda s: _with(s, input_twist_rad=jnp.zeros(2)), r"initial_state.driveline.input_twist_rad must be a scalar, got shape \(2,\)"),
         (lambda s: dataclasses.replace(s, field_C=jnp.full((20, 7), 30.0)), r"initial_state.field_C has shape \(20, 7\); valid: \(21, 7\)"),
-        (lambda s: dataclasses.replace(s, field_C=s.field_C.at[3, 2].set(0.0)), r"initial_state.field_C\[3, 2\] = 0.0 °C is out of range; valid: \(0, 1000\] °C"),
+        (
+            lambda s: dataclasses.replace(s, field_C=s.field_C.at[3, 2].set(0.0)),
+            r"initial_state.field_C\[3, 2\] = 0.0 °C is out of range; valid: \(0, 1000\] °C",
+        ),
         (lambda s: dataclasses.replace(s, field_C=s.field_C.at[0, 0].set(1000.5)), r"field_C\[0, 0\] = 1000.5 °C is out of range"),
         (lambda s: dataclasses.replace(s, field_C=s.field_C.at[5, 6].set(jnp.nan)), r"field_C\[5, 6\] = nan °C is out of range"),
         (lambda s: dataclasses.replace(s, field_C=None), r"initial_state.field_C is None but config.thermal is True"),
