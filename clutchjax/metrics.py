@@ -145,8 +145,11 @@ def smooth_max_update(acc: SmoothMax, values, sharpness) -> SmoothMax:
     """``acc`` with ``values`` (a scalar or an array) added, at sharpness β."""
     # The log-sum-exp does not depend on the shift, so the shift carries no derivative:
     # that saves differentiating a maximum (over the face nodes: a full gather per step).
-    shift = jax.lax.stop_gradient(jnp.maximum(acc.shift, jnp.max(values)))
-    total = acc.total * jnp.exp(sharpness * (acc.shift - shift)) + jnp.sum(jnp.exp(sharpness * (values - shift)))
+    scalar = jnp.ndim(values) == 0  # a reduction over no axes is still an op of its own, every step
+    largest = values if scalar else jnp.max(values)
+    shift = jax.lax.stop_gradient(jnp.maximum(acc.shift, largest))
+    terms = jnp.exp(sharpness * (values - shift))
+    total = acc.total * jnp.exp(sharpness * (acc.shift - shift)) + (terms if scalar else jnp.sum(terms))
     return SmoothMax(shift, total)
 
 

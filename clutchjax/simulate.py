@@ -382,7 +382,7 @@ def _block_step(model: Model, carry, xs):
         if snaps.shape[0]:
             field = state.state.field_C
             snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
-    return (state, snaps), (row, lines)
+    return (state, snaps), _pack_row((row, lines))
 
 
 def _start(model: Model, start: State | None, dtype) -> State:
@@ -398,6 +398,22 @@ def _initial_carry(model: Model, start: State) -> Carry:
     zero = jnp.zeros((), dtype)
     thermal_tally0 = thermal_tally(start.field_C) if model.thermal_on else None
     return Carry(start, driveline_tally(dtype), thermal_tally0, Recent(jnp.asarray(p0, dtype), zero, zero, zero))
+
+
+def _pack_row(row):
+    """A history row with its scalars stacked into one vector (and its lines as they are):
+    the scan then writes one output per saved block instead of one per field, which cost a
+    fifth of a driveline-only run (``benchmarks/core_refactor.py``)."""
+    leaves = jax.tree_util.tree_leaves(row)
+    return jnp.stack([x for x in leaves if jnp.ndim(x) == 0]), [x for x in leaves if jnp.ndim(x) != 0]
+
+
+def _unpack_rows(packed, like):
+    """The stacked rows of :func:`_pack_row` (one per saved block) as the pytree ``like``."""
+    vector, arrays = packed
+    leaves, treedef = jax.tree_util.tree_flatten(like)
+    columns, rest = iter(range(vector.shape[-1])), iter(arrays)
+    return jax.tree_util.tree_unflatten(treedef, [vector[:, next(columns)] if jnp.ndim(x) == 0 else next(rest) for x in leaves])
 
 
 def _concat(first, rest):
@@ -422,10 +438,11 @@ def _rollout(params, profile, start, config, plan, remat=False):
     xs = (jnp.arange(n_blocks, dtype=dtype), jnp.asarray(slots))
     body = functools.partial(_block_step, model)
     scan = functools.partial(_checkpointed_scan, n=n_blocks) if remat else jax.lax.scan
-    (carry, snaps), (rows, lines) = scan(body, (carry0, snaps0), xs)
+    (carry, snaps), packed = scan(body, (carry0, snaps0), xs)
     if n_tail:
         carry, _ = jax.lax.scan(functools.partial(_macro_body, model), carry, n_blocks * n_block + every * jnp.arange(n_tail, dtype=dtype))
     row0, lines0 = observe(model, carry0, jnp.zeros((), dtype))
+    rows, lines = _unpack_rows(packed, (row0, lines0))
     history = _concat(row0, rows)
     lines = _concat(lines0, lines) if config.thermal else None
     return finalize(model, start, carry, history, lines, (jnp.asarray(snap_times, dtype), snaps))
