@@ -1,0 +1,29 @@
+"""The running-metric helpers that every peak and smooth peak is built from."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from clutchjax.metrics import Peak, SmoothMax, running_peak, smooth_max_update, smooth_max_value
+
+
+def test_running_peak_keeps_the_first_time_a_maximum_is_reached():
+    peak = Peak(jnp.asarray(0.0), jnp.asarray(0.0))
+    for t, v in enumerate([1.0, 3.0, 2.0, 3.0, -5.0]):
+        peak = running_peak(peak, jnp.asarray(v), jnp.asarray(float(t)))
+    assert float(peak.value) == 3.0 and float(peak.time_s) == 1.0
+
+
+@pytest.mark.parametrize("beta", [0.01, 1.0, 50.0])
+def test_streaming_log_sum_exp_equals_the_batch_formula(beta):
+    rng = np.random.default_rng(3)
+    chunks = [rng.normal(100.0, 30.0, size=n) for n in (5, 1, 17, 3)]
+    acc = SmoothMax(jnp.asarray(0.0), jnp.asarray(0.0))
+    for c in chunks:
+        acc = smooth_max_update(acc, jnp.asarray(c), beta)
+    acc = smooth_max_update(acc, jnp.asarray(42.0), beta)  # a scalar too
+    x = np.concatenate(chunks + [np.array([42.0])])
+    exact = x.max() + np.log(np.sum(np.exp(beta * (x - x.max())))) / beta
+    assert float(smooth_max_value(acc, beta)) == pytest.approx(exact, rel=1e-13)
+    # Bounds: the true maximum <= smooth maximum <= maximum + log(count)/beta.
+    assert x.max() <= float(smooth_max_value(acc, beta)) <= x.max() + np.log(x.size) / beta + 1e-12
