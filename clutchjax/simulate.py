@@ -339,8 +339,8 @@ def _checkpointed_scan(body, carry, xs, n):
 def _packed_scan(body, carry, xs, **kwargs):
     """``lax.scan(body, carry, xs)`` with the carry's scalar leaves packed into one vector
     at the loop boundary (the arrays, the field, stay as they are). The step functions see
-    the named carry; the loop carries one buffer instead of ~40 scalars, which is what a
-    CPU while-loop iteration pays for (measured in ``benchmarks/core_refactor.py``)."""
+    the named carry; the loop carries one buffer instead of ~40 scalars, each of which XLA
+    would otherwise copy every iteration (measured in ``benchmarks/core_refactor.py``)."""
     leaves, treedef = jax.tree_util.tree_flatten(carry)
     scalar = [i for i, x in enumerate(leaves) if jnp.ndim(x) == 0]
     if len(scalar) < 2 or len({jnp.result_type(leaves[i]) for i in scalar}) != 1:
@@ -375,7 +375,11 @@ def _block_step(model: Model, carry, xs):
     state, snaps = carry
     n_block, dt = model.config.save_every, model.config.dt_s
     starts = b * n_block + model.every * jnp.arange(n_block // model.every, dtype=b.dtype)
-    state, _ = jax.lax.scan(functools.partial(_macro_body, model), state, starts, unroll=_unroll(n_block // model.every))
+    # With the field, each macro step is one loop iteration, and XLA copies every loop-carried
+    # scalar it cannot update in place: packed, the paper case runs 5-10 % faster than before
+    # the named state. The driveline alone (several steps per iteration) runs faster unpacked.
+    scan = _packed_scan if model.thermal_on else jax.lax.scan
+    state, _ = scan(functools.partial(_macro_body, model), state, starts, unroll=_unroll(n_block // model.every))
     row, lines = observe(model, state, (b + 1) * (n_block * dt))
     if model.thermal_on:
         state = dataclasses.replace(state, thermal=update_field_peak(state.thermal, lines.peak_temperature_C, (b + 1) * n_block * dt))
