@@ -96,6 +96,17 @@ _EXPORTS = {
     "save_state": ("state", "save_state"),
     "load_state": ("state", "load_state"),
     "simulate": ("simulate", "simulate"),
+    "project": ("optim", "project"),
+    "projected_step": ("optim", "projected_step"),
+    "projected_adam": ("optim", "projected_adam"),
+    "cosine_adam": ("optim", "cosine_adam"),
+    "percent_change": ("optim", "percent_change"),
+    "dominance_loss": ("optim", "dominance_loss"),
+    "simplex_weights": ("optim", "simplex_weights"),
+    "non_dominated": ("optim", "non_dominated"),
+    "Checkpoint": ("checkpoint", "Checkpoint"),
+    "run_identity": ("checkpoint", "run_identity"),
+    "calibrate": ("calibration", "calibrate"),
     "RecordError": ("store", "RecordError"),
     "load_record": ("store", "load_record"),
     "record_identity": ("store", "identity"),
@@ -147,6 +158,9 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from . import paper as paper
     from .batch import BatchResult as BatchResult
     from .batch import run_batch as run_batch
+    from .calibration import calibrate as calibrate
+    from .checkpoint import Checkpoint as Checkpoint
+    from .checkpoint import run_identity as run_identity
     from .config import SimConfig as SimConfig
     from .driveline import StepWarning as StepWarning
     from .driveline import check_step as check_step
@@ -177,6 +191,14 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .objectives import objectives as objectives
     from .objectives import penalty as penalty
     from .objectives import weighted_sum as weighted_sum
+    from .optim import cosine_adam as cosine_adam
+    from .optim import dominance_loss as dominance_loss
+    from .optim import non_dominated as non_dominated
+    from .optim import percent_change as percent_change
+    from .optim import project as project
+    from .optim import projected_adam as projected_adam
+    from .optim import projected_step as projected_step
+    from .optim import simplex_weights as simplex_weights
     from .params import Clutch as Clutch
     from .params import Engine as Engine
     from .params import Fan as Fan

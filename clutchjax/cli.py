@@ -185,6 +185,8 @@ def _add_simulate(sub):
     s.add_argument(
         "--thermal-dt", type=_positive_float("--thermal-dt"), default=None, metavar="SECONDS", help="thermal step [s] (default: the largest stable one)"
     )
+    s.add_argument("--initial-state", metavar="FILE", help="start from this saved state (from --save-state) instead of the steady pre-engagement state")
+    s.add_argument("--save-state", metavar="FILE", help="write the state at t_end (speeds, twists, the temperature field) to FILE (.npz)")
     s.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     return s
 
@@ -321,11 +323,13 @@ def _cmd_simulate(args):
     import jax
 
     from . import limits
-    from .config import SimConfig, check_step, thermal_plan
+    from .config import SimConfig
+    from .driveline import check_step
     from .files import load_params, load_profile
     from .params import ParameterError, default_params, validate
     from .pressure import strategy
-    from .simulate import Result, _rollout
+    from .simulate import Simulation
+    from .state import check_state, load_state, save_state
 
     params = load_params(args.params) if args.params else default_params()
     engine = params.engine
@@ -347,20 +351,29 @@ def _cmd_simulate(args):
     names = {"grid_option": "--n-radial", "duration_option": "--t-end"}
     limits.check_grid(config, **names)  # before the thermal plan builds the grid
     profile = load_profile(args.profile) if args.profile else strategy(args.strategy)
-    plan = thermal_plan(params, config) if config.thermal else None
-    limits.check_budget(config, plan, step_option="--thermal-dt" if args.thermal_dt is not None else None, **names)
+    if args.save_state and not Path(args.save_state).resolve().parent.is_dir():
+        raise ParameterError(f"--save-state {args.save_state}: the folder {Path(args.save_state).resolve().parent} does not exist")
+    start = load_state(args.initial_state) if args.initial_state else None
+    if start is not None:
+        check_state(start, config, name=f"--initial-state {args.initial_state}")
+    sim = Simulation(params, config)
+    limits.check_budget(config, sim.plan, step_option="--thermal-dt" if args.thermal_dt is not None else None, **names)
 
     t0 = time.perf_counter()
-    compiled = _rollout.lower(params, profile, config=config, plan=plan).compile()
+    run = sim.compile(profile, initial_state=start)
     t1 = time.perf_counter()
-    result: Result = jax.block_until_ready(compiled(params, profile))
+    result = jax.block_until_ready(run(profile, initial_state=start))
     t2 = time.perf_counter()
     metrics = result.metrics_dict()
     if not metrics["finite"]:
         raise ParameterError("the simulation produced non-finite values; check the parameters and the time step")
+    if args.save_state:
+        save_state(result.final_state, args.save_state)
     out = {
         "strategy": None if args.profile else args.strategy,
         "profile_file": args.profile,
+        "initial_state_file": args.initial_state,
+        "final_state_file": args.save_state,
         "speed_rpm": float(params.engine.speed_rpm),
         "engine_model": params.engine.model,
         "dt_s": config.dt_s,
@@ -372,7 +385,7 @@ def _cmd_simulate(args):
     if args.json:
         print(json.dumps(out))
         return 0
-    grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {plan.dt_s:g} s" if config.thermal else ", no thermal field"
+    grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {sim.plan.dt_s:g} s" if config.thermal else ", no thermal field"
     print(
         f"clutchjax simulate: {'profile ' + args.profile if args.profile else 'strategy ' + args.strategy}, "
         f"{out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
@@ -385,6 +398,8 @@ def _cmd_simulate(args):
         shown = "n/a" if value is None else fmt.format(value)
         print(f"  {label:<44} {shown:>14} {unit}")
     print(f"  {'compile / run time':<44} {out['compile_time_s']:>6.2f} / {out['run_time_s']:.2f} s")
+    if args.save_state:
+        print(f"  final state written to {args.save_state}")
     return 0
 
 

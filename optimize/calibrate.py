@@ -30,9 +30,8 @@ import sys
 from pathlib import Path
 
 from clutchjax import cli
-from clutchjax.calibration import calibrate
 
-__all__ = ["RESULTS", "calibrate", "main"]
+__all__ = ["RESULTS", "main"]
 
 RESULTS = Path(__file__).resolve().parent / "results" / "calibration"
 

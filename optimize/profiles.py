@@ -15,21 +15,8 @@ from __future__ import annotations
 import sys
 
 from clutchjax import cli
-from clutchjax.profile_optimization import Settings, clear_compiled, optimise
 
-__all__ = ["Settings", "optimise", "main"]  # Settings, optimise: the engine's, for scripts that reach it from here
-
-
-class _CompiledCache:
-    """What tests/conftest.py clears between test modules (``profiles._COMPILED.clear()``);
-    it forwards to :func:`clutchjax.profile_optimization.clear_compiled`."""
-
-    @staticmethod
-    def clear():
-        clear_compiled()
-
-
-_COMPILED = _CompiledCache()
+__all__ = ["main"]
 
 
 def main(argv=None) -> int:

@@ -19,10 +19,7 @@ def _fresh_compilation_caches():
     does not accumulate hundreds of compiled scans (the suite crashed in XLA's compiler
     once they piled up)."""
     yield
-    try:
-        from optimize import profiles
+    from clutchjax.profile_optimization import clear_compiled
 
-        profiles._COMPILED.clear()
-    except ImportError:
-        pass
+    clear_compiled()
     jax.clear_caches()

@@ -234,7 +234,7 @@ TINY = cj.SimConfig(n_radial=5, n_axial=11, t_end_s=1.0, save_dt_s=1e-2, snapsho
 @pytest.mark.slow  # two optimiser compilations (40 s); the chunk cases above run by default
 @pytest.mark.parametrize("how", ["random bytes", "truncated"])
 def test_a_damaged_optimiser_checkpoint_is_reported_and_the_run_starts_afresh(params, tmp_path, how):
-    from optimize import profiles as P
+    from clutchjax import profile_optimization as P
 
     settings = P.Settings(knots=4, steps=2, lr=0.002, checkpoint_every=1)
     fresh, _, hist_fresh = P.optimise(params, settings, tmp_path / "fresh", log=lambda m: None, config=TINY)
@@ -250,7 +250,7 @@ def test_a_damaged_optimiser_checkpoint_is_reported_and_the_run_starts_afresh(pa
 
 @pytest.mark.slow  # the calibration's loss takes a minute to compile, even on one paper case
 def test_a_damaged_calibration_checkpoint_is_reported_and_the_run_starts_afresh(tmp_path):
-    from optimize import calibrate as cal
+    from clutchjax import calibration as cal
 
     cfg = cj.SimConfig(dt_s=2e-4, save_dt_s=2e-3, n_radial=11, n_axial=5, snapshot_times_s=())
     kw = dict(steps=1, lr=0.05, checkpoint_every=1, config=cfg, write_report=False, log=lambda m: None, cases=("sigmoid",))
