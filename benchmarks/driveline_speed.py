@@ -30,17 +30,17 @@ def python_loop(params, n_steps, dt, eps):
     sigmoid pressure), accumulating the friction work only."""
     e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
     fl = float
-    kec, cec, kcv, ccv = fl(s.input_stiffness_N_m_rad), fl(s.input_damping_N_m_s), fl(s.output_stiffness_N_m_rad), fl(s.output_damping_N_m_s)
+    kec, cec, kcv, ccv = fl(s.input_stiffness_Nm_rad), fl(s.input_damping_Nms_rad), fl(s.output_stiffness_Nm_rad), fl(s.output_damping_Nms_rad)
     ie, i1, i2, iv = fl(e.inertia_kg_m2), fl(c.inertia_driving_kg_m2), fl(c.inertia_driven_kg_m2), fl(f.inertia_kg_m2)
-    ce, c1, c2, cv = fl(e.damping_N_m_s), fl(c.damping_driving_N_m_s), fl(c.damping_driven_N_m_s), fl(f.damping_N_m_s)
-    kp, ki = fl(e.governor_kp_N_m_s), fl(e.governor_ki_N_m)
+    ce, c1, c2, cv = fl(e.damping_Nms_rad), fl(c.damping_driving_Nms_rad), fl(c.damping_driven_Nms_rad), fl(f.damping_Nms_rad)
+    kp, ki = fl(e.governor_kp_Nms_rad), fl(e.governor_ki_Nm_rad)
     w_set = cj.rpm_to_rad_s(fl(e.speed_rpm))
     t_rated = fl(e.power_limit_W)
     w_rated = cj.rpm_to_rad_s(fl(e.rated_speed_rpm))
     factor = (2 * math.pi / 3) * fl(c.n_pairs) * (fl(c.radius_outer_m) ** 3 - fl(c.radius_inner_m) ** 3)
     us, uc, g1, g2 = fl(c.mu_static), fl(c.mu_coulomb), fl(c.stribeck_speed_rad_s), fl(c.stribeck_exponent)
     w0 = cj.rpm_to_rad_s(fl(f.reference_speed_rpm))
-    a, b, cc, cut = fl(f.load_scale_N_m), fl(f.load_rate), fl(f.load_offset_N_m), fl(f.cut_in_ratio)
+    a, b, cc, cut = fl(f.load_scale_Nm), fl(f.load_rate), fl(f.load_offset_Nm), fl(f.cut_in_ratio)
     p_max = fl(c.pressure_max_Pa)
     inv_sum = 1 / i1 + 1 / i2
     phi_ec, phi_cv, we, w1, w2, wv = c1 * w_set / kec, 0.0, w_set, w_set, 0.0, 0.0

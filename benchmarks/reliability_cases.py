@@ -155,7 +155,7 @@ def main():
     # 6. smaller
     rc, _, err, s = cli("simulate", "--dt", "6e-4", cwd=work)
     record("simulate --dt 6e-4", one_line_error(rc, err) and "--dt" in err, rc, err, s)
-    (work / "stiff.toml").write_text("[shafts]\noutput_stiffness_N_m_rad = 1e8\n")
+    (work / "stiff.toml").write_text("[shafts]\noutput_stiffness_Nm_rad = 1e8\n")
     rc, out, err, s = cli("sweep", "--no-thermal", "--speed-rpm", "6000:6000:1", "--params", "stiff.toml", "--json", cwd=work)
     record("sweep with a valid stiffness of 1e8", rc == 0 and json.loads(out)[0]["locked"] and "chosen" in err, rc, err, s)
     (work / "pairs.toml").write_text("[clutch]\nn_pairs = 2.5\n")

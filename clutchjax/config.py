@@ -25,7 +25,7 @@ class SimConfig:
     stored as the Python numbers they hold; strings, bools, NaN and inf are refused. Valid
     ranges: dt_s (0, 0.1] s; t_end_s and save_dt_s (0, 3600] s; lockup_smoothing (0, 0.5];
     jerk_filter_s (0, 1] s; response_speed_fraction (0, 1]; thermal_dt_s (0, 1] s or None;
-    peak_sharpness_per_K (0, 1e6] 1/K; jerk_sharpness_s3_per_rad (0, 1e3] s³/rad; the two
+    peak_sharpness_per_K (0, 1e6] 1/K; jerk_sharpness_s3_rad (0, 1e3] s³/rad; the two
     line fractions [0, 1]; n_radial and n_axial whole numbers in [3, 20001] (8.0 is taken
     as 8, 8.5 is refused); snapshot_times_s a tuple of finite times ≥ 0 s.
 
@@ -52,7 +52,7 @@ class SimConfig:
             (1/β)·log Σ exp(β·T) over the face nodes and thermal steps that gives the
             differentiable ``peak_temperature_smooth_C``; it exceeds the true peak by at
             most log(count)/β and converges to it as β grows.
-        jerk_sharpness_s3_per_rad: sharpness β_J [s³/rad] of the smooth maximum
+        jerk_sharpness_s3_rad: sharpness β_J [s³/rad] of the smooth maximum
             (1/β_J)·log Σ exp(β_J·|J|) over all steps that gives the differentiable
             ``peak_jerk_smooth_rad_s3``; it exceeds the true peak by at most
             log(n_steps)/β_J (1030 rad/s³ for 3 s at 1e-4 s, 0.4 % of the paper's peak) and in
@@ -75,7 +75,7 @@ class SimConfig:
     thermal_dt_s: float | None = None
     snapshot_times_s: tuple = (0.1, 0.4, 0.6, 1.0, 2.0, 3.0)
     peak_sharpness_per_K: float = 10.0
-    jerk_sharpness_s3_per_rad: float = 1e-2
+    jerk_sharpness_s3_rad: float = 1e-2
     axial_line_r_fraction: float = 398 / 400
     radial_line_z_fraction: float = 1.0
 
@@ -91,7 +91,7 @@ class SimConfig:
             ("jerk_filter_s", 0.0, 1.0, "s"),
             ("response_speed_fraction", 0.0, 1.0, "-"),
             ("peak_sharpness_per_K", 0.0, 1e6, "1/K"),
-            ("jerk_sharpness_s3_per_rad", 0.0, 1e3, "s³/rad"),
+            ("jerk_sharpness_s3_rad", 0.0, 1e3, "s³/rad"),
             ("axial_line_r_fraction", -1e-12, 1.0, "-"),
             ("radial_line_z_fraction", -1e-12, 1.0, "-"),
         ]

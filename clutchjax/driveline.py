@@ -81,8 +81,8 @@ class StepOutputs:
 def shaft_torques_Nm(params, y: DrivelineState):
     """Torques in the input and the output shaft, T_ec and T_cv [N·m] (spring + damper)."""
     s = params.shafts
-    t_ec = s.input_stiffness_N_m_rad * y.input_twist_rad + s.input_damping_N_m_s * (y.speed_engine_rad_s - y.speed_driving_rad_s)
-    t_cv = s.output_stiffness_N_m_rad * y.output_twist_rad + s.output_damping_N_m_s * (y.speed_driven_rad_s - y.speed_fan_rad_s)
+    t_ec = s.input_stiffness_Nm_rad * y.input_twist_rad + s.input_damping_Nms_rad * (y.speed_engine_rad_s - y.speed_driving_rad_s)
+    t_cv = s.output_stiffness_Nm_rad * y.output_twist_rad + s.output_damping_Nms_rad * (y.speed_driven_rad_s - y.speed_fan_rad_s)
     return t_ec, t_cv
 
 
@@ -90,13 +90,13 @@ def _engine(params, y, t_ec, dt):
     """Engine torque [N·m], acceleration [rad/s²] and the governor's next integral state."""
     e = params.engine
     w_e = y.speed_engine_rad_s
-    d_e = e.damping_N_m_s * w_e
+    d_e = e.damping_Nms_rad * w_e
     if e.model == "ideal":
         # Ideal speed source: the engine supplies whatever holds ω_e constant.
         return t_ec + d_e, 0.0 * w_e, y.governor_integral_Nm
     t_e = governor_torque_Nm(e, w_e, y.governor_integral_Nm)
     # Anti-windup: the integral state never leaves the engine's torque range.
-    x_gov = jnp.clip(y.governor_integral_Nm + dt * e.governor_ki_N_m * (rpm_to_rad_s(e.speed_rpm) - w_e), 0.0, torque_limit_Nm(e, w_e))
+    x_gov = jnp.clip(y.governor_integral_Nm + dt * e.governor_ki_Nm_rad * (rpm_to_rad_s(e.speed_rpm) - w_e), 0.0, torque_limit_Nm(e, w_e))
     return t_e, (t_e - t_ec - d_e) / e.inertia_kg_m2, x_gov
 
 
@@ -133,7 +133,7 @@ def step(params, config, y: DrivelineState, pressure_Pa, mu_scale=1.0):
     w_e, w_1, w_2, w_v = y.speed_engine_rad_s, y.speed_driving_rad_s, y.speed_driven_rad_s, y.speed_fan_rad_s
     t_ec, t_cv = shaft_torques_Nm(params, y)
     t_v = fan_load_Nm(f, w_v)
-    d_e, d_1, d_2, d_v = params.engine.damping_N_m_s * w_e, c.damping_driving_N_m_s * w_1, c.damping_driven_N_m_s * w_2, f.damping_N_m_s * w_v
+    d_e, d_1, d_2, d_v = params.engine.damping_Nms_rad * w_e, c.damping_driving_Nms_rad * w_1, c.damping_driven_Nms_rad * w_2, f.damping_Nms_rad * w_v
     t_e, a_e, x_gov = _engine(params, y, t_ec, dt)
 
     # Accelerations without friction, then the friction torque as a stick constraint.
@@ -168,7 +168,12 @@ def step(params, config, y: DrivelineState, pressure_Pa, mu_scale=1.0):
     # Work terms with midpoint speeds: with this scheme ΔKE = Σ torque·ω_mid·dt exactly.
     m_e, m_1, m_2, m_v = 0.5 * (w_e + w_e_n), 0.5 * (w_1 + w_1_n), 0.5 * (w_2 + w_2_n), 0.5 * (w_v + w_v_n)
     damping_power = (
-        d_e * m_e + d_1 * m_1 + d_2 * m_2 + d_v * m_v + s.input_damping_N_m_s * (w_e - w_1) * (m_e - m_1) + s.output_damping_N_m_s * (w_2 - w_v) * (m_2 - m_v)
+        d_e * m_e
+        + d_1 * m_1
+        + d_2 * m_2
+        + d_v * m_v
+        + s.input_damping_Nms_rad * (w_e - w_1) * (m_e - m_1)
+        + s.output_damping_Nms_rad * (w_2 - w_v) * (m_2 - m_v)
     )
     outputs = StepOutputs(
         pressure_Pa=pressure_Pa,
@@ -201,7 +206,7 @@ def kinetic_energy_J(params, y: DrivelineState):
 def spring_energy_J(params, y: DrivelineState):
     """Elastic energy in the two shafts [J]."""
     s = params.shafts
-    return 0.5 * (s.input_stiffness_N_m_rad * y.input_twist_rad**2 + s.output_stiffness_N_m_rad * y.output_twist_rad**2)
+    return 0.5 * (s.input_stiffness_Nm_rad * y.input_twist_rad**2 + s.output_stiffness_Nm_rad * y.output_twist_rad**2)
 
 
 def natural_periods_s(params: Params) -> dict:
@@ -210,7 +215,7 @@ def natural_periods_s(params: Params) -> dict:
     ideal speed source the engine is fixed. Returns ``{"slipping": [...], "locked": [...]}``,
     shortest first."""
     e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
-    kec, kcv = float(s.input_stiffness_N_m_rad), float(s.output_stiffness_N_m_rad)
+    kec, kcv = float(s.input_stiffness_Nm_rad), float(s.output_stiffness_Nm_rad)
     ie, i1, i2, iv = (float(x) for x in (e.inertia_kg_m2, c.inertia_driving_kg_m2, c.inertia_driven_kg_m2, f.inertia_kg_m2))
     ideal = e.model == "ideal"
 
@@ -240,19 +245,19 @@ def _check_damping(params, dt):
     e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
     ie, i1, i2, iv = (float(x) for x in (e.inertia_kg_m2, c.inertia_driving_kg_m2, c.inertia_driven_kg_m2, f.inertia_kg_m2))
     terms = [
-        ("clutch.damping_driving_N_m_s", float(c.damping_driving_N_m_s), 1 / i1),
-        ("clutch.damping_driven_N_m_s", float(c.damping_driven_N_m_s), 1 / i2),
-        ("fan.damping_N_m_s", float(f.damping_N_m_s), 1 / iv),
-        ("shafts.output_damping_N_m_s", float(s.output_damping_N_m_s), 1 / i2 + 1 / iv),
+        ("clutch.damping_driving_Nms_rad", float(c.damping_driving_Nms_rad), 1 / i1),
+        ("clutch.damping_driven_Nms_rad", float(c.damping_driven_Nms_rad), 1 / i2),
+        ("fan.damping_Nms_rad", float(f.damping_Nms_rad), 1 / iv),
+        ("shafts.output_damping_Nms_rad", float(s.output_damping_Nms_rad), 1 / i2 + 1 / iv),
     ]
     if e.model == "governed":
         terms += [
-            ("engine.damping_N_m_s", float(e.damping_N_m_s), 1 / ie),
-            ("engine.governor_kp_N_m_s", float(e.governor_kp_N_m_s), 1 / ie),
-            ("shafts.input_damping_N_m_s", float(s.input_damping_N_m_s), 1 / ie + 1 / i1),
+            ("engine.damping_Nms_rad", float(e.damping_Nms_rad), 1 / ie),
+            ("engine.governor_kp_Nms_rad", float(e.governor_kp_Nms_rad), 1 / ie),
+            ("shafts.input_damping_Nms_rad", float(s.input_damping_Nms_rad), 1 / ie + 1 / i1),
         ]
     else:
-        terms.append(("shafts.input_damping_N_m_s", float(s.input_damping_N_m_s), 1 / i1))
+        terms.append(("shafts.input_damping_Nms_rad", float(s.input_damping_Nms_rad), 1 / i1))
     for name, value, inv_inertia in terms:
         if dt * value * inv_inertia >= 1.0:
             raise ParameterError(

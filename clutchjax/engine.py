@@ -19,4 +19,4 @@ def governor_torque_Nm(engine, speed_rad_s, integral_Nm, xp=jnp):
     """PI governor torque ``clip(K_p·(ω_set − ω_e) + x_i, 0, T_lim(ω_e))`` [N·m], where
     ``x_i`` is the integral state [N·m] (kept in ``[0, T_lim]`` by the caller: anti-windup)."""
     error = rpm_to_rad_s(engine.speed_rpm) - speed_rad_s
-    return xp.clip(engine.governor_kp_N_m_s * error + integral_Nm, 0.0, torque_limit_Nm(engine, speed_rad_s, xp))
+    return xp.clip(engine.governor_kp_Nms_rad * error + integral_Nm, 0.0, torque_limit_Nm(engine, speed_rad_s, xp))

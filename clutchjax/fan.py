@@ -19,6 +19,6 @@ def fan_load_Nm(fan, speed_rad_s, xp=jnp):
     exponential is extrapolated. For negative speeds the load changes sign."""
     omega0 = rpm_to_rad_s(fan.reference_speed_rpm)
     x = xp.abs(speed_rad_s) / omega0
-    curve = fan.load_scale_N_m * xp.exp(xp.minimum(x, 10.0) / fan.load_rate) - fan.load_offset_N_m
+    curve = fan.load_scale_Nm * xp.exp(xp.minimum(x, 10.0) / fan.load_rate) - fan.load_offset_Nm
     load = xp.where(x >= fan.cut_in_ratio, xp.maximum(curve, 0.0), 0.0)
     return xp.sign(speed_rad_s) * load

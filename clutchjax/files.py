@@ -20,7 +20,7 @@ import tomllib
 from functools import partial
 from pathlib import Path
 
-from .params import SUBSYSTEMS, ParameterError, Params, default_params, validate
+from .params import RENAMED_KEYS, SUBSYSTEMS, ParameterError, Params, default_params, validate
 
 __all__ = [
     "params_to_dict",
@@ -76,6 +76,9 @@ def params_from_dict(data: dict, base: Params | None = None, *, source: str = "p
         updates = {}
         for key, value in table.items():
             if key not in fields:
+                new = RENAMED_KEYS.get(f"{name}.{key}")
+                if new:
+                    raise ParameterError(f"{source}: {name}.{key} is now called {new} (same quantity and unit); rename the key in the file")
                 raise ParameterError(f"{source}: unknown key {name}.{key}; valid keys: {', '.join(fields)}")
             if fields[key].metadata.get("static"):
                 if not isinstance(value, str):

@@ -6,7 +6,7 @@ all of them differentiable with respect to the profile's parameters:
 
 - ``friction_work_J``: W_f, Eq. 8 (an accumulated integral: smooth);
 - ``peak_jerk_rad_s3``: the smooth maximum of the sensor jerk over all steps (log-sum-exp,
-  sharpness ``SimConfig.jerk_sharpness_s3_per_rad``; ≥ the true peak, converges to it);
+  sharpness ``SimConfig.jerk_sharpness_s3_rad``; ≥ the true peak, converges to it);
 - ``peak_temperature_C``: the smooth maximum over the face nodes and thermal steps
   (sharpness ``SimConfig.peak_sharpness_per_K``; ≥ the true peak, converges to it);
 - ``engagement_time_s``: the lock-up time, interpolated within its step so that it moves

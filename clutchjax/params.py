@@ -41,7 +41,25 @@ __all__ = [
     "is_real_number",
     "check_number",
     "ENGINE_MODELS",
+    "RENAMED_KEYS",
 ]
+
+# Keys renamed to the one unit grammar (N·m as ``Nm``, N·m·s as ``Nms``, numerator first, then
+# each denominator): a file with an old key is refused with the new one named.
+RENAMED_KEYS = {
+    "engine.damping_N_m_s": "engine.damping_Nms_rad",
+    "engine.governor_kp_N_m_s": "engine.governor_kp_Nms_rad",
+    "engine.governor_ki_N_m": "engine.governor_ki_Nm_rad",
+    "shafts.input_stiffness_N_m_rad": "shafts.input_stiffness_Nm_rad",
+    "shafts.input_damping_N_m_s": "shafts.input_damping_Nms_rad",
+    "shafts.output_stiffness_N_m_rad": "shafts.output_stiffness_Nm_rad",
+    "shafts.output_damping_N_m_s": "shafts.output_damping_Nms_rad",
+    "clutch.damping_driving_N_m_s": "clutch.damping_driving_Nms_rad",
+    "clutch.damping_driven_N_m_s": "clutch.damping_driven_Nms_rad",
+    "fan.damping_N_m_s": "fan.damping_Nms_rad",
+    "fan.load_scale_N_m": "fan.load_scale_Nm",
+    "fan.load_offset_N_m": "fan.load_offset_Nm",
+}
 
 ENGINE_MODELS = ("governed", "ideal")
 
@@ -285,7 +303,7 @@ class Engine:
         f"{ESTIMATE} (LP spool of a 600 kW-class turboshaft drive)",
         why="a light turboshaft spool to a heavy drive train; with positive gains the PI governor is stable for any inertia, and dt·k_p/I_e stays < 0.1",
     )
-    damping_N_m_s: Any = _field(
+    damping_Nms_rad: Any = _field(
         0.005,
         "N·m·s/rad",
         0.0,
@@ -295,7 +313,7 @@ class Engine:
         why="bearing and windage losses up to 40 kW at 6000 r/min (7 % of the rated power)",
         lo_open=False,
     )
-    governor_kp_N_m_s: Any = _field(
+    governor_kp_Nms_rad: Any = _field(
         75.0,
         "N·m·s/rad",
         0.0,
@@ -305,7 +323,7 @@ class Engine:
         why="0 to 13 × the default; the explicit update needs dt·k_p/I_e < 1 (checked with the step)",
         lo_open=False,
     )
-    governor_ki_N_m: Any = _field(
+    governor_ki_Nm_rad: Any = _field(
         940.0,
         "N·m/rad",
         0.0,
@@ -324,7 +342,7 @@ class Shafts:
 
     __post_init__ = _plain_numbers
 
-    input_stiffness_N_m_rad: Any = _field(
+    input_stiffness_Nm_rad: Any = _field(
         3.5e4,
         "N·m/rad",
         1000.0,
@@ -333,7 +351,7 @@ class Shafts:
         f"{ESTIMATE}: G·J/L of a hollow steel shaft 60/50 mm, 1.5 m",
         why="a flexible quill shaft (1e3) to a rigid coupling (1e9, the rigid limit); above about 2e5 N·m/rad the default 1e-4 s step no longer resolves the shaft mode, and check_step asks for a smaller dt_s",
     )
-    input_damping_N_m_s: Any = _field(
+    input_damping_Nms_rad: Any = _field(
         1.7,
         "N·m·s/rad",
         0.0,
@@ -343,7 +361,7 @@ class Shafts:
         why="0 to the critical damping 2·√(k·I) of the stiffest shaft on the lightest discs; the explicit step needs dt·c/I < 1 (check_step)",
         lo_open=False,
     )
-    output_stiffness_N_m_rad: Any = _field(
+    output_stiffness_Nm_rad: Any = _field(
         10710.0,
         "N·m/rad",
         1000.0,
@@ -352,7 +370,7 @@ class Shafts:
         f"{CALIBRATION}, bounds 1e4–2e5 (G·J/L of a hollow steel shaft 60/50 mm, 4.4 m)",
         why="as the input shaft (the calibration's bounds are 1e4–2e5)",
     )
-    output_damping_N_m_s: Any = _field(
+    output_damping_Nms_rad: Any = _field(
         1.7,
         "N·m·s/rad",
         0.0,
@@ -388,7 +406,7 @@ class Clutch:
         f"{CALIBRATION}, bounds 0.02–0.3 (friction disc and hub, r2 = 0.1 m)",
         why="as the driving discs (the calibration's bounds are 0.02–0.3)",
     )
-    damping_driving_N_m_s: Any = _field(
+    damping_driving_Nms_rad: Any = _field(
         0.002,
         "N·m·s/rad",
         0.0,
@@ -398,7 +416,7 @@ class Clutch:
         why="as the engine damping",
         lo_open=False,
     )
-    damping_driven_N_m_s: Any = _field(
+    damping_driven_Nms_rad: Any = _field(
         0.002,
         "N·m·s/rad",
         0.0,
@@ -509,7 +527,7 @@ class Fan:
         f"{PAPER} (Sec. 2.3)",
         why="small to large lift-fan rotors (paper: 0.61 kg·m²)",
     )
-    damping_N_m_s: Any = _field(
+    damping_Nms_rad: Any = _field(
         0.0003729,
         "N·m·s/rad",
         0.0,
@@ -528,7 +546,7 @@ class Fan:
         f"{CALIBRATION}: Eq. 6 gives the paper's 526.45 N·m load at 6000 r/min (docs/MODEL.md §9)",
         why="keeps the exponent of Eq. 6, ω/(b·ω_0), below 30 over the whole speed range",
     )
-    load_scale_N_m: Any = _field(
+    load_scale_Nm: Any = _field(
         92.14025,
         "N·m",
         0.0,
@@ -547,7 +565,7 @@ class Fan:
         f"{PAPER} (Eq. 6)",
         why="Eq. 6 fit constant: keeps the exponent below 30 (with ω_0 ≥ 2000 r/min)",
     )
-    load_offset_N_m: Any = _field(
+    load_offset_Nm: Any = _field(
         125.92074,
         "N·m",
         0.0,

@@ -92,7 +92,7 @@ class Linear:
 
     __post_init__ = _check_scalars
 
-    def raw(self, t, p_max, xp=jnp):
+    def unclipped_Pa(self, t, p_max, xp=jnp):
         return self.rate_Pa_s * t
 
 
@@ -111,7 +111,7 @@ class Sigmoid:
 
     __post_init__ = _check_scalars
 
-    def raw(self, t, p_max, xp=jnp):
+    def unclipped_Pa(self, t, p_max, xp=jnp):
         return p_max / (1.0 + xp.exp(-self.rate_per_s * (t - self.midpoint_s)))
 
 
@@ -127,7 +127,7 @@ class Exponential:
 
     __post_init__ = _check_scalars
 
-    def raw(self, t, p_max, xp=jnp):
+    def unclipped_Pa(self, t, p_max, xp=jnp):
         return p_max * (1.0 - xp.exp(-self.rate_per_s * t))
 
 
@@ -143,7 +143,7 @@ class Quartic:
 
     __post_init__ = _check_scalars
 
-    def raw(self, t, p_max, xp=jnp):
+    def unclipped_Pa(self, t, p_max, xp=jnp):
         return self.coef_Pa_s4 * t**4
 
 
@@ -183,7 +183,7 @@ class Tabulated:
                 raise ParameterError(f"Tabulated.pressures_Pa must be finite, got pressures_Pa[{i}] = {p.ravel()[i]}; valid range [-1e+09, 1e+09] Pa")
             _inside("Tabulated", "pressures_Pa", p, -1e9, 1e9, "Pa", "100 × the largest P_max; the curve is clipped to [0, P_max]")
 
-    def raw(self, t, p_max, xp=jnp):
+    def unclipped_Pa(self, t, p_max, xp=jnp):
         return xp.interp(t, self.times_s, self.pressures_Pa)
 
 
@@ -194,7 +194,7 @@ class FunctionProfile:
 
     fn: Callable
 
-    def raw(self, t, p_max, xp=jnp):
+    def unclipped_Pa(self, t, p_max, xp=jnp):
         return self.fn(t)
 
 
@@ -217,8 +217,8 @@ class Shifted:
         object.__setattr__(self, "profile", as_profile(self.profile))
         object.__setattr__(self, "offset_s", check_number("Shifted.offset_s", self.offset_s, lo=0.0, hi=T_MAX_S, unit="s", why=_WHY_TIME))
 
-    def raw(self, t, p_max, xp=jnp):
-        return self.profile.raw(t + self.offset_s, p_max, xp)
+    def unclipped_Pa(self, t, p_max, xp=jnp):
+        return self.profile.unclipped_Pa(t + self.offset_s, p_max, xp)
 
 
 def _values(a, limit=8) -> str:
@@ -325,7 +325,7 @@ class Monotone:
         times = h * xp.arange(k + 1)
         return times, p_max * xp.concatenate([xp.zeros_like(inc[..., :1]), xp.cumsum(inc, axis=-1)], axis=-1)
 
-    def raw(self, t, p_max, xp=jnp):
+    def unclipped_Pa(self, t, p_max, xp=jnp):
         times, values = self.knots(p_max, xp)
         return xp.interp(t, times, values)
 
@@ -341,7 +341,7 @@ class Monotone:
         profile = as_profile(profile)
         h = t_span_s / n_knots
         t = h * np.arange(n_knots + 1)
-        p = np.maximum.accumulate(np.clip(np.asarray(profile.raw(t, p_max, np), dtype=float), 0.0, p_max))
+        p = np.maximum.accumulate(np.clip(np.asarray(profile.unclipped_Pa(t, p_max, np), dtype=float), 0.0, p_max))
         inc = np.diff(np.concatenate([[0.0], p[1:]])) / p_max
         if rate_limit_Pa_s is not None:
             inc = np.minimum(inc, rate_limit_Pa_s * h / p_max)
@@ -385,7 +385,7 @@ class Bernstein:
         """Control values b_k clipped to [0, 1]."""
         return xp.clip(xp.asarray(self.coefficients), 0.0, 1.0)
 
-    def raw(self, t, p_max, xp=jnp):
+    def unclipped_Pa(self, t, p_max, xp=jnp):
         b = self.control(xp)
         s = xp.clip(xp.asarray(t) / self.t_span_s, 0.0, 1.0)[..., None]
         return p_max * xp.sum(_bernstein_basis(s, b.shape[-1] - 1, xp) * b, axis=-1)
@@ -405,10 +405,10 @@ class Bernstein:
         profile = as_profile(profile)
         n = n_coefficients - 1
         t = np.linspace(0.0, t_span_s, samples)
-        p = np.clip(np.asarray(profile.raw(t, p_max, np), dtype=float), 0.0, p_max) / p_max
+        p = np.clip(np.asarray(profile.unclipped_Pa(t, p_max, np), dtype=float), 0.0, p_max) / p_max
         basis = _bernstein_basis(t[:, None] / t_span_s, n, np)
         greville = np.arange(n + 1) / max(n, 1) * t_span_s
-        b = np.clip(np.asarray(profile.raw(greville, p_max, np), dtype=float) / p_max, 0.0, 1.0)
+        b = np.clip(np.asarray(profile.unclipped_Pa(greville, p_max, np), dtype=float) / p_max, 0.0, 1.0)
         step = 1.0 / np.linalg.norm(basis, 2) ** 2
         for _ in range(iterations):
             b = np.clip(b + step * basis.T @ (p - basis @ b), 0.0, 1.0)
@@ -433,8 +433,10 @@ def as_profile(profile):
     """Accept a profile pytree, a strategy name or a plain callable."""
     if isinstance(profile, str):
         return strategy(profile)
-    if hasattr(profile, "raw"):
+    if hasattr(profile, "unclipped_Pa"):
         return profile
+    if hasattr(profile, "raw"):
+        raise ParameterError(f"profile {type(profile).__name__} defines raw(t, p_max, xp); the method is now called unclipped_Pa (same arguments)")
     if callable(profile):
         return FunctionProfile(profile)
     raise ParameterError(f"profile must be a strategy name, a profile object or a callable t -> P, got {type(profile).__name__}")
@@ -442,4 +444,4 @@ def as_profile(profile):
 
 def pressure_Pa(profile, t, p_max, xp=jnp):
     """Engagement pressure at time ``t`` [s], clipped to ``[0, p_max]`` [Pa]."""
-    return xp.clip(profile.raw(t, p_max, xp), 0.0, p_max)
+    return xp.clip(profile.unclipped_Pa(t, p_max, xp), 0.0, p_max)

@@ -28,7 +28,7 @@ __all__ = ["simulate_hard_switch"]
 
 
 def _pressure(profile, t, p_max):
-    return min(max(float(profile.raw(t, p_max, np)), 0.0), p_max)
+    return min(max(float(profile.unclipped_Pa(t, p_max, np)), 0.0), p_max)
 
 
 class _Model:
@@ -37,11 +37,11 @@ class _Model:
         self.profile = profile
         e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
         fl = float
-        self.kec, self.cec = fl(s.input_stiffness_N_m_rad), fl(s.input_damping_N_m_s)
-        self.kcv, self.ccv = fl(s.output_stiffness_N_m_rad), fl(s.output_damping_N_m_s)
+        self.kec, self.cec = fl(s.input_stiffness_Nm_rad), fl(s.input_damping_Nms_rad)
+        self.kcv, self.ccv = fl(s.output_stiffness_Nm_rad), fl(s.output_damping_Nms_rad)
         self.ie, self.i1, self.i2, self.iv = fl(e.inertia_kg_m2), fl(c.inertia_driving_kg_m2), fl(c.inertia_driven_kg_m2), fl(f.inertia_kg_m2)
-        self.ce, self.c1, self.c2, self.cv = fl(e.damping_N_m_s), fl(c.damping_driving_N_m_s), fl(c.damping_driven_N_m_s), fl(f.damping_N_m_s)
-        self.ki = fl(e.governor_ki_N_m)
+        self.ce, self.c1, self.c2, self.cv = fl(e.damping_Nms_rad), fl(c.damping_driving_Nms_rad), fl(c.damping_driven_Nms_rad), fl(f.damping_Nms_rad)
+        self.ki = fl(e.governor_ki_Nm_rad)
         self.w_set = fl(rpm_to_rad_s(e.speed_rpm))
         self.p_max = fl(c.pressure_max_Pa)
         self.ideal = e.model == "ideal"

@@ -31,7 +31,7 @@ class Metrics:
         peak_jerk_rad_s3, peak_jerk_time_s: largest |d²ω_c2/dt²| seen through the speed
             sensor of time constant ``config.jerk_filter_s`` (step-converged) [rad/s³, s].
         peak_jerk_smooth_rad_s3: the smooth maximum of the sensor jerk over all steps
-            (sharpness ``config.jerk_sharpness_s3_per_rad``), for gradients; ≥ the true peak.
+            (sharpness ``config.jerk_sharpness_s3_rad``), for gradients; ≥ the true peak.
         peak_raw_jerk_rad_s3: largest step-wise second difference of ω_c2 [rad/s³]; grows
             like 1/dt at lock-up (docs/MODEL.md §4), reported only to show that dependence.
         locked: True when the final slip is below the lock tolerance Δω.

@@ -39,7 +39,7 @@ SOBOL_RANGES = {
     "clutch.mu_static": (0.2772, 0.3388, "±10 % of the calibrated 0.308"),
     "clutch.mu_coulomb": (0.2204, 0.2694, "±10 % of the calibrated 0.2449"),
     "fan.inertia_kg_m2": (0.549, 0.671, "±10 % of the paper's 0.61 kg·m²"),
-    "shafts.output_stiffness_N_m_rad": (9639.0, 11781.0, "±10 % of the calibrated 10710 N·m/rad"),
+    "shafts.output_stiffness_Nm_rad": (9639.0, 11781.0, "±10 % of the calibrated 10710 N·m/rad"),
     "thermal.heat_partition": (0.2736, 0.3344, "±10 % of the calibrated 0.304"),
     "thermal.thickness_m": (0.0153, 0.0187, "±10 % of the calibrated 17.0 mm"),
 }

@@ -119,7 +119,7 @@ def _driveline_step(model: Model, inner, n, mu_scale):
     pressure = pressure_Pa(model.profile, t + 0.5 * dt, p.clutch.pressure_max_Pa)
     y, out = dl.step(p, config, y, pressure, mu_scale)
     w_resp = config.response_speed_fraction * rpm_to_rad_s(p.engine.speed_rpm)
-    tally = update_driveline_tally(tally, out, t, dt, p.clutch.lock_tolerance_rad_s, w_resp, config.jerk_sharpness_s3_per_rad)
+    tally = update_driveline_tally(tally, out, t, dt, p.clutch.lock_tolerance_rad_s, w_resp, config.jerk_sharpness_s3_rad)
     recent = Recent(pressure, out.friction_torque_Nm, out.engine_torque_Nm, out.jerk_rad_s3)
     return (y, tally, recent, energy + dt * out.friction_power_W), None
 
@@ -209,7 +209,7 @@ def _driveline_metrics(model: Model, start: State, carry: Carry, history: Histor
         friction_work_J=tally.friction_work_J,
         peak_jerk_rad_s3=tally.peak_jerk.value,
         peak_jerk_time_s=tally.peak_jerk.time_s,
-        peak_jerk_smooth_rad_s3=smooth_max_value(tally.smooth_jerk, config.jerk_sharpness_s3_per_rad),
+        peak_jerk_smooth_rad_s3=smooth_max_value(tally.smooth_jerk, config.jerk_sharpness_s3_rad),
         peak_raw_jerk_rad_s3=tally.peak_raw_jerk_rad_s3,
         locked=jnp.abs(y.speed_driving_rad_s - y.speed_driven_rad_s) < c.lock_tolerance_rad_s,
         final_slip_rad_s=y.speed_driving_rad_s - y.speed_driven_rad_s,

@@ -88,13 +88,13 @@ def initial_state(params, config=None, dtype=None) -> State:
     w_in = rpm_to_rad_s(e.speed_rpm)
     zero = 0.0 * w_in
     values = (
-        c.damping_driving_N_m_s * w_in / s.input_stiffness_N_m_rad,
+        c.damping_driving_Nms_rad * w_in / s.input_stiffness_Nm_rad,
         zero,
         w_in,
         w_in,
         zero,
         zero,
-        (e.damping_N_m_s + c.damping_driving_N_m_s) * w_in,
+        (e.damping_Nms_rad + c.damping_driving_Nms_rad) * w_in,
         zero,
         zero,
         zero,

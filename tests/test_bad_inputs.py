@@ -44,7 +44,7 @@ PARAM_FILES = [
     ("[thermal]\nconductivity_W_m_K = 0\n", ".toml", "thermal.conductivity_W_m_K = 0 is outside"),
     ("[thermal]\ninitial_temperature_C = -5\n", ".toml", "thermal.initial_temperature_C = -5 is outside"),
     # outside the documented range, above
-    ("[shafts]\ninput_stiffness_N_m_rad = 1e10\n", ".toml", "shafts.input_stiffness_N_m_rad = 1e+10 is outside the valid range [1000, 1e+09]"),
+    ("[shafts]\ninput_stiffness_Nm_rad = 1e10\n", ".toml", "shafts.input_stiffness_Nm_rad = 1e+10 is outside the valid range [1000, 1e+09]"),
     # swapped radii, and cross-field rules
     ("[clutch]\nradius_inner_m = 0.1\nradius_outer_m = 0.05\n", ".toml", "clutch.radius_outer_m = 0.05 must be greater than clutch.radius_inner_m = 0.1"),
     ("[thermal]\nfade_temperatures_C = [0, 300, 250, 400]\n", ".toml", "must be strictly increasing"),

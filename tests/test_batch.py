@@ -49,7 +49,7 @@ def test_bad_samples_are_rejected_before_running(params):
     with pytest.raises(cj.ParameterError, match="chunk_size"):
         run_batch(params, "linear", DRIVELINE, {"engine.speed_rpm": np.array([1e3])}, chunk_size=0)
     with pytest.raises(cj.ParameterError, match="does not resolve the shortest shaft period"):
-        run_batch(params, "linear", DRIVELINE, {"shafts.output_stiffness_N_m_rad": np.array([1e4, 1e9])})
+        run_batch(params, "linear", DRIVELINE, {"shafts.output_stiffness_Nm_rad": np.array([1e4, 1e9])})
 
 
 def test_interrupted_sweep_resumes_from_its_chunks(params, tmp_path):

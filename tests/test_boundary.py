@@ -279,7 +279,7 @@ def test_profile_times_are_bounded():
         "jerk_filter_s",
         "response_speed_fraction",
         "peak_sharpness_per_K",
-        "jerk_sharpness_s3_per_rad",
+        "jerk_sharpness_s3_rad",
         "thermal_dt_s",
     ],
 )

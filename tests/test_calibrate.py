@@ -28,11 +28,11 @@ def test_transform_respects_bounds_and_round_trips(params):
 
 def test_other_free_parameters_and_targets(params):
     """Parameters in, targets in: any bounded fields, any targets of the paper's cases."""
-    free = (("fan", "damping_N_m_s", 1e-4, 0.05, "test"),)
+    free = (("fan", "damping_Nms_rad", 1e-4, 0.05, "test"),)
     u = cal.to_unconstrained(params, free)
     assert u.shape == (1,)
     moved = cal.to_params(jnp.array([0.0]), params, free)
-    assert float(moved.fan.damping_N_m_s) == pytest.approx(0.5 * (1e-4 + 0.05))
+    assert float(moved.fan.damping_Nms_rad) == pytest.approx(0.5 * (1e-4 + 0.05))
     assert moved.clutch == params.clutch  # nothing else moves
     one = cj.paper.TARGETS[0]
     mine = dataclasses.replace(one, weight=2.0)

@@ -108,7 +108,7 @@ def test_bad_input_exits_2_with_one_line(capsys, argv, match):
         ("[clutch\n", ".toml", "malformed"),
         ("{", ".json", "malformed"),
         ("[clutch]\nwidth = 1\n", ".toml", "unknown key clutch.width"),
-        ("[shafts]\ninput_stiffness_N_m_rad = -1.0\n", ".toml", "shafts.input_stiffness_N_m_rad = -1 is outside"),
+        ("[shafts]\ninput_stiffness_Nm_rad = -1.0\n", ".toml", "shafts.input_stiffness_Nm_rad = -1 is outside"),
         ("[clutch]\nradius_outer_m = 0.05\n", ".toml", "must be greater than clutch.radius_inner_m"),
         ("a = 1", ".ini", "unknown extension"),
     ],

@@ -17,10 +17,10 @@ def _replace(params, sub, **kw):
 def _rigid_case(params):
     """Ideal source, near-rigid shafts, constant friction (flat Stribeck, constant P), no
     load, no absolute damping: the classic two-inertia engagement."""
-    p = _replace(params, "engine", model="ideal", damping_N_m_s=0.0)
-    p = _replace(p, "shafts", input_stiffness_N_m_rad=1e8, input_damping_N_m_s=1300.0, output_stiffness_N_m_rad=1e8, output_damping_N_m_s=1200.0)
-    p = _replace(p, "clutch", mu_static=0.3, mu_coulomb=0.3, damping_driving_N_m_s=0.0, damping_driven_N_m_s=0.0, inertia_driven_kg_m2=0.04)
-    return _replace(p, "fan", load_scale_N_m=0.0, load_offset_N_m=0.0, damping_N_m_s=0.0)
+    p = _replace(params, "engine", model="ideal", damping_Nms_rad=0.0)
+    p = _replace(p, "shafts", input_stiffness_Nm_rad=1e8, input_damping_Nms_rad=1300.0, output_stiffness_Nm_rad=1e8, output_damping_Nms_rad=1200.0)
+    p = _replace(p, "clutch", mu_static=0.3, mu_coulomb=0.3, damping_driving_Nms_rad=0.0, damping_driven_Nms_rad=0.0, inertia_driven_kg_m2=0.04)
+    return _replace(p, "fan", load_scale_Nm=0.0, load_offset_Nm=0.0, damping_Nms_rad=0.0)
 
 
 def test_closed_form_two_rigid_inertias(params):
@@ -171,7 +171,7 @@ def test_natural_periods_two_inertias(params):
     p = _replace(params, "engine", model="ideal")
     per = cj.natural_periods_s(p)
     # locked, ideal source: c1+c2 between a fixed engine (k_ec) and the fan (k_cv)
-    k1, k2 = float(p.shafts.input_stiffness_N_m_rad), float(p.shafts.output_stiffness_N_m_rad)
+    k1, k2 = float(p.shafts.input_stiffness_Nm_rad), float(p.shafts.output_stiffness_Nm_rad)
     i_c = float(p.clutch.inertia_driving_kg_m2 + p.clutch.inertia_driven_kg_m2)
     i_2, i_v = float(p.clutch.inertia_driven_kg_m2), float(p.fan.inertia_kg_m2)
     kmat = np.array([[k1 + k2, -k2], [-k2, k2]])
@@ -221,7 +221,7 @@ def test_convergence_at_fine_step(params):
 
 @pytest.mark.parametrize(
     "sub,field,value,dt",
-    [("shafts", "input_damping_N_m_s", 1e4, 1e-4), ("shafts", "output_damping_N_m_s", 1e4, 1e-4), ("engine", "governor_kp_N_m_s", 1e3, 2e-3)],
+    [("shafts", "input_damping_Nms_rad", 1e4, 1e-4), ("shafts", "output_damping_Nms_rad", 1e4, 1e-4), ("engine", "governor_kp_Nms_rad", 1e3, 2e-3)],
 )
 def test_damping_that_the_explicit_step_cannot_carry_is_an_error(params, sub, field, value, dt):
     p = cj.validate(_replace(params, sub, **{field: value}))  # inside the valid range: only the step is wrong

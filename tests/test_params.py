@@ -63,10 +63,10 @@ def test_every_field_rejects_out_of_range_and_non_finite(params, name, field):
         ("clutch", "inertia_driving_kg_m2", -1.0),
         ("clutch", "inertia_driven_kg_m2", 0.0),
         ("fan", "inertia_kg_m2", 0.0),
-        ("shafts", "input_stiffness_N_m_rad", 0.0),
-        ("shafts", "output_stiffness_N_m_rad", -5.0),
-        ("shafts", "input_damping_N_m_s", -0.1),
-        ("engine", "damping_N_m_s", -1e-3),
+        ("shafts", "input_stiffness_Nm_rad", 0.0),
+        ("shafts", "output_stiffness_Nm_rad", -5.0),
+        ("shafts", "input_damping_Nms_rad", -0.1),
+        ("engine", "damping_Nms_rad", -1e-3),
         ("clutch", "n_pairs", 0.5),
         ("clutch", "radius_inner_m", 0.0),
     ],
@@ -105,7 +105,7 @@ def test_disc_thickness_must_make_sense(params):
 
 
 def test_zero_damping_is_allowed(params):
-    cj.validate(_replace(params, "shafts", input_damping_N_m_s=0.0, output_damping_N_m_s=0.0))
+    cj.validate(_replace(params, "shafts", input_damping_Nms_rad=0.0, output_damping_Nms_rad=0.0))
 
 
 def test_radii_must_be_ordered(params):
@@ -249,3 +249,23 @@ def test_readme_shows_the_parameter_table_as_the_code_states_it():
 
     readme = (pathlib.Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
     assert cj.parameter_table() in readme, "regenerate the README's parameter table from clutchjax.parameter_table()"
+
+
+@pytest.mark.parametrize("old, new", sorted(cj.params.RENAMED_KEYS.items()))
+def test_a_renamed_parameter_key_is_refused_with_its_new_name(tmp_path, old, new):
+    table, key = old.split(".")
+    path = tmp_path / "p.toml"
+    path.write_text(f"[{table}]\n{key} = 1.0\n")
+    with pytest.raises(cj.ParameterError, match=rf"{table}\.{key} is now called {new} \(same quantity and unit\)"):
+        cj.load_params(path)
+    new_table, new_key = new.split(".")
+    assert new_table == table and hasattr(getattr(cj.default_params(), table), new_key)
+
+
+def test_a_profile_with_the_old_method_name_is_refused():
+    class Old:
+        def raw(self, t, p_max, xp=None):
+            return 0.0 * t
+
+    with pytest.raises(cj.ParameterError, match="defines raw.*now called unclipped_Pa"):
+        cj.simulate(cj.default_params(), Old(), cj.SimConfig(thermal=False, t_end_s=0.01))

@@ -35,7 +35,7 @@ def test_monotone_is_non_decreasing_and_bounded_for_any_increments(seed):
 def test_monotone_equal_increments_are_a_linear_ramp():
     prof = cj.Monotone(np.full(8, 1 / 8), 1.6)
     t = np.linspace(0, 1.6, 17)
-    np.testing.assert_allclose(np.asarray(prof.raw(t, P_MAX)), P_MAX * t / 1.6, rtol=1e-12, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(prof.unclipped_Pa(t, P_MAX)), P_MAX * t / 1.6, rtol=1e-12, atol=1e-6)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -43,7 +43,7 @@ def test_monotone_rate_limit_holds_by_construction(seed):
     rate = 2e6
     prof = cj.Monotone(_random(10, seed, 0.0, 1.0), 1.0, rate_limit_Pa_s=rate)
     t = np.linspace(0, 1.5, 15001)
-    slope = np.diff(np.asarray(prof.raw(t, P_MAX))) / np.diff(t)
+    slope = np.diff(np.asarray(prof.unclipped_Pa(t, P_MAX))) / np.diff(t)
     assert slope.max() <= rate * (1 + 1e-9)
     assert float(prof.max_rate_Pa_s(P_MAX)) == pytest.approx(slope.max(), rel=1e-6)
     assert prof.bounds(P_MAX) == (0.0, pytest.approx(rate * 0.1 / P_MAX))
@@ -53,7 +53,7 @@ def test_monotone_rate_limit_holds_by_construction(seed):
 def test_monotone_from_profile_passes_through_the_knots(name):
     prof = cj.Monotone.from_profile(name, P_MAX, 16, 1.6)
     times, values = prof.knots(P_MAX, np)
-    target = np.maximum.accumulate(np.clip(np.asarray(cj.strategy(name).raw(times, P_MAX, np)), 0, P_MAX))
+    target = np.maximum.accumulate(np.clip(np.asarray(cj.strategy(name).unclipped_Pa(times, P_MAX, np)), 0, P_MAX))
     np.testing.assert_allclose(values[1:], target[1:], rtol=1e-12)
 
 
@@ -61,7 +61,7 @@ def test_monotone_from_profile_passes_through_the_knots(name):
 def test_bernstein_stays_inside_the_pressure_range_and_under_its_rate_bound(seed):
     prof = cj.Bernstein(_random(9, seed), 1.3)
     t = np.linspace(0, 3, 30001)
-    p = np.asarray(prof.raw(t, P_MAX))
+    p = np.asarray(prof.unclipped_Pa(t, P_MAX))
     assert np.all((p >= 0) & (p <= P_MAX))
     slope = np.abs(np.diff(p) / np.diff(t))
     bound = float(prof.max_rate_Pa_s(P_MAX))
@@ -72,13 +72,13 @@ def test_bernstein_stays_inside_the_pressure_range_and_under_its_rate_bound(seed
 
 def test_bernstein_constant_coefficients_give_a_constant():
     prof = cj.Bernstein(np.full(6, 0.4), 1.0)
-    np.testing.assert_allclose(np.asarray(prof.raw(np.linspace(0, 2, 11), P_MAX)), 0.4 * P_MAX, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(prof.unclipped_Pa(np.linspace(0, 2, 11), P_MAX)), 0.4 * P_MAX, rtol=1e-12)
 
 
 def test_bernstein_from_profile_fits_the_exponential_strategy():
     prof = cj.Bernstein.from_profile("exponential", P_MAX, 16, 1.0)
     t = np.linspace(0, 1.0, 101)
-    err = np.abs(np.asarray(prof.raw(t, P_MAX)) - np.asarray(cj.strategy("exponential").raw(t, P_MAX))) / P_MAX
+    err = np.abs(np.asarray(prof.unclipped_Pa(t, P_MAX)) - np.asarray(cj.strategy("exponential").unclipped_Pa(t, P_MAX))) / P_MAX
     assert err.max() < 0.01
     lo, hi = prof.bounds(P_MAX)
     assert np.all((np.asarray(prof.coefficients) >= lo) & (np.asarray(prof.coefficients) <= hi))
@@ -170,7 +170,7 @@ def _small(**kw):
 def test_smooth_peak_jerk_bounds_and_converges_to_the_peak(params):
     gaps = []
     for beta in (1e-3, 1e-2, 1e-1):
-        m = cj.simulate(params, "sigmoid", cj.SimConfig(thermal=False, t_end_s=1.5, jerk_sharpness_s3_per_rad=beta)).metrics
+        m = cj.simulate(params, "sigmoid", cj.SimConfig(thermal=False, t_end_s=1.5, jerk_sharpness_s3_rad=beta)).metrics
         gap = float(m.peak_jerk_smooth_rad_s3) - float(m.peak_jerk_rad_s3)
         assert -1e-9 * float(m.peak_jerk_rad_s3) <= gap <= math.log(15000) / beta
         gaps.append(gap)

@@ -65,8 +65,8 @@ def draw(rng, base, model="governed", coupling="one-way"):
     # draw over the documented [0, 1e4] would give mostly values the step cannot carry)
     light = min(values["clutch.inertia_driving_kg_m2"], values["clutch.inertia_driven_kg_m2"])
     for shaft in ("input", "output"):
-        k = values[f"shafts.{shaft}_stiffness_N_m_rad"]
-        values[f"shafts.{shaft}_damping_N_m_s"] = min(1e4, rng.uniform(0.0, 0.5) * 2 * math.sqrt(k * light))
+        k = values[f"shafts.{shaft}_stiffness_Nm_rad"]
+        values[f"shafts.{shaft}_damping_Nms_rad"] = min(1e4, rng.uniform(0.0, 0.5) * 2 * math.sqrt(k * light))
     subs = {}
     for path, v in values.items():
         sub, field = path.split(".")

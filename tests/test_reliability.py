@@ -339,7 +339,7 @@ def test_the_memory_estimate_bounds_what_xla_reserves(params):
 
 def test_a_stiff_parameter_set_gets_a_step_that_resolves_it_and_says_so(capsys, tmp_path):
     stiff = tmp_path / "stiff.toml"
-    stiff.write_text("[shafts]\noutput_stiffness_N_m_rad = 1e8\n")
+    stiff.write_text("[shafts]\noutput_stiffness_Nm_rad = 1e8\n")
     with pytest.raises(cj.ParameterError):  # the default step does not resolve it
         cj.check_step(cj.load_params(stiff), 1e-4)
     rc, out, err = run(capsys, "sweep", "--speed-rpm", "6000:6000:1", "--no-thermal", "--params", stiff, "--json")

@@ -124,5 +124,5 @@ def test_linear_at_sweep_speeds(capsys):
     assert d["locked"] is True and d["final_engine_speed_rad_s"] < 0.9 * 8000 * 3.141592653589793 / 30
     params = cj.default_params()
     w = d["final_fan_speed_rad_s"]
-    fan_power = (float(cj.fan_load_Nm(params.fan, w)) + float(params.fan.damping_N_m_s) * w) * w
+    fan_power = (float(cj.fan_load_Nm(params.fan, w)) + float(params.fan.damping_Nms_rad) * w) * w
     assert fan_power == pytest.approx(float(params.engine.power_limit_W), rel=0.02)

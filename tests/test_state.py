@@ -86,8 +86,8 @@ def test_the_default_initial_state_is_the_steady_pre_engagement_state():
     assert float(s.driveline.speed_driving_rad_s) == float(s.driveline.speed_engine_rad_s) == w_in
     assert float(s.driveline.speed_driven_rad_s) == float(s.driveline.speed_fan_rad_s) == 0.0
     # The input shaft carries the driving discs' drag: no acceleration at t = 0.
-    drag = float(params.clutch.damping_driving_N_m_s) * w_in
-    assert float(s.driveline.input_twist_rad) * float(params.shafts.input_stiffness_N_m_rad) == pytest.approx(drag, rel=1e-12)
+    drag = float(params.clutch.damping_driving_Nms_rad) * w_in
+    assert float(s.driveline.input_twist_rad) * float(params.shafts.input_stiffness_Nm_rad) == pytest.approx(drag, rel=1e-12)
     assert np.all(np.asarray(s.field_C) == params.thermal.initial_temperature_C)
     assert cj.initial_state(params, _config(0.3, thermal=False)).field_C is None
 
