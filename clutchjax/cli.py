@@ -319,17 +319,16 @@ _THERMAL_TABLE = [
 ]
 
 
-def _cmd_simulate(args):
-    import jax
-
+def _simulate_inputs(args):
+    """The parameters, configuration, profile and initial state of ``clutchjax simulate``,
+    each checked before any work (the step against the shafts when the Simulation is
+    built): ``(params, config, profile, start)``."""
     from . import limits
     from .config import SimConfig
-    from .driveline import check_step
     from .files import load_params, load_profile
     from .params import ParameterError, default_params, validate
     from .pressure import strategy
-    from .simulate import Simulation
-    from .state import check_state, load_state, save_state
+    from .state import check_state, load_state
 
     params = load_params(args.params) if args.params else default_params()
     engine = params.engine
@@ -343,22 +342,47 @@ def _cmd_simulate(args):
     dt = _chosen_step(params, args.dt)
     options = (("t_end_s", args.t_end), ("n_radial", args.n_radial), ("n_axial", args.n_axial), ("thermal_dt_s", args.thermal_dt))
     overrides = {k: v for k, v in options if v is not None}
-    overrides["thermal"] = not args.no_thermal
-    overrides["dt_s"] = dt
-    overrides["save_dt_s"] = max(SimConfig.save_dt_s, dt)
-    config = SimConfig(**overrides)
-    check_step(params, config)
-    names = {"grid_option": "--n-radial", "duration_option": "--t-end"}
-    limits.check_grid(config, **names)  # before the thermal plan builds the grid
+    config = SimConfig(**overrides, thermal=not args.no_thermal, dt_s=dt, save_dt_s=max(SimConfig.save_dt_s, dt))
+    limits.check_grid(config, grid_option="--n-radial", duration_option="--t-end")  # before the thermal plan builds the grid
     profile = load_profile(args.profile) if args.profile else strategy(args.strategy)
     if args.save_state and not Path(args.save_state).resolve().parent.is_dir():
         raise ParameterError(f"--save-state {args.save_state}: the folder {Path(args.save_state).resolve().parent} does not exist")
     start = load_state(args.initial_state) if args.initial_state else None
     if start is not None:
         check_state(start, config, name=f"--initial-state {args.initial_state}")
-    sim = Simulation(params, config)
-    limits.check_budget(config, sim.plan, step_option="--thermal-dt" if args.thermal_dt is not None else None, **names)
+    return params, config, profile, start
 
+
+def _print_simulate(args, out, config, plan):
+    """The table ``clutchjax simulate`` prints without ``--json``."""
+    grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {plan.dt_s:g} s" if config.thermal else ", no thermal field"
+    print(
+        f"clutchjax simulate: {'profile ' + args.profile if args.profile else 'strategy ' + args.strategy}, "
+        f"{out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
+        f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
+    )
+    print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")
+    for key, label, unit, fmt in _TABLE + (_THERMAL_TABLE if config.thermal else []):
+        value = out[key]
+        shown = "n/a" if value is None else fmt.format(value)
+        print(f"  {label:<44} {shown:>14} {unit}")
+    print(f"  {'compile / run time':<44} {out['compile_time_s']:>6.2f} / {out['run_time_s']:.2f} s")
+    if args.save_state:
+        print(f"  final state written to {args.save_state}")
+
+
+def _cmd_simulate(args):
+    import jax
+
+    from . import limits
+    from .params import ParameterError
+    from .simulate import Simulation
+    from .state import save_state
+
+    params, config, profile, start = _simulate_inputs(args)
+    sim = Simulation(params, config)
+    step_option = "--thermal-dt" if args.thermal_dt is not None else None
+    limits.check_budget(config, sim.plan, step_option=step_option, grid_option="--n-radial", duration_option="--t-end")
     t0 = time.perf_counter()
     run = sim.compile(profile, initial_state=start)
     t1 = time.perf_counter()
@@ -384,22 +408,8 @@ def _cmd_simulate(args):
     }
     if args.json:
         print(json.dumps(out))
-        return 0
-    grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {sim.plan.dt_s:g} s" if config.thermal else ", no thermal field"
-    print(
-        f"clutchjax simulate: {'profile ' + args.profile if args.profile else 'strategy ' + args.strategy}, "
-        f"{out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
-        f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
-    )
-    print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")
-    rows = _TABLE + (_THERMAL_TABLE if config.thermal else [])
-    for key, label, unit, fmt in rows:
-        value = out[key]
-        shown = "n/a" if value is None else fmt.format(value)
-        print(f"  {label:<44} {shown:>14} {unit}")
-    print(f"  {'compile / run time':<44} {out['compile_time_s']:>6.2f} / {out['run_time_s']:.2f} s")
-    if args.save_state:
-        print(f"  final state written to {args.save_state}")
+    else:
+        _print_simulate(args, out, config, sim.plan)
     return 0
 
 

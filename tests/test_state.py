@@ -10,8 +10,8 @@ import pytest
 
 import clutchjax as cj
 
-GRID = {"n_radial": 21, "n_axial": 7}
-T_SPLIT, T_END = 0.6, 1.3  # the split falls before lock-up (about 1.1 s for the sigmoid)
+GRID = {"n_radial": 11, "n_axial": 5}
+T_SPLIT, T_END = 0.6, 1.2  # the split falls before lock-up (about 1.1 s for the sigmoid); the parts share one compiled program
 
 
 def _config(t_end_s, thermal=True):
@@ -77,9 +77,9 @@ def test_the_histories_of_the_two_parts_join_into_the_unbroken_history(runs):
 
 
 def test_the_default_initial_state_is_the_steady_pre_engagement_state():
-    params, config = cj.default_params(), _config(0.3)
-    implicit = cj.simulate(params, "linear", config)
-    explicit = cj.simulate(params, "linear", config, initial_state=cj.initial_state(params, config))
+    params, config = cj.default_params(), _config(T_SPLIT)
+    implicit = cj.simulate(params, _sigmoid(), config)
+    explicit = cj.simulate(params, _sigmoid(), config, initial_state=cj.initial_state(params, config))
     assert implicit.metrics_dict() == explicit.metrics_dict()
     s = cj.initial_state(params, config)
     w_in = cj.rpm_to_rad_s(params.engine.speed_rpm)
@@ -92,13 +92,12 @@ def test_the_default_initial_state_is_the_steady_pre_engagement_state():
     assert cj.initial_state(params, _config(0.3, thermal=False)).field_C is None
 
 
-def test_a_second_engagement_on_a_warm_disc_runs_hotter_with_the_same_driveline():
+def test_a_second_engagement_on_a_warm_disc_runs_hotter_with_the_same_driveline(runs):
     """One-way coupling: the heat does not feed back, so the driveline (and the heat that
     enters) is the same on a warm disc; only the temperatures are higher."""
-    params, config = cj.default_params(), _config(T_END)
-    cold = cj.simulate(params, "sigmoid", config)
+    params, config, cold = cj.default_params(), _config(T_END), runs[0]
     warm_start = dataclasses.replace(cj.initial_state(params, config), field_C=cold.final_state.field_C)
-    warm = cj.simulate(params, "sigmoid", config, initial_state=warm_start)
+    warm = cj.simulate(params, _sigmoid(), config, initial_state=warm_start)
     for key in ("friction_work_J", "engagement_time_s", "peak_torque_Nm", "peak_jerk_rad_s3"):
         assert float(getattr(warm.metrics, key)) == float(getattr(cold.metrics, key))
     _close(warm.thermal.metrics.heat_in_J, cold.thermal.metrics.heat_in_J, rtol=1e-12)
@@ -121,8 +120,13 @@ def test_save_and_load_state_round_trip_exactly(tmp_path, runs):
 def test_a_damaged_or_foreign_state_file_is_refused(tmp_path, runs):
     path = cj.save_state(runs[1].final_state, tmp_path / "s.npz")
     data = bytearray(path.read_bytes())
-    data[len(data) // 2] ^= 0xFF
+    at = data.find(np.asarray(runs[1].final_state.field_C).tobytes()[:64])  # inside the field's bytes
+    assert at > 0
+    data[at + 20] ^= 0xFF
     (tmp_path / "bad.npz").write_bytes(bytes(data))
+    (tmp_path / "short.npz").write_bytes(bytes(data[: len(data) // 2]))
+    with pytest.raises(cj.ParameterError, match=r"state file .*short\.npz: unreadable or truncated"):
+        cj.load_state(tmp_path / "short.npz")
     with pytest.raises(cj.ParameterError, match=r"state file .*bad\.npz: "):
         cj.load_state(tmp_path / "bad.npz")
     with pytest.raises(cj.ParameterError, match="no such file"):
@@ -142,13 +146,13 @@ def _with(state, **driveline):
         (lambda s: _with(s, speed_fan_rad_s=jnp.nan), r"initial_state.driveline.speed_fan_rad_s = nan must be a finite number"),
         (lambda s: _with(s, speed_engine_rad_s=jnp.inf), r"initial_state.driveline.speed_engine_rad_s = inf must be a finite number"),
         (lambda s: _with(s, input_twist_rad=jnp.zeros(2)), r"initial_state.driveline.input_twist_rad must be a scalar, got shape \(2,\)"),
-        (lambda s: dataclasses.replace(s, field_C=jnp.full((20, 7), 30.0)), r"initial_state.field_C has shape \(20, 7\); valid: \(21, 7\)"),
+        (lambda s: dataclasses.replace(s, field_C=jnp.full((10, 5), 30.0)), r"initial_state.field_C has shape \(10, 5\); valid: \(11, 5\)"),
         (
             lambda s: dataclasses.replace(s, field_C=s.field_C.at[3, 2].set(0.0)),
             r"initial_state.field_C\[3, 2\] = 0.0 °C is out of range; valid: \(0, 1000\] °C",
         ),
         (lambda s: dataclasses.replace(s, field_C=s.field_C.at[0, 0].set(1000.5)), r"field_C\[0, 0\] = 1000.5 °C is out of range"),
-        (lambda s: dataclasses.replace(s, field_C=s.field_C.at[5, 6].set(jnp.nan)), r"field_C\[5, 6\] = nan °C is out of range"),
+        (lambda s: dataclasses.replace(s, field_C=s.field_C.at[5, 4].set(jnp.nan)), r"field_C\[5, 4\] = nan °C is out of range"),
         (lambda s: dataclasses.replace(s, field_C=None), r"initial_state.field_C is None but config.thermal is True"),
         (lambda s: s.driveline, r"initial_state must be a clutchjax.State .*got DrivelineState"),
     ],
@@ -173,24 +177,29 @@ def test_rollout_with_the_field_on_needs_a_thermal_plan():
     assert cj.rollout(params, cj.Linear(), config, cj.thermal_plan(params, config)).thermal is not None
 
 
-def test_simulation_call_compile_and_grad_agree_with_simulate():
-    params, config = cj.default_params(), _config(0.4)
+def test_simulation_call_and_compile_agree_with_simulate():
+    params, config = cj.default_params(), _config(T_SPLIT)
     sim = cj.Simulation(params, config)
-    direct = cj.simulate(params, "sigmoid", config).metrics_dict()
-    assert sim("sigmoid").metrics_dict() == direct
-    run = sim.compile(cj.Sigmoid())
-    assert run(cj.Sigmoid()).metrics_dict() == direct
-    assert run(cj.Sigmoid(rate_per_s=12.0)).metrics_dict() == cj.simulate(params, cj.Sigmoid(rate_per_s=12.0), config).metrics_dict()
+    direct = cj.simulate(params, _sigmoid(), config).metrics_dict()
+    assert sim(_sigmoid()).metrics_dict() == direct
+    run = sim.compile(_sigmoid())
+    assert run(_sigmoid()).metrics_dict() == direct
+    assert run(_sigmoid(0.1)).metrics_dict() == cj.simulate(params, _sigmoid(0.1), config).metrics_dict()
 
-    def heat(rate):
-        return sim(cj.Sigmoid(rate_per_s=rate)).thermal.metrics.heat_in_J
 
-    g = jax.grad(heat)(10.0)
-    h = 1e-4
-    fd = (heat(10.0 + h) - heat(10.0 - h)) / (2 * h)
-    assert float(g) == pytest.approx(float(fd), rel=1e-5)
-    # Traced parameters go through the call (validated once, at construction).
-    dw = jax.grad(lambda p: sim("sigmoid", p).metrics.friction_work_J)(params)
+def test_gradients_through_a_simulation_match_finite_differences():
+    """Driveline only: the coupled gradients are checked in test_thermal and test_profiles."""
+    params = cj.default_params()
+    sim = cj.Simulation(params, _config(T_END, thermal=False))
+
+    def work(rate):
+        return sim(cj.Sigmoid(rate_per_s=rate)).metrics.friction_work_J
+
+    g, h = jax.grad(work)(10.0), 1e-4
+    assert float(g) == pytest.approx(float((work(10.0 + h) - work(10.0 - h)) / (2 * h)), rel=1e-5)
+    # Traced parameters go through the call (validated once, at construction): a heavier
+    # driven side takes longer to catch up, with more slip work.
+    dw = jax.grad(lambda p: sim(cj.Sigmoid(), p).metrics.friction_work_J)(params)
     assert float(dw.clutch.inertia_driven_kg_m2) > 0.0
 
 
