@@ -233,3 +233,25 @@ def test_a_shifted_profile_is_the_profile_later_and_checks_its_offset():
     for bad, message in ((-0.1, r"Shifted.offset_s = -0.1 is outside the valid range \[0, 3600\] s"), (float("nan"), "Shifted.offset_s = nan is not finite")):
         with pytest.raises(cj.ParameterError, match=message):
             cj.Shifted(base, bad)
+
+
+def test_the_cli_hands_a_state_on_and_checks_it_against_the_grid(capsys, tmp_path):
+    import json
+
+    from cli_helpers import assert_one_line_error, run
+
+    grid = ["--n-radial", GRID["n_radial"], "--n-axial", GRID["n_axial"]]
+    rc, out, _ = run(capsys, "simulate", "--t-end", T_SPLIT, *grid, "--save-state", tmp_path / "warm.npz", "--json")
+    first = json.loads(out)
+    assert rc == 0 and first["final_state_file"] == str(tmp_path / "warm.npz") and not first["locked"]
+    state = cj.load_state(tmp_path / "warm.npz")
+    assert state.field_C.shape == (GRID["n_radial"], GRID["n_axial"])
+    rc, out, _ = run(capsys, "simulate", "--t-end", T_SPLIT, *grid, "--initial-state", tmp_path / "warm.npz", "--json")
+    second = json.loads(out)
+    # Started with the driven discs already turning: less slip left, less friction work.
+    assert rc == 0 and second["initial_state_file"] == str(tmp_path / "warm.npz")
+    assert second["friction_work_J"] < first["friction_work_J"] and second["peak_temperature_C"] > first["peak_temperature_C"]
+    rc, out, err = run(capsys, "simulate", "--t-end", T_SPLIT, "--n-radial", 13, "--n-axial", 5, "--initial-state", tmp_path / "warm.npz")
+    assert_one_line_error(rc, out, err, "field_C has shape (11, 5); valid: (13, 5)")
+    rc, out, err = run(capsys, "simulate", "--save-state", tmp_path / "missing" / "s.npz")
+    assert_one_line_error(rc, out, err, "--save-state")
