@@ -74,6 +74,15 @@ class Target:
 
 _NOT_FITTED_TIME = "time of a maximum: piecewise constant in the parameters, shown, not fitted"
 _APPROX = "the paper says 'about'"
+
+
+def _radial_uniformity_as_for_sigmoid(case):
+    """The radial uniformity target of ``case``: not fitted, for the sigmoid case's reason."""
+    return Target(
+        case, "uniformity_radial_max", "radial uniformity coefficient, max", "-", _t("uniformity_radial_max"), 0.0, "see the sigmoid case (docs/MODEL.md §9)"
+    )
+
+
 TARGETS = (
     Target(
         "sigmoid", "response_time_s", "response time", "s", _m("response_time_s"), 0.0, "not defined in the paper; ours: driven disc at 10 % of the input speed"
@@ -144,28 +153,12 @@ TARGETS = (
     Target("linear", "peak_jerk_rad_s3", "peak jerk", "rad/s³", _m("peak_jerk_rad_s3")),
     Target("linear", "peak_temperature_C", "peak temperature", "°C", _t("peak_temperature_C")),
     Target("linear", "uniformity_axial_max", "axial uniformity coefficient, max", "-", _t("uniformity_axial_max")),
-    Target(
-        "linear",
-        "uniformity_radial_max",
-        "radial uniformity coefficient, max",
-        "-",
-        _t("uniformity_radial_max"),
-        0.0,
-        "see the sigmoid case (docs/MODEL.md §9)",
-    ),
+    _radial_uniformity_as_for_sigmoid("linear"),
     Target("linear", "max_axial_delta_C", "max axial temperature difference", "°C", _t("max_axial_delta_C")),
     Target("exponential", "friction_work_J", "friction work", "J", _m("friction_work_J")),
     Target("exponential", "peak_temperature_C", "peak temperature", "°C", _t("peak_temperature_C")),
     Target("exponential", "peak_temperature_time_s", "peak temperature time", "s", _t("peak_temperature_time_s"), 0.0, _NOT_FITTED_TIME),
-    Target(
-        "exponential",
-        "uniformity_radial_max",
-        "radial uniformity coefficient, max",
-        "-",
-        _t("uniformity_radial_max"),
-        0.0,
-        "see the sigmoid case (docs/MODEL.md §9)",
-    ),
+    _radial_uniformity_as_for_sigmoid("exponential"),
     Target("exponential", "uniformity_axial_max", "axial uniformity coefficient, max", "-", _t("uniformity_axial_max")),
     Target("exponential", "peak_jerk_rad_s3_approx", "peak jerk", "rad/s³", _m("peak_jerk_rad_s3"), 0.3, _APPROX),
     Target("quartic", "friction_work_J_approx", "friction work", "J", _m("friction_work_J"), 0.3, _APPROX),

@@ -55,14 +55,11 @@ from .metrics import (
 )
 from .params import ParameterError, Params, _show, rpm_to_rad_s, validate
 from .pressure import as_profile, pressure_Pa
-from .results import HISTORY_FIELDS, History, Metrics, Result, ThermalHistory, ThermalMetrics, ThermalResult, plain_value
+from .results import HISTORY_FIELDS, History, Metrics, Result, ThermalHistory, ThermalMetrics, ThermalResult, plain_value  # noqa: F401 - importable from here as before the move to results.py
 from .state import State, check_state, initial_state
 from .thermal import ThermalPlan, heat_content_J, make_grid, thermal_plan
 
 __all__ = ["simulate", "rollout", "Simulation", "macro_step", "observe", "finalize", "Model", "Carry"]
-
-# Re-exported for callers that import them from here (their home is clutchjax.results).
-_RESULT_NAMES = (HISTORY_FIELDS, plain_value, Metrics, History, ThermalMetrics, ThermalHistory, ThermalResult)
 
 
 @pytree_dataclass(static=("config", "plan", "lines"))
