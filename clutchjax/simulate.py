@@ -337,7 +337,7 @@ def _packed_scan(body, carry, xs, **kwargs):
     """``lax.scan(body, carry, xs)`` with the carry's scalar leaves packed into one vector
     at the loop boundary (the arrays, the field, stay as they are). The step functions see
     the named carry; the loop carries one buffer instead of ~40 scalars, each of which XLA
-    would otherwise copy every iteration (measured in ``benchmarks/core_refactor.py``)."""
+    would otherwise copy every iteration (seen in the compiled program's while body)."""
     leaves, treedef = jax.tree_util.tree_flatten(carry)
     scalar = [i for i, x in enumerate(leaves) if jnp.ndim(x) == 0]
     if len(scalar) < 2 or len({jnp.result_type(leaves[i]) for i in scalar}) != 1:
@@ -373,8 +373,9 @@ def _block_step(model: Model, carry, xs):
     n_block, dt = model.config.save_every, model.config.dt_s
     starts = b * n_block + model.every * jnp.arange(n_block // model.every, dtype=b.dtype)
     # With the field, each macro step is one loop iteration, and XLA copies every loop-carried
-    # scalar it cannot update in place: packed, the paper case runs 5-10 % faster than before
-    # the named state. The driveline alone (several steps per iteration) runs faster unpacked.
+    # scalar it cannot update in place, so the carry is packed there. The driveline alone
+    # (several steps per iteration) ran faster unpacked in exploratory timings; the paper
+    # case's before/after timings are benchmarks/core_refactor.py's.
     scan = _packed_scan if model.thermal_on else jax.lax.scan
     state, _ = scan(functools.partial(_macro_body, model), state, starts, unroll=_unroll(n_block // model.every))
     row, lines = observe(model, state, (b + 1) * (n_block * dt))
@@ -403,8 +404,8 @@ def _initial_carry(model: Model, start: State) -> Carry:
 
 def _pack_row(row):
     """A history row with its scalars stacked into one vector (and its lines as they are):
-    the scan then writes one output per saved block instead of one per field, which cost a
-    fifth of a driveline-only run (``benchmarks/core_refactor.py``)."""
+    the scan then writes one output per saved block instead of one per field (a separate
+    dynamic-update-slice each, every block)."""
     leaves = jax.tree_util.tree_leaves(row)
     return jnp.stack([x for x in leaves if jnp.ndim(x) == 0]), [x for x in leaves if jnp.ndim(x) != 0]
 
