@@ -135,12 +135,10 @@ def _fade(model: Model, field_C):
     return jnp.interp(face_mean, jnp.asarray(th.fade_temperatures_C, dtype), jnp.asarray(th.fade_factors, dtype))
 
 
-def macro_step(model: Model, carry: Carry, n0) -> Carry:
-    """Advance the whole model by one macro step from step number ``n0``: ``model.every``
-    driveline steps, then (with the field) one thermal update with their mean friction
-    power and the running thermal metrics at its end."""
-    every, dt = model.every, model.config.dt_s
-    mu_scale = _fade(model, carry.state.field_C)
+def _driveline_steps(model: Model, carry: Carry, n0, mu_scale):
+    """``model.every`` driveline steps from step number ``n0``: the new driveline state,
+    tally and recent values, and the friction energy of those steps [J]."""
+    every = model.every
     inner = (carry.state.driveline, carry.driveline, carry.recent, jnp.zeros((), n0.dtype))
     if every <= _INLINE_STEPS:
         # A few steps are traced inline: a loop of two iterations cost more in its
@@ -150,22 +148,47 @@ def macro_step(model: Model, carry: Carry, n0) -> Carry:
     else:
         steps = n0 + jnp.arange(every, dtype=n0.dtype)
         inner, _ = jax.lax.scan(lambda cr, n: _driveline_step(model, cr, n, mu_scale), inner, steps, unroll=_unroll(every))
-    y, tally, recent, energy = inner
+    return inner
+
+
+def _disc_speed(model: Model, y):
+    """The speed of the disc whose rims convect [rad/s] (``thermal.disc_speed``)."""
+    return y.speed_driven_rad_s if model.params.thermal.disc_speed == "driven" else y.speed_driving_rad_s
+
+
+def _thermal_update(model: Model, field, ttally, power_W, speed_rad_s, t_end):
+    """One thermal macro step ending at ``t_end`` [s]: the field advanced with the mean
+    friction power ``power_W`` [W] at disc speed ``speed_rad_s``, and the running tally."""
+    field, heat, loss = thermal.advance(model.params, model.grid, field, model.plan, power_W, speed_rad_s)
+    return field, update_thermal_tally(ttally, field, model.lines, heat, loss, t_end, model.config.peak_sharpness_per_K)
+
+
+def macro_step(model: Model, carry: Carry, n0) -> Carry:
+    """Advance the whole model by one macro step from step number ``n0``: ``model.every``
+    driveline steps, then (with the field) one thermal update with their mean friction
+    power and the running thermal metrics at its end."""
+    every, dt = model.every, model.config.dt_s
+    mu_scale = _fade(model, carry.state.field_C)
+    y, tally, recent, energy = _driveline_steps(model, carry, n0, mu_scale)
     field, ttally = carry.state.field_C, carry.thermal
     if model.thermal_on:
-        p = model.params
-        speed = y.speed_driven_rad_s if p.thermal.disc_speed == "driven" else y.speed_driving_rad_s
-        field, heat, loss = thermal.advance(p, model.grid, field, model.plan, energy / (every * dt), speed)
-        ttally = update_thermal_tally(ttally, field, model.lines, heat, loss, (n0 + every) * dt, model.config.peak_sharpness_per_K)
+        field, ttally = _thermal_update(model, field, ttally, energy / (every * dt), _disc_speed(model, y), (n0 + every) * dt)
     return Carry(State(y, field, carry.state.wear_depth_m), tally, ttally, recent)
 
 
 def observe(model: Model, carry: Carry, time_s):
     """One row of the decimated histories at ``time_s`` [s]: a :class:`History` of
     scalars and, with the field, a :class:`ThermalHistory` of the lines (else None)."""
+    row = _driveline_row(model, carry, time_s)
+    if not model.thermal_on:
+        return row, None
+    return row, _thermal_row(model, carry.state.field_C, carry.thermal)
+
+
+def _driveline_row(model: Model, carry: Carry, time_s) -> History:
     p, y, recent = model.params, carry.state.driveline, carry.recent
     t_ec, t_cv = dl.shaft_torques_Nm(p, y)
-    row = History(
+    return History(
         time_s=time_s,
         pressure_Pa=recent.pressure_Pa,
         speed_engine_rad_s=y.speed_engine_rad_s,
@@ -180,17 +203,15 @@ def observe(model: Model, carry: Carry, time_s):
         jerk_rad_s3=recent.jerk_rad_s3,
         friction_work_J=carry.driveline.friction_work_J,
     )
-    if not model.thermal_on:
-        return row, None
-    field = carry.state.field_C
+
+
+def _thermal_row(model: Model, field, tally) -> ThermalHistory:
     j_line, k_line = model.lines
     axial, radial = field[j_line, :], field[:, k_line]
     # the mean from the heat balance (the field's heat content changes by exactly the heat in
     # less the heat convected): no pass over the field, which every saved row would pay
-    tally = carry.thermal
     mean = model.start_mean_C + (tally.heat_in_J - tally.convective_loss_J) / jnp.sum(model.grid.capacity_J_K)
-    lines = ThermalHistory(field_max(field), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial), radial, axial, jnp.min(field), mean)
-    return row, lines
+    return ThermalHistory(field_max(field), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial), radial, axial, jnp.min(field), mean)
 
 
 def _all_finite(*trees):
@@ -399,6 +420,78 @@ def _block_step(model: Model, carry, xs):
     return (state, snaps), _pack_row((row, lines))
 
 
+def _one_way(model: Model) -> bool:
+    """Whether the field is on and does not act back on the driveline (no μ(T) fade)."""
+    return model.thermal_on and model.params.thermal.coupling != "two-way"
+
+
+def _driveline_macro(model: Model, carry: Carry, n0):
+    """:func:`macro_step` without the field (one-way coupling): the driveline steps, and as
+    output what the field's update needs, the mean friction power [W] and the disc speed
+    [rad/s] of the macro step."""
+    every, dt = model.every, model.config.dt_s
+    y, tally, recent, energy = _driveline_steps(model, carry, n0, 1.0)
+    carry = Carry(State(y, None, carry.state.wear_depth_m), tally, None, recent)
+    return carry, jnp.stack([energy / (every * dt), _disc_speed(model, y)])
+
+
+def _macro_starts(model: Model, b, count):
+    """Step numbers of the ``count`` macro steps of block ``b``."""
+    return b * model.config.save_every + model.every * jnp.arange(count, dtype=b.dtype)
+
+
+def _driveline_block(model: Model, carry: Carry, b):
+    """One saved block of the driveline alone (one-way coupling): its macro steps, then one
+    history row; outputs the row and the field's inputs of each macro step."""
+    n_block, dt = model.config.save_every, model.config.dt_s
+    count = n_block // model.every
+    carry, drive = jax.lax.scan(functools.partial(_driveline_macro, model), carry, _macro_starts(model, b, count), unroll=_unroll(count))
+    return carry, (_pack_row(_driveline_row(model, carry, (b + 1) * (n_block * dt))), drive)
+
+
+def _thermal_macro(model: Model, carry, x):
+    field, ttally = carry
+    n0, drive = x
+    return _thermal_update(model, field, ttally, drive[0], drive[1], (n0 + model.every) * model.config.dt_s), None
+
+
+def _thermal_block(model: Model, carry, xs):
+    """One saved block of the field driven by the driveline's outputs (one-way coupling):
+    its thermal macro steps, then the lines, the whole-field peak and a due snapshot."""
+    b, slot, drive = xs
+    (field, ttally), snaps = carry
+    n_block, dt = model.config.save_every, model.config.dt_s
+    count = n_block // model.every
+    (field, ttally), _ = _packed_scan(functools.partial(_thermal_macro, model), (field, ttally), (_macro_starts(model, b, count), drive), unroll=_unroll(count))
+    lines = _thermal_row(model, field, ttally)
+    ttally = update_field_peak(ttally, lines.peak_temperature_C, (b + 1) * n_block * dt)
+    if snaps.shape[0]:
+        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
+    return ((field, ttally), snaps), _pack_row(lines)
+
+
+def _one_way_scans(model: Model, carry0: Carry, snaps0, xs, n_blocks, n_tail, scan):
+    """The run with one-way coupling as two scans: the driveline alone, saving the mean
+    friction power and the disc speed of every macro step, then the field driven by them.
+    The same arithmetic as the coupled scan (:func:`macro_step`); but an objective of the
+    driveline alone no longer carries the field through its reverse pass (nothing of the
+    field scan reaches it, so its transpose is skipped), and each loop is the simpler one.
+    Returns the final carry and the saved rows, as the coupled scan does."""
+    b, slots = xs
+    dcarry0 = Carry(State(carry0.state.driveline, None, carry0.state.wear_depth_m), carry0.driveline, None, carry0.recent)
+    dcarry, (rows, drive) = scan(functools.partial(_driveline_block, model), dcarry0, b)
+    dtype = b.dtype
+    tail_starts = n_blocks * model.config.save_every + model.every * jnp.arange(n_tail, dtype=dtype)
+    if n_tail:
+        dcarry, drive_tail = jax.lax.scan(functools.partial(_driveline_macro, model), dcarry, tail_starts)
+    tcarry, lines = scan(functools.partial(_thermal_block, model), ((carry0.state.field_C, carry0.thermal), snaps0), (b, slots, drive))
+    (field, ttally), snaps = tcarry
+    if n_tail:
+        (field, ttally), _ = jax.lax.scan(functools.partial(_thermal_macro, model), (field, ttally), (tail_starts, drive_tail))
+    carry = Carry(State(dcarry.state.driveline, field, dcarry.state.wear_depth_m), dcarry.driveline, ttally, dcarry.recent)
+    return carry, snaps, rows, lines
+
+
 def _start(model: Model, start: State | None, dtype) -> State:
     """The initial state in the run's dtype (default: the steady pre-engagement state)."""
     if start is None:
@@ -452,13 +545,16 @@ def _rollout(params, profile, start, config, plan, remat=False):
     if initial_snapshot:
         snaps0 = snaps0.at[0].set(start.field_C)
     xs = (jnp.arange(n_blocks, dtype=dtype), jnp.asarray(slots))
-    body = functools.partial(_block_step, model)
     scan = functools.partial(_checkpointed_scan, n=n_blocks) if remat else jax.lax.scan
-    (carry, snaps), packed = scan(body, (carry0, snaps0), xs)
-    if n_tail:
-        carry, _ = jax.lax.scan(functools.partial(_macro_body, model), carry, n_blocks * n_block + every * jnp.arange(n_tail, dtype=dtype))
     row0, lines0 = observe(model, carry0, jnp.zeros((), dtype))
-    rows, lines = _unpack_rows(packed, (row0, lines0))
+    if _one_way(model):
+        carry, snaps, packed_rows, packed_lines = _one_way_scans(model, carry0, snaps0, xs, n_blocks, n_tail, scan)
+        rows, lines = _unpack_rows(packed_rows, row0), _unpack_rows(packed_lines, lines0)
+    else:
+        (carry, snaps), packed = scan(functools.partial(_block_step, model), (carry0, snaps0), xs)
+        if n_tail:
+            carry, _ = jax.lax.scan(functools.partial(_macro_body, model), carry, n_blocks * n_block + every * jnp.arange(n_tail, dtype=dtype))
+        rows, lines = _unpack_rows(packed, (row0, lines0))
     history = _concat(row0, rows)
     lines = _concat(lines0, lines) if config.thermal else None
     return finalize(model, start, carry, history, lines, (jnp.asarray(snap_times, dtype), snaps))

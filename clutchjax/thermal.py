@@ -79,6 +79,18 @@ class Grid:
         face_weight: (Nr,) share of one face's heat falling on each node's face cell
             (∫ r·2πr dr over the cell / ∫ over the face, uniform pressure; sums to 1).
         rim_area_m2: (Nz,) area of each node's cell on a rim, per unit radius (2π·Δz_k) [m].
+        rate_r_out, rate_r_in: (Nr,) conductance to the outer / inner radial neighbour over
+            the node's capacity [1/s] (0 on the rim that has no such neighbour).
+        rate_z_up, rate_z_down: (Nz,) the same for the axial neighbours [1/s].
+        face_per_J: (Nr,) temperature rise per joule entering a node's face cell
+            (1/capacity of the face cells, the same on both faces) [K/J].
+        rim_rate_in, rim_rate_out: rim convection over the rim node's capacity, per unit h
+            [1/s per W/(m²·K)] (the same at every height).
+
+    The ``rate_*`` fields are the step's coefficients: on this grid the capacity of node
+    (j, k) is ρc·A_j·h_k, the radial conductances λ·2πr_{j±½}/Δr·h_k and the axial ones
+    λ·A_j/Δz, so conductance/capacity depends on j alone for radial flow and on k alone for
+    axial flow. The step reads four short vectors instead of three full-size arrays.
     """
 
     r_m: Any
@@ -88,6 +100,13 @@ class Grid:
     g_z: Any
     face_weight: Any
     rim_area_m2: Any
+    rate_r_out: Any
+    rate_r_in: Any
+    rate_z_up: Any
+    rate_z_down: Any
+    face_per_J: Any
+    rim_rate_in: Any
+    rim_rate_out: Any
 
 
 def make_grid(clutch, thermal, n_radial: int, n_axial: int) -> Grid:
@@ -110,7 +129,20 @@ def make_grid(clutch, thermal, n_radial: int, n_axial: int) -> Grid:
     g_r = lam * (2.0 * math.pi * r_mid)[:, None] * hz[None, :] / dr
     g_z = jnp.broadcast_to((lam * area / dz)[:, None], (n_radial, n_axial - 1))
     face_weight = (hi**3 - lo**3) / (r2**3 - r1**3)
-    return Grid(r, z, capacity, g_r, g_z, face_weight, 2.0 * math.pi * hz)
+    # The same conductances per unit cell height over the capacity per unit height (see Grid).
+    cap_r = rho_c * area  # [J/(K·m)]
+    link_r = lam * 2.0 * math.pi * r_mid / dr  # [W/(K·m)]
+    zero_r = jnp.zeros_like(r[:1])
+    rate_r_out = jnp.concatenate([link_r, zero_r]) / cap_r
+    rate_r_in = jnp.concatenate([zero_r, link_r]) / cap_r
+    link_z = jnp.full((n_axial - 1,), lam / dz)
+    zero_z = jnp.zeros_like(z[:1])
+    rate_z_up = jnp.concatenate([link_z, zero_z]) / (rho_c * hz)
+    rate_z_down = jnp.concatenate([zero_z, link_z]) / (rho_c * hz)
+    face_per_J = 1.0 / capacity[:, 0]
+    rim_in = 2.0 * math.pi * r1 / cap_r[0]
+    rim_out = 2.0 * math.pi * r2 / cap_r[-1]
+    return Grid(r, z, capacity, g_r, g_z, face_weight, 2.0 * math.pi * hz, rate_r_out, rate_r_in, rate_z_up, rate_z_down, face_per_J, rim_in, rim_out)
 
 
 def heat_content_J(grid: Grid, field_C, reference_C):
@@ -181,21 +213,26 @@ def step(grid: Grid, field_C, dt_s, face_heat_W, h_in, h_out, r1, r2, ambient_C,
     t = field_C
     ambient_outer_C = ambient_C if ambient_outer_C is None else ambient_outer_C
     q = face_heat_W * grid.face_weight if jnp.ndim(face_heat_W) == 0 else face_heat_W
-    flow_r = grid.g_r * (t[1:, :] - t[:-1, :])  # into node j from j+1 [W]
-    flow_z = grid.g_z * (t[:, 1:] - t[:, :-1])
-    zrow = jnp.zeros_like(t[:1, :])
-    zcol = jnp.zeros_like(t[:, :1])
-    net = (
-        jnp.concatenate([flow_r, zrow], axis=0)
-        - jnp.concatenate([zrow, flow_r], axis=0)
-        + jnp.concatenate([flow_z, zcol], axis=1)
-        - jnp.concatenate([zcol, flow_z], axis=1)
+    # Edge-replicated neighbours: the missing neighbour of a boundary node is the node itself,
+    # so its difference is zero, and its rate is zero anyway (no flux through that boundary).
+    # One fused pass over the field, reading only the field and short coefficient vectors.
+    out_r = jnp.concatenate([t[1:, :], t[-1:, :]], axis=0) - t
+    in_r = jnp.concatenate([t[:1, :], t[:-1, :]], axis=0) - t
+    up_z = jnp.concatenate([t[:, 1:], t[:, -1:]], axis=1) - t
+    down_z = jnp.concatenate([t[:, :1], t[:, :-1]], axis=1) - t
+    rate = grid.rate_r_out[:, None] * out_r + grid.rate_r_in[:, None] * in_r + grid.rate_z_up[None, :] * up_z + grid.rate_z_down[None, :] * down_z
+    k = jnp.arange(t.shape[1])
+    j = jnp.arange(t.shape[0])
+    face = jnp.where((k == 0) | (k == t.shape[1] - 1), 1.0, 0.0).astype(t.dtype)
+    excess_in = t[0, :] - ambient_C
+    excess_out = t[-1, :] - ambient_outer_C
+    rim = jnp.where(j[:, None] == 0, -h_in * grid.rim_rate_in * excess_in[None, :], 0.0) + jnp.where(
+        j[:, None] == t.shape[0] - 1, -h_out * grid.rim_rate_out * excess_out[None, :], 0.0
     )
-    loss_in = h_in * r1 * grid.rim_area_m2 * (t[0, :] - ambient_C)
-    loss_out = h_out * r2 * grid.rim_area_m2 * (t[-1, :] - ambient_outer_C)
-    net = net.at[:, 0].add(q).at[:, -1].add(q)
-    net = net.at[0, :].add(-loss_in).at[-1, :].add(-loss_out)
-    new = t + dt_s * net / grid.capacity_J_K
+    rate = rate + (q * grid.face_per_J)[:, None] * face[None, :] + rim
+    new = t + dt_s * rate
+    loss_in = h_in * r1 * grid.rim_area_m2 * excess_in
+    loss_out = h_out * r2 * grid.rim_area_m2 * excess_out
     return new, 2.0 * jnp.sum(q), jnp.sum(loss_in) + jnp.sum(loss_out)
 
 

@@ -29,6 +29,52 @@ def _march(grid, field, dt, n, face_heat, h_in, h_out, r1, r2, amb_in, amb_out=N
     return jax.lax.scan(body, field, None, length=n)[0]
 
 
+def _numpy_step(grid, t, dt, face_heat, h_in, h_out, r1, r2, amb):
+    """The finite-volume step written out node by node from the per-node conductances and
+    capacities (the form in thermal.py's docstring), in NumPy."""
+    g_r, g_z, cap = (np.asarray(x) for x in (grid.g_r, grid.g_z, grid.capacity_J_K))
+    rim = np.asarray(grid.rim_area_m2)
+    nr, nz = t.shape
+    net = np.zeros_like(t)
+    for j in range(nr):
+        for k in range(nz):
+            if j + 1 < nr:
+                net[j, k] += g_r[j, k] * (t[j + 1, k] - t[j, k])
+            if j > 0:
+                net[j, k] += g_r[j - 1, k] * (t[j - 1, k] - t[j, k])
+            if k + 1 < nz:
+                net[j, k] += g_z[j, k] * (t[j, k + 1] - t[j, k])
+            if k > 0:
+                net[j, k] += g_z[j, k - 1] * (t[j, k - 1] - t[j, k])
+            if k in (0, nz - 1):
+                net[j, k] += face_heat[j]
+            if j == 0:
+                net[j, k] -= h_in * r1 * rim[k] * (t[j, k] - amb)
+            if j == nr - 1:
+                net[j, k] -= h_out * r2 * rim[k] * (t[j, k] - amb)
+    return t + dt * net / cap
+
+
+def test_step_equals_the_node_by_node_finite_volume_stencil(params):
+    """thermal.step uses conductance/capacity per radial and per axial index (the grid is
+    separable); the result must be the node-by-node stencil's, to round-off."""
+    clutch, therm = params.clutch, params.thermal
+    nr, nz = 9, 7
+    grid = th.make_grid(clutch, therm, nr, nz)
+    r1, r2 = float(clutch.radius_inner_m), float(clutch.radius_outer_m)
+    rng = np.random.default_rng(3)
+    field = 30.0 + 80.0 * rng.random((nr, nz))
+    face = 1e3 * rng.random(nr)
+    h_in, h_out, amb = 120.0, 300.0, 25.0
+    dt = 0.5 * float(1.0 / th._max_rate(grid, h_in, h_out, r1, r2))
+    ours = _march(grid, jnp.asarray(field), dt, 20, jnp.asarray(face), h_in, h_out, r1, r2, amb)
+    ref = field
+    for _ in range(20):
+        ref = _numpy_step(grid, ref, dt, face, h_in, h_out, r1, r2, amb)
+    np.testing.assert_allclose(np.asarray(ours), ref, rtol=1e-13)
+    assert np.ptp(ref) > 1.0  # the field still varies: the comparison is not of a flat field
+
+
 def test_slab_with_flux_on_both_faces_matches_carslaw_jaeger(params):
     clutch, therm = params.clutch, params.thermal
     nr, nz = 5, 61
@@ -219,7 +265,17 @@ def test_two_way_coupling(params):
     cfg = _small(t_end=1.5)
     one = cj.simulate(params, "sigmoid", cfg)
     neutral = cj.simulate(_sub(params, "thermal", coupling="two-way", fade_factors=(1.0, 1.0, 1.0, 1.0)), "sigmoid", cfg)
-    assert float(neutral.metrics.friction_work_J) == pytest.approx(float(one.metrics.friction_work_J), rel=1e-12)
+    # A fade of 1 everywhere is the one-way physics, run by the coupled scan (macro_step);
+    # the one-way run is the two-scan form (driveline, then the field it drives). The same
+    # arithmetic in another order: every metric, history and the field agree to round-off.
+    for part in ("metrics", "history"):
+        for key, a in one.metrics_dict().items() if part == "metrics" else vars(one.history).items():
+            b = neutral.metrics_dict()[key] if part == "metrics" else getattr(neutral.history, key)
+            np.testing.assert_allclose(np.asarray(b, float), np.asarray(a, float), rtol=1e-12, atol=1e-9, err_msg=key)
+    for key, a in vars(one.thermal.history).items():
+        np.testing.assert_allclose(np.asarray(getattr(neutral.thermal.history, key)), np.asarray(a), rtol=1e-12, atol=1e-12, err_msg=key)
+    np.testing.assert_allclose(np.asarray(neutral.final_state.field_C), np.asarray(one.final_state.field_C), rtol=1e-13)
+    np.testing.assert_allclose(np.asarray(neutral.thermal.field_C), np.asarray(one.thermal.field_C), rtol=1e-13)
     # strong fade from 100 °C: less friction, later lock-up, and the fade limits the peak temperature
     fade = _sub(params, "thermal", coupling="two-way", fade_temperatures_C=(0.0, 100.0, 200.0, 400.0), fade_factors=(1.0, 1.0, 0.7, 0.5))
     faded = cj.simulate(fade, "sigmoid", cfg)
