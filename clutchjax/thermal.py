@@ -84,8 +84,9 @@ class Grid:
         rate_z_up, rate_z_down: (Nz,) the same for the axial neighbours [1/s].
         face_per_J: (Nr,) temperature rise per joule entering a node's face cell
             (1/capacity of the face cells, the same on both faces) [K/J].
-        rim_rate_in, rim_rate_out: rim convection over the rim node's capacity, per unit h
-            [1/s per W/(m²·K)] (the same at every height).
+        rim_rate_in, rim_rate_out: rim convection over the rim node's capacity, per unit
+            h·r (the rim's radius is the step's argument) [1/s per W/(m·K)] (the same at
+            every height).
 
     The ``rate_*`` fields are the step's coefficients: on this grid the capacity of node
     (j, k) is ρc·A_j·h_k, the radial conductances λ·2πr_{j±½}/Δr·h_k and the axial ones
@@ -140,8 +141,8 @@ def make_grid(clutch, thermal, n_radial: int, n_axial: int) -> Grid:
     rate_z_up = jnp.concatenate([link_z, zero_z]) / (rho_c * hz)
     rate_z_down = jnp.concatenate([zero_z, link_z]) / (rho_c * hz)
     face_per_J = 1.0 / capacity[:, 0]
-    rim_in = 2.0 * math.pi * r1 / cap_r[0]
-    rim_out = 2.0 * math.pi * r2 / cap_r[-1]
+    rim_in = 2.0 * math.pi / cap_r[0]
+    rim_out = 2.0 * math.pi / cap_r[-1]
     return Grid(r, z, capacity, g_r, g_z, face_weight, 2.0 * math.pi * hz, rate_r_out, rate_r_in, rate_z_up, rate_z_down, face_per_J, rim_in, rim_out)
 
 
@@ -226,8 +227,8 @@ def step(grid: Grid, field_C, dt_s, face_heat_W, h_in, h_out, r1, r2, ambient_C,
     face = jnp.where((k == 0) | (k == t.shape[1] - 1), 1.0, 0.0).astype(t.dtype)
     excess_in = t[0, :] - ambient_C
     excess_out = t[-1, :] - ambient_outer_C
-    rim = jnp.where(j[:, None] == 0, -h_in * grid.rim_rate_in * excess_in[None, :], 0.0) + jnp.where(
-        j[:, None] == t.shape[0] - 1, -h_out * grid.rim_rate_out * excess_out[None, :], 0.0
+    rim = jnp.where(j[:, None] == 0, -h_in * r1 * grid.rim_rate_in * excess_in[None, :], 0.0) + jnp.where(
+        j[:, None] == t.shape[0] - 1, -h_out * r2 * grid.rim_rate_out * excess_out[None, :], 0.0
     )
     rate = rate + (q * grid.face_per_J)[:, None] * face[None, :] + rim
     new = t + dt_s * rate
