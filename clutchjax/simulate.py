@@ -11,7 +11,10 @@ A run is the driveline (:mod:`clutchjax.driveline`) and the disc's temperature f
 - :func:`finalize` turns the final carry into the :class:`~clutchjax.results.Result`.
 
 The outer scan runs one block of ``config.save_every`` steps per saved history point; the
-inner scan runs the macro steps. Scalar metrics are accumulated every step, so the saved
+inner scan runs the macro steps. With one-way coupling (no μ(T) fade) the same steps run as
+two scans, the driveline alone and then the field driven by its mean friction power and disc
+speed per macro step (:func:`_one_way_scans`): the same arithmetic, but a gradient of a
+driveline metric then skips the field's reverse pass. Scalar metrics are accumulated every step, so the saved
 histories never hold every step unless asked to (``save_dt_s = dt_s``).
 
 :class:`Simulation` is the entry point for transformed use: built once from concrete
