@@ -21,6 +21,7 @@ _EXPORTS = {
     "BatchResult": ("batch", "BatchResult"),
     "run_batch": ("batch", "run_batch"),
     "SimConfig": ("config", "SimConfig"),
+    "enable_compilation_cache": ("compile_cache", "enable_compilation_cache"),
     "StepWarning": ("driveline", "StepWarning"),
     "ThermalPlan": ("thermal", "ThermalPlan"),
     "check_step": ("driveline", "check_step"),
@@ -185,6 +186,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .calibration import calibrate as calibrate
     from .checkpoint import Checkpoint as Checkpoint
     from .checkpoint import run_identity as run_identity
+    from .compile_cache import enable_compilation_cache as enable_compilation_cache
     from .config import SimConfig as SimConfig
     from .cycle import Cycle as Cycle
     from .cycle import CycleConfig as CycleConfig

@@ -5,7 +5,8 @@ Bad input of any kind ends with exit status 2 and one line on stderr, without tr
 interrupt with status 130 and one line. What every command-line entry point shares (the
 ``clutchjax`` command and the scripts of the repository's ``optimize/`` studies): the argument
 parser :class:`Parser`, the error handling :func:`guarded`, the interrupt notes
-:func:`interrupt_note`, and :func:`enable_x64`, called once per entry point.
+:func:`interrupt_note`, and :func:`enable_x64` and :func:`enable_cache`, called once per entry
+point (the second skipped with ``--no-cache``).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import threading
 import time
 from pathlib import Path
 
-__all__ = ["Parser", "UsageError", "guarded", "interrupt_note", "enable_x64", "RESUME_FROM_CHECKPOINT", "RESUME_FROM_CHUNKS", "main", "run"]
+__all__ = ["Parser", "UsageError", "guarded", "interrupt_note", "enable_x64", "enable_cache", "RESUME_FROM_CHECKPOINT", "RESUME_FROM_CHUNKS", "main", "run"]
 
 
 class UsageError(Exception):
@@ -47,6 +48,12 @@ _INTERRUPT_NOTES = {
 }
 
 
+def _command_name(argv) -> str:
+    """The command of a ``clutchjax`` command line: its first word that is not an option
+    (``--no-cache`` may come before it)."""
+    return next((a for a in argv if not a.startswith("-")), "")
+
+
 def interrupt_note(command: str) -> str:
     """The one line an interrupted ``clutchjax <command>`` prints (how to continue, where
     the command can)."""
@@ -61,6 +68,18 @@ def enable_x64() -> bool:
     before = bool(jax.config.jax_enable_x64)
     jax.config.update("jax_enable_x64", True)
     return before
+
+
+def enable_cache():
+    """Turn on the persistent compilation cache (:func:`clutchjax.compile_cache.enable_compilation_cache`:
+    ``$CLUTCHJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/clutchjax/jax-cache``, else
+    ``~/.cache/clutchjax/jax-cache``), so that a command compiles only what no earlier run
+    compiled. Every entry point that runs the model calls this once, unless ``--no-cache``;
+    returns the folder, or ``None`` when the cache stays off (``CLUTCHJAX_NO_CACHE``, or a
+    folder that cannot be written: one warning)."""
+    from .compile_cache import enable_compilation_cache
+
+    return enable_compilation_cache()
 
 
 def _error_line(text: str) -> None:
@@ -135,6 +154,10 @@ def _count_option(name, lo=1):
     return parse
 
 
+_NO_CACHE_HELP = (
+    "do not use the persistent compilation cache (otherwise on: $CLUTCHJAX_CACHE_DIR, else $XDG_CACHE_HOME/clutchjax/jax-cache, "
+    "else ~/.cache/clutchjax/jax-cache; CLUTCHJAX_NO_CACHE=1 also turns it off; clutchjax doctor shows it)"
+)
 _DT_HELP = "driveline time step [s], at most 5e-4 (default 1e-4, or smaller where the parameter set's shafts need it; stderr says so)"
 _FORCE_HELP = "overwrite: write into an existing --out folder, discarding the results stored there"
 _RESUME_HELP = (
@@ -148,11 +171,13 @@ def _build_parser(defaults=None):
     option defaults of subcommands (the ``optimize/`` studies point ``--out`` at their
     committed results)."""
     parser = Parser(prog="clutchjax", description="Differentiable dry friction clutch engagement model (JAX).")
+    parser.add_argument("--no-cache", action="store_true", help=_NO_CACHE_HELP)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     p = sub.add_parser("params", help="print the default parameters (TOML, or JSON with --format json)")
     p.add_argument("--format", choices=("toml", "json"), default="toml")
     p.add_argument("--params", metavar="FILE", help="print this parameter file merged over the defaults instead")
+    _add_no_cache(p)
     commands = {
         "simulate": _add_simulate,
         "cycle": _add_cycle,
@@ -165,8 +190,15 @@ def _build_parser(defaults=None):
     }
     for name, add in commands.items():
         parser_of_command = add(sub)
+        _add_no_cache(parser_of_command)
         parser_of_command.set_defaults(**(defaults or {}).get(name, {}))
     return parser
+
+
+def _add_no_cache(command_parser):
+    """``--no-cache``, which every command accepts, before or after its name (the default
+    SUPPRESS: a command line without it after the name keeps the top level's value)."""
+    command_parser.add_argument("--no-cache", action="store_true", default=argparse.SUPPRESS, help=_NO_CACHE_HELP)
 
 
 def _add_simulate(sub):
@@ -815,6 +847,7 @@ def _cmd_doctor(args, x64_before: bool):
     print(f"  backend     {jax.default_backend()}; devices: {', '.join(str(d) for d in jax.devices())}")
     hint = "the CLI turns it on; in scripts: jax.config.update('jax_enable_x64', True)"
     print(f"  x64         {'on' if x64_before else 'off'} in this process before the check ({hint})")
+    print(f"  cache       {_cache_line(args.no_cache)}")
     from .config import SimConfig
     from .params import default_params
     from .simulate import simulate
@@ -838,6 +871,23 @@ def _cmd_doctor(args, x64_before: bool):
     return 0
 
 
+def _cache_line(no_cache: bool) -> str:
+    """``clutchjax doctor``'s line on the persistent compilation cache."""
+    from .compile_cache import NO_CACHE_ENV, cache_info
+
+    info = cache_info()
+    if info["active"]:
+        state = "on"
+    elif no_cache:
+        state = "off (--no-cache)"
+    elif info["disabled"]:
+        state = f"off ({NO_CACHE_ENV} is set)"
+    else:
+        state = "off (the folder cannot be used; see the warning)"
+    held = f"{info['entries']} entries, {info['size_bytes'] / 2**20:.1f} MiB, safe to delete" if info["exists"] else "not created"
+    return f"{state}: {info['path']} ({held}; --no-cache or {NO_CACHE_ENV}=1 turns it off)"
+
+
 _COMMANDS = {
     "params": _cmd_params,
     "simulate": _cmd_simulate,
@@ -855,17 +905,21 @@ def main(argv=None, defaults=None) -> int:
     process; returns the exit status (0, 1 for a failed self-check, 2 for bad input, 130
     for an interrupt). ``defaults`` (command -> {option dest: value}) replaces option
     defaults (see :func:`_build_parser`). float64 is switched on here, once, after the
-    arguments are parsed and before any command runs."""
+    arguments are parsed and before any command runs, and so is the persistent compilation
+    cache (:func:`enable_cache`) for every command that runs the model, unless ``--no-cache``."""
     argv = sys.argv[1:] if argv is None else list(argv)
 
     def dispatch():
         args = _build_parser(defaults).parse_args(argv)
         x64_before = enable_x64()
+        runs_model = args.command != "params" and not getattr(args, "print_example", False)
+        if runs_model and not args.no_cache:
+            enable_cache()
         if args.command == "doctor":
             return _cmd_doctor(args, x64_before)
         return _COMMANDS[args.command](args)
 
-    return guarded(dispatch, "clutchjax", interrupt_note(argv[0] if argv else ""))
+    return guarded(dispatch, "clutchjax", interrupt_note(_command_name(argv)))
 
 
 def _wait_for_sigint(note):
@@ -888,7 +942,12 @@ def _wait_for_sigint(note):
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"clutchjax: warning: {message}".replace("\n", " "), file=sys.stderr)
+    text = str(message)
+    if "persistent compilation cache" in text:  # JAX's, on an entry it cannot read (cut short by a crash) or write
+        from .compile_cache import cache_dir
+
+        text += f" (compiled afresh; the cache folder {cache_dir()} is safe to delete, --no-cache runs without it)"
+    print(f"clutchjax: warning: {text}".replace("\n", " "), file=sys.stderr)
 
 
 def run() -> None:
@@ -899,7 +958,7 @@ def run() -> None:
     import warnings
 
     argv = sys.argv[1:]
-    note = interrupt_note(argv[0] if argv else "")
+    note = interrupt_note(_command_name(argv))
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     # Blocked in this thread before any other starts (XLA's threads inherit the mask), so
     # that only the watcher receives it.

@@ -138,6 +138,7 @@ def main(argv=None) -> int:
     def body():
         a = _parser().parse_args(argv)
         cli.enable_x64()
+        cli.enable_cache()
         if not 1 <= a.levels <= 10:
             raise cj.ParameterError(f"--levels = {a.levels} must be in [1, 10]")
         settings = validate_settings(Settings(family=a.family, knots=a.knots, steps=a.steps, lr=a.lr))

@@ -1,9 +1,36 @@
-"""Tests run in float64 (the library itself never flips global flags)."""
+"""Tests run in float64 (the library itself never flips global flags), with a persistent
+compilation cache of their own for the session."""
+
+import os
+import shutil
+import tempfile
 
 import jax
 import pytest
 
 jax.config.update("jax_enable_x64", True)
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _session_compilation_cache():
+    """One persistent compilation cache for the whole session, in a fresh temporary folder
+    removed at the end: a program that several test modules compile (each starts with empty
+    in-memory caches, below) is compiled once and then loaded. ``CLUTCHJAX_CACHE_DIR`` points
+    there too, so the command line run in-process, its subprocesses and the notebooks' kernels
+    use it instead of the user's cache folder. ``CLUTCHJAX_NO_CACHE=1 pytest`` runs without
+    any persistent cache."""
+    from clutchjax.compile_cache import CACHE_DIR_ENV, enable_compilation_cache
+
+    folder = tempfile.mkdtemp(prefix="clutchjax-test-jax-cache-")
+    before = os.environ.get(CACHE_DIR_ENV)
+    os.environ[CACHE_DIR_ENV] = folder
+    enable_compilation_cache(folder)
+    yield
+    if before is None:
+        os.environ.pop(CACHE_DIR_ENV, None)
+    else:
+        os.environ[CACHE_DIR_ENV] = before
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
