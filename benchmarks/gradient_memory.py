@@ -6,7 +6,9 @@ without checkpointing (issue 5).
 Each case runs in its own process, so its peak resident memory (``ru_maxrss``) is its own.
 The objective is W_f/W_ref + T_peak,smooth/T_ref + J_smooth/J_ref, differentiated with
 respect to the 16 coefficients of a :class:`clutchjax.Bernstein` profile fitted to the
-sigmoid ("profile"), or to those and the disc's conductivity ("profile+conductivity").
+sigmoid ("profile"), or to those and the disc's conductivity ("profile+conductivity"); and
+W_f alone with the field on ("profile:friction-work-only", timed against the coupled forward
+pass too: with one-way coupling the field's reverse pass is skipped).
 Reported: forward time, gradient time (value and gradient, compiled; the best of 2–3
 calls), their ratio, and the peak RSS of the process.
 
@@ -51,6 +53,8 @@ def child(t_end, remat, n_radial, n_axial, wrt):
         if wrt == "profile+conductivity":
             p = dataclasses.replace(params, thermal=dataclasses.replace(params.thermal, conductivity_W_m_K=lam))
         res = cj.rollout(p, cj.Bernstein(theta, start.t_span_s), config, plan, remat)
+        if wrt == "profile:friction-work-only":
+            return res.metrics.friction_work_J / 1.4e5
         return res.metrics.friction_work_J / 1.4e5 + res.thermal.metrics.peak_temperature_smooth_C / 130.0 + res.metrics.peak_jerk_smooth_rad_s3 / 2.4e5
 
     theta = jnp.concatenate([jnp.asarray(start.coefficients), jnp.asarray([float(params.thermal.conductivity_W_m_K)])])
@@ -72,6 +76,12 @@ def child(t_end, remat, n_radial, n_axial, wrt):
     t_grad, (v2, g) = best_of(lambda: jax.block_until_ready(vg(theta + 1e-3)), repeats)
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     ok = bool(jnp.all(jnp.isfinite(g))) and abs(float(v2) - float(value)) <= 1e-9 * abs(float(value))
+    extra = {}
+    if wrt == "profile:friction-work-only":
+        # what the same run costs with the field computed: the forward pass the user runs anyway
+        coupled = jax.jit(lambda x: cj.rollout(params, cj.Bernstein(x[:-1], start.t_span_s), config, plan, remat).thermal.metrics.peak_temperature_C)
+        extra["coupled_forward_s"], _ = best_of(lambda: jax.block_until_ready(coupled(theta + 1e-3)), repeats)
+        extra["gradient_over_coupled_forward"] = t_grad / extra["coupled_forward_s"]
     print(
         json.dumps(
             {
@@ -86,6 +96,7 @@ def child(t_end, remat, n_radial, n_axial, wrt):
                 "peak_rss_forward_only_GiB": rss_fwd,
                 "gradient_norm": float(jnp.linalg.norm(g)),
                 "finite_and_consistent": ok,
+                **extra,
             }
         )
     )
@@ -115,6 +126,8 @@ def main():
     rows = []
     if not a.quick:
         rows += [run_case(3.0, False, 401, 61, "profile"), run_case(3.0, True, 401, 61, "profile")]
+        # a driveline objective with the field on: the field's reverse pass is skipped (one-way coupling)
+        rows.append(run_case(3.0, False, 401, 61, "profile:friction-work-only"))
     short = [run_case(0.15, False, 401, 61, both), run_case(0.3, False, 401, 61, both), run_case(0.3, True, 401, 61, both)]
     rows += short
     slope = (short[1]["peak_rss_GiB"] - short[0]["peak_rss_GiB"]) / 0.15
@@ -140,6 +153,7 @@ def main():
         result["default_case"] = {
             "profile_gradient_without_checkpointing": rows[0],
             "profile_gradient_with_checkpointing": rows[1],
+            "friction_work_gradient_with_the_field_on": rows[2],
             "thermal_parameter_gradient_with_checkpointing": rows[-1],
         }
     write_result("gradient_memory", result)
