@@ -6,10 +6,25 @@ scalar leaf: ``"engine.speed_rpm"``, ``"clutch.mu_static"``, ``"thermal.conducti
 or ``"profile.rate_per_s"`` (a field of the pressure profile). :func:`run_batch` evaluates
 them in chunks of ``chunk_size`` samples: each chunk is one jit-compiled, vmapped call whose
 batch axis is sharded over a 1-D device mesh (``jax.sharding.Mesh`` and ``NamedSharding``),
-so the same code runs on one CPU, several CPU devices, a GPU, or several hosts after
-``jax.distributed.initialize``. Chunks have a fixed size (the last is padded), so there is
-one compilation. With ``out=DIR`` each finished chunk is written to ``DIR`` atomically and a
-rerun skips the chunks already there: an interrupted sweep keeps what it finished.
+so the same code runs on one CPU, several CPU devices, a GPU, or several processes (hosts)
+after ``jax.distributed.initialize``. With ``out=DIR`` each finished chunk is written to
+``DIR`` atomically and a rerun skips the chunks already there: an interrupted sweep keeps
+what it finished.
+
+Chunks are balanced and of one length, so there is one compilation: n samples with a
+requested ``chunk_size`` run as ``ceil(n / chunk_size)`` chunks of ``ceil(n / chunks)``
+samples, rounded up to a whole number per device. Only the last chunk is padded (with copies
+of a valid sample, whose results are dropped), by at most ``chunks - 1`` samples plus the
+device rounding: 20 samples at ``chunk_size=16`` run as 2 × 10, not 16 + 16. The padding is
+stated in the progress lines and in :attr:`BatchResult.padding`.
+
+Several processes: every process calls :func:`run_batch` with the same arguments and builds
+the same sample matrix; each provides the shards of its own devices
+(``jax.make_array_from_callback``) and receives every result
+(``multihost_utils.process_allgather``). Only process 0 reads and writes ``out`` and calls
+``progress`` and ``on_start``; whether a chunk is already stored, and its stored values, are
+broadcast from it, so the processes never disagree on what to compute (and the other
+processes need not see the folder at all).
 """
 
 from __future__ import annotations
@@ -78,13 +93,17 @@ def set_leaf(params: Params, profile, path: str, value):
 @dataclasses.dataclass
 class BatchResult:
     """Per-sample metrics: ``samples`` (path → values), ``metrics`` (name → values), ``units``
-    (name → unit), and the timing of the batched calls."""
+    (name → unit), the timing of the batched calls, and the chunk layout: ``chunks`` calls of
+    ``chunk_length`` samples, ``padding`` of them padded runs (see the module docstring)."""
 
     samples: dict
     metrics: dict
     units: dict
     compile_time_s: float
     run_time_s: float
+    chunk_length: int = 0  #: samples per compiled call (balanced, a whole number per device)
+    chunks: int = 0  #: compiled calls (or stored chunks reused)
+    padding: int = 0  #: padded runs in the last chunk, computed and dropped: chunks × chunk_length − n
 
     def rows(self) -> list[dict]:
         n = len(next(iter(self.samples.values())))
@@ -99,6 +118,10 @@ class BatchResult:
 
 def _mesh(devices):
     devices = list(devices if devices is not None else jax.devices())
+    if jax.process_count() > 1:
+        missing = sorted(set(range(jax.process_count())) - {d.process_index for d in devices})
+        if missing:
+            raise ParameterError(f"devices must include a device of every process (none of process {missing[0]}): each process computes its own shards")
     return Mesh(np.array(devices), ("batch",))
 
 
@@ -118,6 +141,9 @@ def _plan_for(params, profile, config, samples):
 
 
 CHUNK_KIND = "batch-chunk"
+# Part of every run's identity: chunks of another layout (before the chunks were balanced,
+# the last one padded up to the requested size) are another run's, never read as this one's.
+CHUNK_LAYOUT = "balanced/1"
 
 
 def _metric_names(config) -> tuple:
@@ -162,14 +188,17 @@ def run_batch(
         params, profile: the base case; ``profile`` a profile pytree or a strategy name.
         config: static :class:`~clutchjax.config.SimConfig` shared by all samples.
         samples: ``{path: 1-D array}``, all of one length n ≥ 1.
-        chunk_size: samples per compiled call (bounds memory); rounded up to a multiple of
-            the device count.
-        devices: devices to shard over (default: all, ``jax.devices()``).
+        chunk_size: at most this many samples per compiled call (bounds memory); the chunks
+            are balanced (``ceil(n / chunk_size)`` chunks of ``ceil(n / chunks)``) and rounded
+            up to a whole number per device; see the module docstring.
+        devices: devices to shard over (default: all, ``jax.devices()``; with several
+            processes, every process's).
         out: folder for per-chunk results; a rerun resumes from it. Each chunk file records
             what it is the result of (:mod:`clutchjax.store`: the run's inputs, the chunk's
             sample values, the code) and is reused only when all of that matches and its
             checksum holds; anything else there is recomputed or left alone, never mixed in.
-        progress: callable receiving one line per chunk.
+        progress: callable receiving a line on the layout (chunks, length, padding), then one
+            per chunk (process 0 only, with several processes; as ``on_start``).
         plan: the thermal sub-cycling (default: the most restrictive over the samples).
         chunk_option, runs_option, runs_per_unit: how messages name the chunk size and the
             number of runs when they exceed this machine (:func:`clutchjax.limits.check_budget`).
@@ -177,26 +206,37 @@ def run_batch(
             ``out`` or computed (the command line clears an overwritten folder there).
 
     Returns:
-        :class:`BatchResult` with one entry per sample and metric (driveline and thermal).
+        :class:`BatchResult` with one entry per sample and metric (driveline and thermal), and
+        the chunk layout; on every process.
     """
     profile, arrays, n, plan = _checked_inputs(params, profile, config, samples, chunk_size, plan)
     mesh = _mesh(devices)
-    chunk = _chunk_length(chunk_size, n, mesh.devices.size)
-    limits.check_budget(config, plan, runs=n, chunk=chunk, chunk_option=chunk_option, runs_option=runs_option, runs_per_unit=runs_per_unit)
+    n_dev = mesh.devices.size
+    chunk = _chunk_length(chunk_size, n, n_dev)
+    n_chunks = int(math.ceil(n / chunk))
+    # The memory check takes the requested size (capped at the batch, a whole number per
+    # device): an upper bound of the balanced chunk, and the number the user gave.
+    requested = _whole_per_device(min(int(chunk_size), n), n_dev)
+    limits.check_budget(config, plan, runs=n, chunk=requested, chunk_option=chunk_option, runs_option=runs_option, runs_per_unit=runs_per_unit)
     sharding = NamedSharding(mesh, PartitionSpec("batch"))
     paths = list(arrays)
     runner = _Runner(_batched_call(params, profile, config, plan, paths, sharding), sharding)
+    lead = jax.process_index() == 0  # the one process that reads and writes files and reports
+    say = progress if lead else None
 
-    if on_start is not None:
+    if on_start is not None and lead:
         on_start()
     out_dir = Path(out) if out is not None else None
     matrix = np.stack([arrays[p] for p in paths], axis=1)
-    run_id = _open_folder(out_dir, params, profile, config, plan, paths, chunk, matrix, progress)
+    if say:
+        pad = n_chunks * chunk - n
+        say(f"{n} sample(s) in {n_chunks} chunk(s) of {chunk} (one compilation); {pad} padded run(s)" + (" in the last chunk" if pad else ""))
+    run_id = _open_folder(out_dir, params, profile, config, plan, paths, chunk, matrix, say, lead)
     results = []
     for ch in _plan_chunks(n, chunk, out_dir, run_id, matrix):
-        stored = _load_chunk(ch, config, progress)
-        results.append(stored if stored is not None else _compute_chunk(runner, matrix, ch, chunk, progress))
-    return _assemble(arrays, results, runner)
+        stored = _shared(_load_chunk(ch, config, say) if lead else None)
+        results.append(stored if stored is not None else _compute_chunk(runner, matrix, ch, chunk, say, lead))
+    return _assemble(arrays, results, runner, chunk, n_chunks)
 
 
 def _sample_arrays(params, profile, samples):
@@ -241,9 +281,17 @@ def _checked_inputs(params, profile, config, samples, chunk_size, plan):
     return profile, arrays, n, (needed if plan is None else plan)
 
 
+def _whole_per_device(k, n_dev):
+    return int(math.ceil(k / n_dev) * n_dev)
+
+
 def _chunk_length(chunk_size, n, n_dev):
-    """Samples per compiled call: no more than the batch (padding costs as much as real samples), then a whole number per device."""
-    return int(math.ceil(min(int(chunk_size), n) / n_dev) * n_dev)
+    """Samples per compiled call, balanced: the fewest chunks of at most ``chunk_size`` (and
+    at most the batch), ``ceil(n / chunk_size)``, share the n samples as evenly as one length
+    allows, ``ceil(n / chunks)``, then a whole number per device. A padded run costs as much
+    as a real one, so the padding is at most ``chunks - 1`` plus the device rounding."""
+    n_chunks = int(math.ceil(n / min(int(chunk_size), n)))
+    return _whole_per_device(int(math.ceil(n / n_chunks)), n_dev)
 
 
 def _batched_call(params, profile, config, plan, paths, sharding):
@@ -285,16 +333,18 @@ class _Runner:
         return res, t0
 
 
-def _open_folder(out_dir, params, profile, config, plan, paths, chunk, matrix, progress):
-    """Prepare the output folder and return the run's record identity (None without a folder)."""
+def _open_folder(out_dir, params, profile, config, plan, paths, chunk, matrix, progress, lead=True):
+    """Prepare the output folder (process 0 only) and return the run's record identity (None without a folder)."""
     if out_dir is None:
         return None
-    out_dir.mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(out_dir)  # what a killed run was writing; its finished chunks stay
     try:
-        run_id = identity(params=params, profile=profile, config=config, plan=plan, paths=paths, chunk=chunk, samples=matrix)
+        run_id = identity(params=params, profile=profile, config=config, plan=plan, paths=paths, chunk=chunk, layout=CHUNK_LAYOUT, samples=matrix)
     except TypeError:
         raise ParameterError(f"a profile of type {type(profile).__name__} cannot be stored and resumed; use a profile pytree, or out=None") from None
+    if not lead:
+        return run_id
+    out_dir.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out_dir)  # what a killed run was writing; its finished chunks stay
     tag = run_id[:16]
     others = [p for p in chunk_files(out_dir) if not p.name.startswith(f"chunk-{tag}-")]
     if others and progress:
@@ -352,24 +402,26 @@ def _load_chunk(ch: _Chunk, config, progress):
     return None
 
 
-def _compute_chunk(runner: _Runner, matrix, ch: _Chunk, chunk, progress):
-    """Compute one chunk (padded to the compiled size with a valid sample), store it when there is a folder, and report it."""
+def _compute_chunk(runner: _Runner, matrix, ch: _Chunk, chunk, progress, lead=True):
+    """Compute one chunk (padded to the compiled size with a valid sample), store it when there is a folder (process 0), and report it."""
+    real = ch.hi - ch.lo
     block = np.empty((chunk, matrix.shape[1]))
-    block[: ch.hi - ch.lo] = matrix[ch.lo : ch.hi]
-    block[ch.hi - ch.lo :] = matrix[ch.hi - 1]  # pad with a valid sample; dropped below
+    block[:real] = matrix[ch.lo : ch.hi]
+    block[real:] = matrix[ch.hi - 1]  # pad with a valid sample; dropped below
     res, t0 = runner.run(block)
-    res = {k: _gather(v)[: ch.hi - ch.lo] for k, v in res.items()}
-    if ch.path is not None:
+    res = {k: _gather(v)[:real] for k, v in res.items()}
+    if ch.path is not None and lead:
         save_record(ch.path, CHUNK_KIND, ch.ident, **res)
     if progress:
-        progress(f"{ch.label}: samples {ch.lo}-{ch.hi - 1} in {time.perf_counter() - t0:.2f} s")
+        progress(f"{ch.label}: samples {ch.lo}-{ch.hi - 1} ({real} + {chunk - real} padding) in {time.perf_counter() - t0:.2f} s")
     return res
 
 
-def _assemble(arrays, results, runner: _Runner) -> BatchResult:
-    """The BatchResult: the samples, each metric joined over the chunks in order, the units and the timings."""
+def _assemble(arrays, results, runner: _Runner, chunk, n_chunks) -> BatchResult:
+    """The BatchResult: the samples, each metric joined over the chunks in order, the units, the timings and the layout."""
     metrics = {k: np.concatenate([r[k] for r in results]) for k in results[0]}
-    return BatchResult(arrays, metrics, {k: metric_unit(k) for k in metrics}, runner.compile_s, runner.run_s)
+    n = len(next(iter(arrays.values())))
+    return BatchResult(arrays, metrics, {k: metric_unit(k) for k in metrics}, runner.compile_s, runner.run_s, chunk, n_chunks, n_chunks * chunk - n)
 
 
 def _global_array(x, sharding):
@@ -382,8 +434,33 @@ def _global_array(x, sharding):
 
 
 def _gather(x):
+    """The whole of a sharded result, on every process."""
     if jax.process_count() == 1:
         return np.asarray(x)
     from jax.experimental import multihost_utils
 
     return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+
+
+def _shared(stored):
+    """Process 0's answer to "is this chunk stored, and with what values", on every process
+    (itself with one process): the processes must agree on which chunks they compute
+    together, and the others may not see process 0's folder at all."""
+    if jax.process_count() == 1:
+        return stored
+    import io
+
+    from jax.experimental import multihost_utils
+
+    blob = b""
+    if stored is not None:
+        buf = io.BytesIO()
+        np.savez(buf, **stored)
+        blob = buf.getvalue()
+    size = int(multihost_utils.broadcast_one_to_all(np.int64(len(blob))))
+    if size == 0:
+        return None
+    data = np.frombuffer(blob, dtype=np.uint8) if jax.process_index() == 0 else np.zeros(size, dtype=np.uint8)
+    data = np.asarray(multihost_utils.broadcast_one_to_all(data), dtype=np.uint8)
+    with np.load(io.BytesIO(data.tobytes()), allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}

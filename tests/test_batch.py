@@ -1,6 +1,7 @@
 """Batched runs, sharding, resumable chunks, elasticities and Sobol' indices."""
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -10,8 +11,10 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.batch import run_batch, set_leaf
+from clutchjax.batch import CHUNK_KIND, _chunk_length, chunk_files, run_batch, set_leaf
+from clutchjax.pressure import as_profile
 from clutchjax.sensitivity import elasticities, ishigami, ishigami_indices, saltelli_design, sobol_indices
+from clutchjax.store import identity, save_record
 
 DRIVELINE = cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2)
 SMALL = cj.SimConfig(t_end_s=1.3, n_radial=41, n_axial=9, save_dt_s=1e-2, snapshot_times_s=())
@@ -24,9 +27,10 @@ def test_batched_equals_looped_over_parameters_and_profile(params):
         "profile.rate_per_s": np.array([8.0, 10.0, 12.0]),
         "thermal.conductivity_W_m_K": np.array([30.0, 45.0, 55.0]),
     }
-    res = run_batch(params, "sigmoid", SMALL, samples, chunk_size=2)  # two chunks, the last padded
+    res = run_batch(params, "sigmoid", SMALL, samples, chunk_size=2)  # two chunks of 2, the last padded by one
     plan = cj.thermal_plan(params, SMALL)
     assert res.metrics["friction_work_J"].shape == (3,)
+    assert (res.chunks, res.chunk_length, res.padding) == (2, 2, 1)
     for i in range(3):
         p, q = params, cj.Sigmoid()
         for path, v in samples.items():
@@ -52,15 +56,93 @@ def test_bad_samples_are_rejected_before_running(params):
         run_batch(params, "linear", DRIVELINE, {"shafts.output_stiffness_Nm_rad": np.array([1e4, 1e9])})
 
 
+@pytest.mark.parametrize(
+    "n,chunk_size,n_dev,length,chunks",
+    [
+        (20, 16, 1, 10, 2),  # was 16 + 16 (12 padded runs)
+        (21, 16, 1, 11, 2),  # 11 + 10
+        (3, 16, 1, 3, 1),  # never more than the batch
+        (3, 2, 1, 2, 2),
+        (5, 2, 1, 2, 3),
+        (100, 32, 1, 25, 4),  # was 4 × 32 (28 padded)
+        (64, 32, 1, 32, 2),
+        (1, 8, 1, 1, 1),
+        (20, 16, 2, 10, 2),
+        (21, 16, 2, 12, 2),  # 11 rounded up to a whole number per device
+        (5, 4, 2, 4, 2),
+        (3, 32, 2, 4, 1),  # device rounding alone
+        (7, 1, 4, 4, 2),  # a chunk smaller than the device count is rounded up
+    ],
+)
+def test_chunks_are_balanced(n, chunk_size, n_dev, length, chunks):
+    got = _chunk_length(chunk_size, n, n_dev)
+    assert (got, math.ceil(n / got)) == (length, chunks)
+
+
+def test_padding_is_at_most_chunks_minus_one_plus_the_device_rounding():
+    for n_dev in (1, 2, 3, 8):
+        for n in range(1, 130):
+            for chunk_size in range(1, 70):
+                length = _chunk_length(chunk_size, n, n_dev)
+                chunks = math.ceil(n / length)
+                want = math.ceil(n / min(chunk_size, n))
+                assert length % n_dev == 0 and chunks <= want
+                assert length <= max(math.ceil(min(chunk_size, n) / n_dev) * n_dev, n_dev)  # never larger than asked (and the batch), up to the device rounding
+                assert chunks * length - n <= want - 1 + chunks * (n_dev - 1), (n, chunk_size, n_dev)
+                if n_dev == 1:
+                    assert chunks == want and chunks * length - n <= chunks - 1
+
+
+def _old_layout_chunk(params, config, samples, chunk, lo, hi, folder):
+    """A chunk file as run_batch wrote it before the chunks were balanced (the last padded up
+    to the requested size, no layout in the identity), with this code's identity otherwise
+    and values no run gives, so that reading it would show."""
+    matrix = np.stack([samples[p] for p in samples], axis=1)
+    run_id = identity(params=params, profile=as_profile("linear"), config=config, plan=None, paths=list(samples), chunk=chunk, samples=matrix)
+    ident = identity(run=run_id, index=lo // chunk, lo=lo, hi=hi, samples=matrix[lo:hi])
+    names = cj.batch._metric_names(config)
+    save_record(folder / f"chunk-{run_id[:16]}-{lo // chunk:05d}.npz", CHUNK_KIND, ident, **{k: np.full(hi - lo, -1.0) for k in names})
+
+
+def test_twenty_speeds_at_chunk_16_run_as_two_chunks_of_ten_and_ignore_the_old_layout(params, tmp_path):
+    speeds = {"engine.speed_rpm": np.linspace(1500.0, 6000.0, 20)}
+    folder = tmp_path / "chunks"
+    folder.mkdir()
+    _old_layout_chunk(params, DRIVELINE, speeds, 16, 0, 16, folder)  # the old 16 + 4 (padded to 16)
+    _old_layout_chunk(params, DRIVELINE, speeds, 16, 16, 20, folder)
+    lines = []
+    res = run_batch(params, "linear", DRIVELINE, speeds, chunk_size=16, out=folder, progress=lines.append)
+    assert (res.chunks, res.chunk_length, res.padding) == (2, 10, 0)
+    assert lines[0] == "20 sample(s) in 2 chunk(s) of 10 (one compilation); 0 padded run(s)"
+    assert any("2 chunk file(s) of other runs there are left alone" in m for m in lines)
+    done = [m.split(" in ")[0] for m in lines if m.startswith("chunk ")]
+    assert done == ["chunk 1/2: samples 0-9 (10 + 0 padding)", "chunk 2/2: samples 10-19 (10 + 0 padding)"]
+    assert np.all(res.metrics["friction_work_J"] > 0) and not any("already done" in m for m in lines)
+    assert len(chunk_files(folder)) == 4  # the old two untouched, the new two beside them
+    lines = []
+    again = run_batch(params, "linear", DRIVELINE, speeds, chunk_size=16, out=folder, progress=lines.append)
+    assert sum("already done" in m for m in lines) == 2 and again.padding == 0
+    np.testing.assert_array_equal(again.metrics["friction_work_J"], res.metrics["friction_work_J"])
+    # a chunk size that balances to the same layout is the same run: 20 at 11..19 is 2 × 10 too
+    lines = []
+    run_batch(params, "linear", DRIVELINE, speeds, chunk_size=12, out=folder, progress=lines.append)
+    assert sum("already done" in m for m in lines) == 2
+
+
 def test_interrupted_sweep_resumes_from_its_chunks(params, tmp_path):
     speeds = {"engine.speed_rpm": np.array([2000.0, 3000.0, 4000.0, 5000.0, 6000.0])}
-    full = run_batch(params, "linear", DRIVELINE, speeds, chunk_size=2, out=tmp_path / "a")
+    lines = []
+    full = run_batch(params, "linear", DRIVELINE, speeds, chunk_size=2, out=tmp_path / "a", progress=lines.append)
+    assert any(m.startswith("chunk 3/3: samples 4-4 (1 + 1 padding) in ") for m in lines)
+    assert (full.chunks, full.chunk_length, full.padding) == (3, 2, 1)
     chunks = sorted(p.name for p in (tmp_path / "a").iterdir())
     assert len(chunks) == 3 and not any(n.endswith(cj.files.TMP_SUFFIX) for n in chunks)
     os.unlink(tmp_path / "a" / chunks[1])  # as if interrupted before the second chunk was written
     lines = []
     again = run_batch(params, "linear", DRIVELINE, speeds, chunk_size=2, out=tmp_path / "a", progress=lines.append)
     assert sum("already done" in m for m in lines) == 2
+    assert lines[0] == "5 sample(s) in 3 chunk(s) of 2 (one compilation); 1 padded run(s) in the last chunk"
+    assert any(m.startswith("chunk 2/3: samples 2-3 (2 + 0 padding) in ") for m in lines)
     for k in ("friction_work_J", "engagement_time_s"):
         assert np.array_equal(again.metrics[k], full.metrics[k])
 
@@ -85,7 +167,7 @@ def test_sharded_over_two_cpu_devices_equals_unsharded():
     assert proc.returncode == 0, proc.stderr[-2000:]
     data = json.loads(proc.stdout.strip().splitlines()[-1])
     for two, one in data.values():
-        assert np.allclose(two, one, rtol=1e-10, atol=0)  # float reassociation: 2 samples per device vs 4
+        assert np.allclose(two, one, rtol=1e-10, atol=0)  # float reassociation: 2 samples per device (2 × 4) vs 3 (2 × 3)
 
 
 @pytest.mark.slow
