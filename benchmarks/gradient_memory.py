@@ -117,6 +117,7 @@ def run_case(*args):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="shortened runs only (no 3 s default case)")
+    ap.add_argument("--profile-only", action="store_true", help="the 3 s profile gradients only (writes gradient_memory_profile.json)")
     ap.add_argument("--child", nargs=5)
     a = ap.parse_args()
     if a.child:
@@ -124,6 +125,11 @@ def main():
         return child(float(t_end), remat == "True", int(nr), int(nz), wrt)
     both = "profile+conductivity"
     rows = []
+    if a.profile_only:
+        rows = [run_case(3.0, False, 401, 61, "profile"), run_case(3.0, False, 401, 61, "profile:friction-work-only")]
+        targets = {"peak_rss_GiB": 4.0, "gradient_over_forward": 5.0}
+        write_result("gradient_memory_profile", {"objective": "as gradient_memory.json", "cases": rows, "targets": targets})
+        return
     if not a.quick:
         rows += [run_case(3.0, False, 401, 61, "profile"), run_case(3.0, True, 401, 61, "profile")]
         # a driveline objective with the field on: the field's reverse pass is skipped (one-way coupling)
