@@ -303,20 +303,29 @@ def test_unstable_or_misaligned_thermal_step_is_an_error(params):
         cj.simulate(params, "sigmoid", cj.SimConfig(t_end_s=0.1, n_radial=41, n_axial=9, thermal_dt_s=3e-4))
 
 
-@pytest.mark.slow  # 19 s: two compilations of the long run; a memory property, kept out of the default suite
+@pytest.mark.slow  # 40 s: four compilations of the long run; a memory property, kept out of the default suite
 def test_forward_memory_does_not_grow_with_steps(params):
-    """The field is carried, never stacked: the compiled program's temporary memory is the
-    same for 0.5 s and 2 s (the histories are outputs, saved every 0.1 s here)."""
-    sizes = []
-    for t_end in (0.5, 2.0):
-        cfg = cj.SimConfig(t_end_s=t_end, save_dt_s=0.1, snapshot_times_s=())
-        compiled = cj.Simulation(params, cfg).lower(cj.Sigmoid()).compile()
-        analysis = compiled.memory_analysis()
-        if analysis is None:
-            pytest.skip("memory analysis not available on this backend")
-        sizes.append(analysis.temp_size_in_bytes)
-    assert sizes[1] <= sizes[0] * 1.05 + 4096
-    assert sizes[0] < 50 * 401 * 61 * 8  # a few copies of the field, not one per step
+    """The field is carried, never stacked, in the single coupled scan (two-way coupling) and
+    in the one-way run's two scans. Between 0.5 s and 2 s the temporary memory may grow by
+    what is saved per saved point (the history rows and the two lines, every 0.1 s here) and,
+    one-way, by the field's two inputs per macro step (mean friction power, disc speed) that
+    the first scan saves for the second; by far less than a field per step. The bound, 1/100
+    of a field per extra macro step, fails if anything of the field's size, or even one face
+    row (1/61 of it), were kept per step."""
+    field_bytes = 401 * 61 * 8
+    for coupling in ("two-way", "one-way"):
+        p = _sub(params, "thermal", coupling=coupling)
+        sizes, macro = [], []
+        for t_end in (0.5, 2.0):
+            cfg = cj.SimConfig(t_end_s=t_end, save_dt_s=0.1, snapshot_times_s=())
+            sim = cj.Simulation(p, cfg)
+            analysis = sim.lower(cj.Sigmoid()).compile().memory_analysis()
+            if analysis is None:
+                pytest.skip("memory analysis not available on this backend")
+            sizes.append(analysis.temp_size_in_bytes)
+            macro.append(cfg.n_steps // sim.plan.every)
+        assert sizes[1] - sizes[0] <= (macro[1] - macro[0]) * field_bytes / 100, (coupling, sizes, macro)
+        assert sizes[0] < 50 * field_bytes  # a few copies of the field, not one per step
 
 
 def test_snapshot_requests_share_slots_and_start_from_the_initial_field(params):
