@@ -407,7 +407,7 @@ def _block_step(model: Model, carry, xs):
     b, slot = xs
     state, snaps = carry
     n_block, dt = model.config.save_every, model.config.dt_s
-    starts = b * n_block + model.every * jnp.arange(n_block // model.every, dtype=b.dtype)
+    starts = _macro_starts(model, b, n_block // model.every)
     # With the field, each macro step is one loop iteration, and XLA copies every loop-carried
     # scalar it cannot update in place, so the carry is packed there. The driveline alone
     # (several steps per iteration) ran faster unpacked in exploratory timings; the paper
@@ -416,11 +416,18 @@ def _block_step(model: Model, carry, xs):
     state, _ = scan(functools.partial(_macro_body, model), state, starts, unroll=_unroll(n_block // model.every))
     row, lines = observe(model, state, (b + 1) * (n_block * dt))
     if model.thermal_on:
-        state = dataclasses.replace(state, thermal=update_field_peak(state.thermal, lines.peak_temperature_C, (b + 1) * n_block * dt))
-        if snaps.shape[0]:
-            field = state.state.field_C
-            snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
+        ttally, snaps = _saved_point_field(model, state.state.field_C, state.thermal, lines, b, slot, snaps)
+        state = dataclasses.replace(state, thermal=ttally)
     return (state, snaps), _pack_row((row, lines))
+
+
+def _saved_point_field(model: Model, field, ttally, lines, b, slot, snaps):
+    """At the end of saved block ``b``: the whole field's peak (from its history row
+    ``lines``) into the tally, and the field into its snapshot slot when one is due."""
+    ttally = update_field_peak(ttally, lines.peak_temperature_C, (b + 1) * model.config.save_every * model.config.dt_s)
+    if snaps.shape[0]:
+        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
+    return ttally, snaps
 
 
 def _one_way(model: Model) -> bool:
@@ -463,13 +470,10 @@ def _thermal_block(model: Model, carry, xs):
     its thermal macro steps, then the lines, the whole-field peak and a due snapshot."""
     b, slot, drive = xs
     (field, ttally), snaps = carry
-    n_block, dt = model.config.save_every, model.config.dt_s
-    count = n_block // model.every
+    count = model.config.save_every // model.every
     (field, ttally), _ = _packed_scan(functools.partial(_thermal_macro, model), (field, ttally), (_macro_starts(model, b, count), drive), unroll=_unroll(count))
     lines = _thermal_row(model, field, ttally)
-    ttally = update_field_peak(ttally, lines.peak_temperature_C, (b + 1) * n_block * dt)
-    if snaps.shape[0]:
-        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
+    ttally, snaps = _saved_point_field(model, field, ttally, lines, b, slot, snaps)
     return ((field, ttally), snaps), _pack_row(lines)
 
 
