@@ -80,8 +80,8 @@ KEYS = MAIN_OBJECTIVES  # W_f [J], peak jerk [rad/s³], peak temperature [°C]: 
 # Reduced setting for the optimisation loop: 21 radial nodes (the radial variation is
 # smooth; the paper's 61 axial nodes resolve the thin heated layer), 2 s (every paper
 # strategy locks by 1.62 s), histories every 10 ms. On the sigmoid case it reads the same
-# peak temperature as the default grid within 0.02 K and the same W_f within 1e-9
-# (tests/test_optimize.py checks both).
+# peak temperature as the default grid within 0.02 K (tests/test_optimize.py checks it
+# to 0.05 K); the driveline metrics do not see the grid and the run ends after lock-up.
 OPT_CONFIG = SimConfig(n_radial=21, n_axial=61, t_end_s=2.0, save_dt_s=1e-2, snapshot_times_s=())
 FINAL_CONFIG = SimConfig(snapshot_times_s=())
 

@@ -171,9 +171,15 @@ def test_counts_must_be_whole_numbers(params):
     _raises(lambda: cj.validate(_replace(params, "clutch", n_pairs=np.array([2.0, 2.5]))), "clutch.n_pairs = 2.5 must be a whole number")
     for good in (8.0, 8, np.int64(8), np.float32(8.0), np.array([2.0, 4.0])):
         cj.validate(_replace(params, "clutch", n_pairs=good))
-    # the thermal model's own rule stays: an even number
-    with pytest.raises(cj.ParameterError, match="clutch.n_pairs = 3 must be an even whole number"):
-        cj.thermal_plan(_replace(params, "clutch", n_pairs=3.0), cj.SimConfig(n_radial=11, n_axial=6))
+    # the thermal model's own rule stays: an even number, tested at both ends of n_pairs's
+    # range [1, 16] (the bottom, 1, is valid for the driveline but not for the field) and next to them
+    grid = cj.SimConfig(n_radial=11, n_axial=6)
+    for good in (2, 2.0, 16, np.int64(14)):
+        cj.thermal_plan(_replace(params, "clutch", n_pairs=good), grid)
+    for bad in (1, 3.0, 15):
+        cj.validate(_replace(params, "clutch", n_pairs=bad))  # a valid parameter set...
+        with pytest.raises(cj.ParameterError, match=f"clutch.n_pairs = {bad:g} must be an even whole number"):
+            cj.thermal_plan(_replace(params, "clutch", n_pairs=bad), grid)  # ...without a thermal model
 
 
 # 6. profile constructors

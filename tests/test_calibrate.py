@@ -75,3 +75,45 @@ def test_the_paper_study_writes_into_its_committed_results_by_default(capsys, tm
     assert cli._build_parser().parse_args(["calibrate"]).out.name == "clutchjax-calibrate"
     assert study.main(["--steps", "0"]) == 2
     assert "--steps = 0 must be at least 1" in capsys.readouterr().err
+
+
+@pytest.mark.slow  # about 40 s: a two-parameter driveline fit of up to 150 gradient steps
+def test_a_fit_recovers_the_parameters_that_made_its_targets(params, tmp_path):
+    """Calibration quality: the targets are the model's own numbers at a known set (μ_s and μ_c
+    10 % and 8 % above the defaults); a fit from the defaults must find that set again.
+
+    Tolerances: with exact targets the only error left is the optimiser's. The loss is the
+    mean squared relative residual, so a loss below 1e-8 means every target within 1e-4;
+    the sensitivities d ln(target)/d ln(μ) of W_f and the lock-up time are of order 0.1–1
+    (tests/test_batch.py measures the elasticities), so the parameters must come back to
+    about 1e-3 relative."""
+    cfg = cj.SimConfig(thermal=False, t_end_s=2.0, dt_s=1e-4)
+    c = params.clutch
+    known = dataclasses.replace(params, clutch=dataclasses.replace(c, mu_static=1.10 * c.mu_static, mu_coulomb=1.08 * c.mu_coulomb))
+    truth = cj.simulate(known, "sigmoid", cfg).metrics
+    free = tuple(f for f in cal.PAPER_FREE if f[1] in ("mu_static", "mu_coulomb"))
+    keys = ("friction_work_J", "engagement_time_s", "peak_torque_Nm")
+
+    def target(key):
+        one = next(t for t in cj.paper.TARGETS if t.case == "sigmoid" and t.key == key)
+        # residual (measure − paper)/|paper| is zero exactly at the known set
+        scale = one.paper / float(getattr(truth, key))
+        return dataclasses.replace(one, measure=lambda p, r, k=key, s=scale: getattr(r.metrics, k) * s, weight=1.0)
+
+    fit = cal.calibrate(
+        tmp_path,
+        steps=150,
+        lr=0.05,
+        patience=150,
+        base=params,
+        log=lambda m: None,
+        config=cfg,
+        write_report=False,
+        cases=("sigmoid",),
+        free=free,
+        targets=[target(k) for k in keys],
+    )
+    found = cal.to_params(jnp.asarray(fit["u"]), params, free)
+    assert fit["loss"] < 1e-8
+    assert float(found.clutch.mu_static) == pytest.approx(float(known.clutch.mu_static), rel=1e-3)
+    assert float(found.clutch.mu_coulomb) == pytest.approx(float(known.clutch.mu_coulomb), rel=1e-3)

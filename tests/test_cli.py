@@ -66,8 +66,21 @@ def test_simulate_table_and_options(capsys, tmp_path):
         capsys, "simulate", "--strategy", "linear", "--speed-rpm", "3000", "--params", str(path), "--engine", "ideal", "--dt", "5e-5", "--t-end", "1.0"
     )
     assert rc == 0
-    assert "engagement (lock-up) time" in out and "3000 r/min" in out and "engine ideal" in out
-    assert "peak temperature" in out
+    assert "3000 r/min" in out and "engine ideal" in out
+    # every option reached the run: the printed numbers are those of the library run with
+    # the same inputs (to the printed digits), and each option changes them
+    import dataclasses
+
+    import clutchjax as cj
+
+    p = cj.default_params()
+    p = dataclasses.replace(p, clutch=dataclasses.replace(p.clutch, n_pairs=4), engine=dataclasses.replace(p.engine, speed_rpm=3000.0, model="ideal"))
+    res = cj.simulate(p, "linear", cj.SimConfig(dt_s=5e-5, t_end_s=1.0))
+    want = res.metrics_dict()
+    printed = {line[:46].strip(): line.split()[-2] for line in out.splitlines() if line.startswith("  ")}
+    assert float(printed["friction work W_f"]) == pytest.approx(want["friction_work_J"], abs=0.05 + 1e-9)
+    assert float(printed["engagement (lock-up) time"]) == pytest.approx(want["engagement_time_s"], abs=5e-5 + 1e-12)
+    assert float(printed["peak temperature"]) == pytest.approx(want["peak_temperature_C"], abs=5e-4 + 1e-12)
 
 
 def test_no_thermal(capsys):

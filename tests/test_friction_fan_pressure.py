@@ -1,5 +1,6 @@
 """Friction law (Eq. 3-5), fan load (Eq. 6) and the pressure strategies (Eq. 20)."""
 
+import dataclasses
 import math
 
 import jax
@@ -68,6 +69,76 @@ def test_fan_load_eq6(params):
     below, above = (float(cj.fan_load_Nm(f, r * w0)) for r in (0.1126 - 1e-9, 0.1126 + 1e-6))
     assert abs(above - below) < 0.02
     assert float(cj.fan_load_Nm(f, -0.5 * w0)) == pytest.approx(-at)
+
+
+def _eq6_closed_form(fan, speed_rad_s):
+    """a·exp(ω/(b·ω_0)) − c of Eq. 6 in plain math, the constants from the parameter set."""
+    a, b, c = float(fan.load_scale_Nm), float(fan.load_rate), float(fan.load_offset_Nm)
+    omega0 = float(fan.reference_speed_rpm) * 2.0 * math.pi / 60.0
+    return a * math.exp(speed_rad_s / (b * omega0)) - c
+
+
+def _fan_speeds(fan):
+    """ω_0, the cut-in speed, ω* = b·ω_0·ln(c/a) (where the printed curve crosses zero) and a
+    dense grid from 0 to 2·ω_0 that also resolves the narrow band [cut-in, ω*] (0.04 rad/s
+    wide in the default set, below the spacing of the main grid)."""
+    omega0 = float(fan.reference_speed_rpm) * 2.0 * math.pi / 60.0
+    cut = float(fan.cut_in_ratio) * omega0
+    star = float(fan.load_rate) * omega0 * math.log(float(fan.load_offset_Nm) / float(fan.load_scale_Nm))
+    grid = np.unique(np.concatenate([np.linspace(0.0, 2.0 * omega0, 20001), np.linspace(cut * (1 - 1e-6), star * (1 + 1e-6), 2001), [cut, star]]))
+    return omega0, cut, star, grid
+
+
+def test_fan_load_is_non_negative_and_odd(params):
+    f = params.fan
+    _, _, _, grid = _fan_speeds(f)
+    load = np.asarray(cj.fan_load_Nm(f, jnp.asarray(grid)))
+    assert np.all(load >= 0.0), f"negative fan load {load.min()} N·m at {grid[np.argmin(load)]} rad/s"
+    np.testing.assert_array_equal(np.asarray(cj.fan_load_Nm(f, -jnp.asarray(grid))), -load)  # odd: T(−ω) = −T(ω)
+    assert float(cj.fan_load_Nm(f, 0.0)) == 0.0
+
+
+def test_fan_load_is_zero_below_and_at_the_cut_in(params):
+    f = params.fan
+    _, cut, star, _ = _fan_speeds(f)
+    below = np.linspace(0.0, cut * (1 - 1e-9), 5001)
+    assert np.all(np.asarray(cj.fan_load_Nm(f, jnp.asarray(below))) == 0.0)
+    # at the cut-in the printed exponential is negative (−0.015 N·m): the floor makes it exactly 0
+    assert -0.02 < _eq6_closed_form(f, cut) < -0.01
+    for w in (cut, cut * (1 + 1e-9)):
+        assert _eq6_closed_form(f, w) < 0.0
+        assert float(cj.fan_load_Nm(f, w)) == 0.0 and float(cj.fan_load_Nm(f, -w)) == 0.0
+    # the cut-in on its own: without the offset c the curve is positive everywhere, and the
+    # load is still 0 just below the cut-in and the curve just above it
+    g = dataclasses.replace(f, load_offset_Nm=0.0)
+    assert float(cj.fan_load_Nm(g, cut * (1 - 1e-9))) == 0.0 and _eq6_closed_form(g, cut * (1 - 1e-9)) > 90.0
+    assert float(cj.fan_load_Nm(g, cut * (1 + 1e-9))) == pytest.approx(_eq6_closed_form(g, cut * (1 + 1e-9)), rel=1e-12)
+
+
+def test_fan_load_is_the_closed_form_where_it_is_positive(params):
+    f = params.fan
+    _, cut, _, grid = _fan_speeds(f)
+    load = np.asarray(cj.fan_load_Nm(f, jnp.asarray(grid)))
+    closed = np.array([_eq6_closed_form(f, w) for w in grid])
+    exp_term = closed + float(f.load_offset_Nm)  # a·exp(...): the scale of the round-off of the difference
+    on = (grid >= cut) & (closed > 0.0)
+    assert on.sum() > 15000
+    np.testing.assert_array_less(np.abs(load[on] - closed[on]), 1e-13 * exp_term[on])
+    assert np.all(load[~on] == 0.0)
+
+
+def test_the_fan_floor_stops_biting_at_the_closed_form_speed(params):
+    """ω* = b·ω_0·ln(c/a), where a·exp(ω/(b·ω_0)) = c: the load is 0 just below, positive just above."""
+    f = params.fan
+    omega0, cut, star, _ = _fan_speeds(f)
+    assert cut < star < omega0  # the floor acts on [cut-in, ω*]: a band 0.04 rad/s wide here
+    assert _eq6_closed_form(f, star) == pytest.approx(0.0, abs=1e-12)
+    assert float(cj.fan_load_Nm(f, star * (1 - 1e-9))) == 0.0
+    above = float(cj.fan_load_Nm(f, star * (1 + 1e-9)))
+    assert above > 0.0
+    # the slope there is c/(b·ω_0), so 1e-9·ω* above ω* the load is c·1e-9·ln(c/a), 3.9e-8 N·m
+    assert above == pytest.approx(_eq6_closed_form(f, star * (1 + 1e-9)), rel=1e-5)
+    assert above == pytest.approx(float(f.load_offset_Nm) * 1e-9 * math.log(float(f.load_offset_Nm) / float(f.load_scale_Nm)), rel=1e-5)
 
 
 def test_paper_strategies():

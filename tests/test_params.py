@@ -1,8 +1,11 @@
-"""Every validation rule of the parameter set, and parameter files round-tripping."""
+"""Every validation rule of the parameter set, and parameter files round-tripping.
+
+Every documented range at its bounds (the bound, just inside, just outside, with the message
+naming the field, the value and the range) and the cross-field rules at their own boundaries
+are in tests/test_ranges.py."""
 
 import dataclasses
 import json
-import math
 
 import numpy as np
 import pytest
@@ -42,20 +45,6 @@ def test_default_set_is_valid_and_documented(params):
     assert table.count("\n") == n_rows + 1  # + header and rule, less the last newline
 
 
-@pytest.mark.parametrize("name,field", [(n, f) for n, f in _numeric_fields()], ids=lambda x: getattr(x, "name", x))
-def test_every_field_rejects_out_of_range_and_non_finite(params, name, field):
-    meta = field.metadata
-    bad = [math.nan, math.inf, meta["lo"] - 1.0 if meta["lo_open"] is False else meta["lo"], meta["hi"] * 10 + 1]
-    for value in bad:
-        p = _replace(params, name, **{field.name: value})
-        with pytest.raises(cj.ParameterError) as err:
-            cj.validate(p)
-        msg = str(err.value)
-        # names the field, shows the value and the valid range
-        assert f"{name}.{field.name}" in msg
-        assert ("range" in msg) and (f"{meta['lo']:g}" in msg)
-
-
 @pytest.mark.parametrize(
     "sub,field,value",
     [
@@ -76,44 +65,10 @@ def test_named_physical_rules(params, sub, field, value):
         cj.validate(_replace(params, sub, **{field: value}))
 
 
-@pytest.mark.parametrize(
-    "field,value,match",
-    [
-        ("fade_temperatures_C", (0.0, 300.0, 250.0, 400.0), "must be strictly increasing"),
-        ("fade_temperatures_C", (0.0, float("nan"), 300.0, 400.0), "is not finite"),
-        ("fade_factors", (1.0, 1.0, -0.5, 0.6), "thermal.fade_factors = -0.5 is outside"),
-        ("fade_factors", (1.0, 0.9, 0.8), "has 3 values but thermal.fade_temperatures_C has 4"),
-        ("fade_factors", (1.0,), "at least 2 values"),
-    ],
-)
-def test_fade_table_rules(params, field, value, match):
-    with pytest.raises(cj.ParameterError, match=match):
-        cj.validate(_replace(params, "thermal", **{field: value}))
-
-
 @pytest.mark.parametrize("field,value", [("disc_speed", "fan"), ("coupling", "both")])
 def test_thermal_choices(params, field, value):
     with pytest.raises(cj.ParameterError, match=f"thermal.{field} = '{value}' is not valid"):
         cj.validate(_replace(params, "thermal", **{field: value}))
-
-
-def test_disc_thickness_must_make_sense(params):
-    with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0.017 is more than 10"):
-        cj.validate(_replace(params, "clutch", radius_inner_m=0.0999))  # a 0.1 mm wide ring
-    with pytest.raises(cj.ParameterError, match="thermal.thickness_m = 0 is outside"):
-        cj.validate(_replace(params, "thermal", thickness_m=0.0))
-
-
-def test_zero_damping_is_allowed(params):
-    cj.validate(_replace(params, "shafts", input_damping_Nms_rad=0.0, output_damping_Nms_rad=0.0))
-
-
-def test_radii_must_be_ordered(params):
-    p = _replace(params, "clutch", radius_inner_m=0.06)
-    with pytest.raises(cj.ParameterError, match="radius_outer_m = 0.05 must be greater than clutch.radius_inner_m = 0.06"):
-        cj.validate(_replace(p, "clutch", radius_outer_m=0.05))
-    with pytest.raises(cj.ParameterError, match="must be greater"):
-        cj.validate(_replace(p, "clutch", radius_outer_m=0.06))
 
 
 def test_engine_model_must_be_known(params):
@@ -193,32 +148,9 @@ def test_atomic_save_leaves_no_temporary(tmp_path, params):
     assert [p.name for p in tmp_path.iterdir()] == ["p.toml"]
 
 
-@pytest.mark.parametrize(
-    "kw,match",
-    [
-        (dict(dt_s=0.0), "config.dt_s = 0"),
-        (dict(dt_s=-1e-4), "config.dt_s"),
-        (dict(t_end_s=math.nan), "config.t_end_s = nan"),
-        (dict(t_end_s=1e-5), "t_end_s = 1e-05 must be at least"),
-        (dict(save_dt_s=1e-5), "save_dt_s = 1e-05 must be at least"),
-        (dict(lockup_smoothing=0.0), "config.lockup_smoothing = 0"),
-        (dict(lockup_smoothing=0.9), "lockup_smoothing = 0.9"),
-        (dict(jerk_filter_s=1e-4), "jerk_filter_s = 0.0001 must be at least"),
-        (dict(response_speed_fraction=1.5), "response_speed_fraction"),
-        (dict(dt_s=True), "must be a finite number"),
-        (dict(n_radial=2), "config.n_radial = 2 must be an integer in \\[3"),
-        (dict(n_axial=10.5), "config.n_axial = 10.5 must be an integer"),
-        (dict(thermal_dt_s=0.0), "config.thermal_dt_s = 0"),
-        (dict(snapshot_times_s=(0.1, -1.0)), "snapshot_times_s"),
-        (dict(snapshot_times_s=[0.1]), "must be a tuple"),
-        (dict(peak_sharpness_per_K=0.0), "peak_sharpness_per_K = 0"),
-        (dict(axial_line_r_fraction=1.5), "axial_line_r_fraction = 1.5"),
-        (dict(thermal="yes"), "config.thermal = 'yes'"),
-    ],
-)
-def test_config_rules(kw, match):
-    with pytest.raises(cj.ParameterError, match=match):
-        cj.SimConfig(**kw)
+def test_snapshot_times_must_be_a_tuple():
+    with pytest.raises(cj.ParameterError, match="config.snapshot_times_s = \\[0.1\\] must be a tuple"):
+        cj.SimConfig(snapshot_times_s=[0.1])
 
 
 def test_default_set_is_the_shipped_paper_case(params):
@@ -237,11 +169,6 @@ def test_files_with_huge_numbers_or_binary_content(tmp_path):
     path.write_bytes(b"[clutch]\nn_pairs = 2\n\xff\xfe\n")
     with pytest.raises(cj.ParameterError, match="not UTF-8"):
         cj.load_params(path)
-
-
-def test_temperatures_must_be_above_zero_celsius(params):
-    with pytest.raises(cj.ParameterError, match="thermal.initial_temperature_C = 0 is outside"):
-        cj.validate(_replace(params, "thermal", initial_temperature_C=0.0))
 
 
 def test_readme_shows_the_parameter_table_as_the_code_states_it():

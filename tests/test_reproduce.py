@@ -3,12 +3,16 @@ and the output-folder rules."""
 
 import csv
 import json
+import math
 
+import numpy as np
 import pytest
 
 import clutchjax as cj
 from clutchjax import cli
 from clutchjax.reproduce import reproduce
+
+P = cj.default_params()
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +51,14 @@ def test_outputs_are_written(reproduced):
     with open(out / "targets.csv") as fh:
         targets = list(csv.DictReader(fh))
     assert len(targets) == len(cj.paper.TARGETS) == 38  # every number of docs/MODEL.md §8
-    assert summary["n"] == 38 and summary["median_abs_pct"] >= 0
+    assert summary["n"] == 38
+    # the summary's figures are the table's: recomputed here from the CSV rows, with the
+    # relative difference taken from the paper and ours columns, not from the file's own
+    errs = [abs(float(r["ours"]) - float(r["paper"])) / abs(float(r["paper"])) * 100 for r in targets]
+    fitted = [e for e, r in zip(errs, targets) if r["fitted"] == "True"]
+    assert summary["median_abs_pct"] == pytest.approx(float(np.median(errs)), rel=1e-12)
+    assert summary["worst_abs_pct"] == pytest.approx(max(errs), rel=1e-12)
+    assert summary["median_abs_pct_fitted"] == pytest.approx(float(np.median(fitted)), rel=1e-12)
 
 
 def test_friction_work_ordering(reproduced):
@@ -91,7 +102,15 @@ def test_peak_jerk_alike_across_strategies(reproduced):
 
 def test_all_cases_lock_with_the_fan_at_input_speed(reproduced):
     for case, m in reproduced[1]["cases"].items():
-        assert m["locked"] and 0.3 < m["engagement_time_s"] < 3.0, case
+        assert m["locked"], case
+        # momentum: the driven side and the fan reach ω_in no sooner than the largest torque
+        # the clutch can carry (μ_s at P_max, Eq. 3) alone could bring them there:
+        # t_lock ≥ (I_c2 + I_v)·ω_in / (μ_s·P_max·(2π/3)·N·(r2³ − r1³))
+        c = P.clutch
+        w_in = 6000 * math.pi / 30
+        t_max = c.mu_static * c.pressure_max_Pa * (2 * math.pi / 3) * c.n_pairs * (c.radius_outer_m**3 - c.radius_inner_m**3)
+        assert m["engagement_time_s"] >= (c.inertia_driven_kg_m2 + P.fan.inertia_kg_m2) * w_in / t_max, case
+        assert m["engagement_time_s"] < cj.SimConfig().t_end_s, case
         assert m["final_fan_speed_rad_s"] == pytest.approx(6000 * 3.141592653589793 / 30, rel=1e-4), case
 
 
