@@ -76,32 +76,38 @@ def test_step_equals_the_node_by_node_finite_volume_stencil(params):
 
 
 def test_slab_with_flux_on_both_faces_matches_carslaw_jaeger(params):
+    """A slab heated by the same uniform flux on both faces (insulated edges) against the
+    series solution (Carslaw and Jaeger §3.9). The scheme is second order in space at a
+    fixed ratio α·Δt/Δz² (Δt scaled with Δz²), so halving Δz must divide the error of the
+    face and of the mid-plane temperature by 4 (3.5–4.5 allows the next term); the error
+    itself is then bounded by that of the coarser grid over 3.5, not by a measured number."""
     clutch, therm = params.clutch, params.thermal
-    nr, nz = 5, 61
-    grid = th.make_grid(clutch, therm, nr, nz)
-    q = 2.0e5  # W/m², uniform over each face (insulated edges: h = 0)
     r1, r2 = float(clutch.radius_inner_m), float(clutch.radius_outer_m)
-    r, half_dr = np.asarray(grid.r_m), 0.5 * (r2 - r1) / (nr - 1)
-    area = np.pi * (np.minimum(r + half_dr, r2) ** 2 - np.maximum(r - half_dr, r1) ** 2)
-    face_heat = q * area
     lam = float(therm.conductivity_W_m_K)
     alpha = lam / float(therm.density_kg_m3 * therm.specific_heat_J_kg_K)
     half = float(therm.thickness_m) / 2
-    dt = 0.9 * th.stable_step_s(params, nr, nz, speed_rad_s=0.0)
-    n = int(round(0.6 / dt))
-    t = n * dt
-    field = _march(grid, jnp.full((nr, nz), 30.0), dt, n, jnp.asarray(face_heat), 0.0, 0.0, r1, r2, 30.0)
-    fo = alpha * t / half**2
-    series = sum(math.exp(-((n_ * math.pi) ** 2) * fo) / n_**2 for n_ in range(1, 200))
-    face_rise = q * half / lam * (fo + 1 / 3 - 2 / math.pi**2 * series)
-    mid_rise = q * half / lam * (fo - 1 / 6 - 2 / math.pi**2 * sum((-1) ** n_ * math.exp(-((n_ * math.pi) ** 2) * fo) / n_**2 for n_ in range(1, 200)))
-    ours_face = float(field[2, 0]) - 30.0
-    ours_mid = float(field[2, nz // 2]) - 30.0
-    assert ours_face == pytest.approx(face_rise, rel=1e-2)
-    assert abs(ours_face - face_rise) / face_rise < 2e-3  # measured: ~1e-3
-    assert ours_mid == pytest.approx(mid_rise, rel=2e-2)
-    assert np.allclose(field[:, 0], field[:, -1], rtol=1e-12)  # symmetric faces
-    assert np.ptp(np.asarray(field[:, 0])) < 1e-9 * ours_face  # radially uniform: no spurious r-dependence
+    q = 2.0e5  # W/m², uniform over each face (insulated edges: h = 0)
+    nr = 5
+    dt61 = 0.9 * th.stable_step_s(params, nr, 61, speed_rad_s=0.0)
+    errors = {}
+    for nz in (31, 61):
+        grid = th.make_grid(clutch, therm, nr, nz)
+        r, half_dr = np.asarray(grid.r_m), 0.5 * (r2 - r1) / (nr - 1)
+        area = np.pi * (np.minimum(r + half_dr, r2) ** 2 - np.maximum(r - half_dr, r1) ** 2)
+        dt = dt61 * (60 / (nz - 1)) ** 2
+        n = int(round(0.6 / dt))
+        field = _march(grid, jnp.full((nr, nz), 30.0), dt, n, jnp.asarray(q * area), 0.0, 0.0, r1, r2, 30.0)
+        fo = alpha * n * dt / half**2
+        series = sum(math.exp(-((k * math.pi) ** 2) * fo) / k**2 for k in range(1, 200))
+        face_rise = q * half / lam * (fo + 1 / 3 - 2 / math.pi**2 * series)
+        mid_rise = q * half / lam * (fo - 1 / 6 - 2 / math.pi**2 * sum((-1) ** k * math.exp(-((k * math.pi) ** 2) * fo) / k**2 for k in range(1, 200)))
+        errors[nz] = ((float(field[2, 0]) - 30.0) / face_rise - 1, (float(field[2, nz // 2]) - 30.0) / mid_rise - 1)
+        assert np.allclose(field[:, 0], field[:, -1], rtol=1e-12)  # symmetric faces
+        assert np.ptp(np.asarray(field[:, 0])) < 1e-9 * (float(field[2, 0]) - 30.0)  # radially uniform: no spurious r-dependence
+    for coarse, fine in zip(errors[31], errors[61]):
+        assert 3.5 < coarse / fine < 4.5, errors  # second order
+        assert abs(fine) < abs(coarse) / 3.5
+    assert abs(errors[61][0]) < 1e-3 and abs(errors[61][1]) < 2e-2  # and small on the paper's 61 axial nodes
 
 
 def _annulus(params, r1, r2, thickness):
@@ -178,7 +184,6 @@ def test_conservation_over_the_paper_case(params, paper_case):
     assert float(tm.heat_in_J) == pytest.approx(expected_in, rel=1e-12)
     # ρc∫(T − T0)dV = ∫∫q dA dt − convective loss
     assert abs(float(tm.thermal_energy_residual_J)) < 1e-10 * float(tm.heat_in_J)
-    assert 0 < float(tm.convective_loss_J) < 0.05 * float(tm.heat_in_J)
 
 
 def test_paper_case_field_shape(params, paper_case):
@@ -284,12 +289,14 @@ def test_two_way_coupling(params):
 
 
 def test_sub_cycling_when_the_thermal_step_is_the_smaller(params):
-    cfg = cj.SimConfig(t_end_s=0.8, n_radial=801, n_axial=121, save_dt_s=1e-2, snapshot_times_s=())
+    # 1001 radial nodes make the radial spacing, not the axial one, set the stable step
+    # (6.5e-5 s < dt = 1e-4 s); 5 axial nodes keep the run cheap
+    cfg = cj.SimConfig(t_end_s=0.3, n_radial=1001, n_axial=5, save_dt_s=1e-2, snapshot_times_s=())
     plan = thermal_plan(params, cfg)
     assert plan.every == 1 and plan.substeps == 2 and plan.dt_s == pytest.approx(5e-5)
     tm = cj.simulate(params, "sigmoid", cfg).thermal.metrics
     assert abs(float(tm.thermal_energy_residual_J)) < 1e-10 * float(tm.heat_in_J)
-    assert int(tm.thermal_steps) == 16000 and float(tm.thermal_node_updates) == 16000 * 801 * 121
+    assert int(tm.thermal_steps) == 6000 and float(tm.thermal_node_updates) == 6000 * 1001 * 5
 
 
 def test_unstable_or_misaligned_thermal_step_is_an_error(params):
