@@ -54,21 +54,26 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 REPO = Path(__file__).resolve().parents[1]
+TREE = [REPO]  # the tree whose tests run (set by main)
 MODULES = ("friction", "fan", "engine", "pressure", "driveline", "thermal", "metrics", "objectives")
 
-# The fast selection: the physics tests, cheapest and most discriminating first (``-x``
-# stops at the first failure, so the order decides how long a killed mutant costs).
-SELECTION = (
-    "tests/test_friction_fan_pressure.py",
-    "tests/test_metrics.py",
-    "tests/test_reference.py",
-    "tests/test_driveline.py",
-    "tests/test_thermal_independent.py",
-    "tests/test_thermal.py",
-    "tests/test_state.py",
-    "tests/test_transforms.py",
-    "tests/test_profiles.py",
-)
+# The fast selection per module: the tests of that physics, cheapest and most
+# discriminating first (``-x`` stops at the first failure, so the order decides how long a
+# killed mutant costs). The score is that of these selections, a lower bound on the
+# default suite's (which runs them all and more).
+_DRIVELINE = ("tests/test_friction_fan_pressure.py", "tests/test_metrics.py", "tests/test_reference.py", "tests/test_driveline.py")
+_THERMAL = ("tests/test_thermal_independent.py", "tests/test_thermal.py")
+_OBJECTIVES = ("tests/test_profiles.py", "tests/test_optimize.py")
+SELECTIONS = {
+    "friction": _DRIVELINE,
+    "fan": _DRIVELINE,
+    "engine": _DRIVELINE,
+    "driveline": _DRIVELINE + ("tests/test_state.py",),
+    "pressure": ("tests/test_friction_fan_pressure.py", "tests/test_ranges.py", "tests/test_boundary.py", "tests/test_profiles.py"),
+    "thermal": _THERMAL,
+    "metrics": _DRIVELINE + _THERMAL,
+    "objectives": _OBJECTIVES,
+}
 
 # Mutants that cannot change any result, with the reason. Keyed by mutant id.
 EQUIVALENT: dict[str, str] = {}
@@ -265,12 +270,20 @@ def main(argv=None) -> int:
     ap.add_argument("--sample", type=int, default=40, help="number of mutants to run (seeded, stratified by module)")
     ap.add_argument("--seed", type=int, default=20261216)
     ap.add_argument("--name", default="mutation", help="result name: benchmarks/results/NAME.json")
-    ap.add_argument("--timeout-factor", type=float, default=3.0, help="a mutant's time limit, in units of the unmutated selection's time")
+    ap.add_argument("--timeout-factor", type=float, default=3.0, help="a mutant's time limit, in units of its unmutated selection's time (+ 60 s)")
     ap.add_argument("--list", action="store_true", help="count the mutation sites per module and exit")
     ap.add_argument("--only", nargs="*", help="run only these mutant ids")
+    ap.add_argument(
+        "--reuse",
+        type=Path,
+        help="an earlier result (another tree's tests): a mutant it killed is counted killed without a run when the file of the test that "
+        "killed it, and tests/conftest.py, are byte-identical in both trees",
+    )
+    ap.add_argument("--reuse-tree", type=Path, help="the tree of the --reuse result (default: the one it names)")
     args = ap.parse_args(argv)
 
     tree = args.tree.resolve()
+    TREE[0] = tree
     mutants = enumerate_mutants(tree)
     if args.list:
         for mod in MODULES:
@@ -282,7 +295,7 @@ def main(argv=None) -> int:
         return 2
     chosen = [m for m in mutants if m["id"] in set(args.only)] if args.only else sample(mutants, args.sample, args.seed)
     out_path = REPO / "benchmarks" / "results" / f"{args.name}.json"
-    key = {"tree_tests": _tests_fingerprint(tree), "physics": _fingerprint(tree), "selection": list(SELECTION), "seed": args.seed}
+    key = {"tree_tests": _tests_fingerprint(tree), "physics": _fingerprint(tree), "selections": {k: list(v) for k, v in SELECTIONS.items()}, "seed": args.seed}
     done = {}
     if out_path.exists():
         old = json.loads(out_path.read_text())
@@ -290,20 +303,30 @@ def main(argv=None) -> int:
             done = {r["id"]: r for r in old.get("mutants", [])}
             print(f"resuming: {len(done)} mutants already run", flush=True)
 
+    if args.reuse:
+        done.update(_reusable(args.reuse, tree, {m["id"] for m in chosen} - set(done), args.reuse_tree))
+
     scratch = Path(tempfile.mkdtemp(prefix="clutchjax_mutation_"))
     work, cache = scratch / "work", scratch / "cache"
     try:
         _copy_tree(tree, work)
-        baseline = done.get("__baseline__")
-        if baseline is None:
-            outcome, secs, last = _run_tests(work, SELECTION, 3600, cache)
+        baseline = done.get("__baseline__", {"id": "__baseline__", "seconds": {}})
+        for sel in dict.fromkeys(SELECTIONS[m["module"]] for m in chosen):
+            name = "+".join(Path(x).stem.removeprefix("test_") for x in sel)
+            if name in baseline["seconds"]:
+                continue
+            outcome, secs, last = _run_tests(work, sel, 3600, cache)
             if outcome != "passed":
-                print(f"the unmutated selection does not pass: {last}", file=sys.stderr)
+                print(f"the unmutated selection {name} does not pass: {last}", file=sys.stderr)
                 return 1
-            baseline = {"id": "__baseline__", "seconds": round(secs, 1)}
-            done["__baseline__"] = baseline
-            print(f"unmutated selection passes in {secs:.0f} s", flush=True)
-        timeout = args.timeout_factor * baseline["seconds"] + 60
+            baseline["seconds"][name] = round(secs, 1)
+            print(f"unmutated selection {name} passes in {secs:.0f} s", flush=True)
+        done["__baseline__"] = baseline
+
+        def selection(m):
+            sel = SELECTIONS[m["module"]]
+            return sel, args.timeout_factor * baseline["seconds"]["+".join(Path(x).stem.removeprefix("test_") for x in sel)] + 60
+
         for k, m in enumerate(chosen):
             if m["id"] in done:
                 continue
@@ -311,7 +334,7 @@ def main(argv=None) -> int:
             original = target.read_text()
             target.write_text(mutated_source(tree, m))
             try:
-                outcome, secs, last = _run_tests(work, SELECTION, timeout, cache)
+                outcome, secs, last = _run_tests(work, *selection(m), cache)
             finally:
                 target.write_text(original)
             done[m["id"]] = {**m, "outcome": outcome, "seconds": round(secs, 1), "caught_by": last if outcome != "passed" else None}
@@ -324,6 +347,28 @@ def main(argv=None) -> int:
     summary = json.loads(out_path.read_text())["summary"]
     print(json.dumps(summary, indent=2))
     return 0
+
+
+def _reusable(path: Path, tree: Path, wanted: set, old_tree: Path | None = None) -> dict:
+    """The kills of an earlier result that this tree's tests repeat: the killing test's file
+    and conftest.py are the same bytes here and there (same test, same mutant, same outcome;
+    the runs are deterministic). Each keeps ``reused_from``."""
+    old = json.loads(path.read_text())
+    old_root = old_tree or (Path(old["tree"]) if "tree" in old else None)
+    out = {}
+    for r in old["mutants"]:
+        if r["id"] not in wanted or r.get("outcome") != "failed" or not r.get("caught_by"):
+            continue
+        test_file = r["caught_by"].split()[1].split("::")[0] if r["caught_by"].startswith(("FAILED", "ERROR")) else None
+        if test_file is None or old_root is None:
+            continue
+        same = all(
+            (old_root / f).exists() and (tree / f).exists() and (old_root / f).read_bytes() == (tree / f).read_bytes() for f in (test_file, "tests/conftest.py")
+        )
+        if same:
+            out[r["id"]] = {**r, "reused_from": str(path.name)}
+    print(f"reusing {len(out)} kills of {path.name} whose killing test is unchanged", flush=True)
+    return out
 
 
 def _tests_fingerprint(root: Path) -> str:
@@ -346,15 +391,17 @@ def _write(path, key, done, chosen, n_sites, baseline):
         "equivalent": len(equivalent),
         "killed": len(killed),
         "killed_by_timeout": sum(r["outcome"] == "timeout" for r in killed),
+        "kills_reused": sum("reused_from" in r for r in killed),
         "survived": len(survivors),
         "score": round(len(killed) / len(scored), 4) if scored else None,
         "unmutated_selection_s": baseline["seconds"],
+        "selections": {k: list(v) for k, v in SELECTIONS.items()},
         "survivors": [f"{r['id']}  {r['original']!r} -> {r['mutated']!r}" for r in survivors],
         "equivalent_mutants": {r["id"]: EQUIVALENT[r["id"]] for r in equivalent},
     }
     from _common import machine
 
-    data = {"benchmark": path.stem, "machine": machine(), "key": key, "summary": summary, "mutants": [baseline] + rows}
+    data = {"benchmark": path.stem, "machine": machine(), "tree": str(TREE[0]), "key": key, "summary": summary, "mutants": [baseline] + rows}
     _save(path, data)
 
 

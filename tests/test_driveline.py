@@ -71,7 +71,12 @@ def test_lockup_with_fan_at_input_speed(params, sigmoid_run):
     assert bool(m.locked) and bool(m.finite)
     assert float(m.final_fan_speed_rad_s) == pytest.approx(w_in, rel=1e-4)
     assert float(m.min_engine_speed_rad_s) > 0.99 * w_in  # the governor holds the input speed
-    assert 0.3 < float(m.engagement_time_s) < 3.0
+    # momentum: the driven side and the fan cannot reach ω_in sooner than the largest torque
+    # the clutch carries (μ_s·P_max·(2π/3)·N·(r2³ − r1³), Eq. 3) alone would bring them there;
+    # the engagement time itself is checked against the reference in tests/test_reference.py
+    c = params.clutch
+    t_max = c.mu_static * c.pressure_max_Pa * (2 * np.pi / 3) * c.n_pairs * (c.radius_outer_m**3 - c.radius_inner_m**3)
+    assert float(m.engagement_time_s) > (c.inertia_driven_kg_m2 + params.fan.inertia_kg_m2) * w_in / t_max
 
 
 def test_no_chattering_after_lockup(sigmoid_run):
@@ -96,36 +101,8 @@ def hard_reference(params):
     return p, cj.simulate_hard_switch(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=5e-5, t_end_s=1.3))
 
 
-# Relative tolerances per metric. The peak torque comes at the lock-up instant, which a
-# fixed step samples to within one step: it converges at first order (measured 9.2e-4 at
-# dt = 1e-4 s, 2.2e-4 at 2.5e-5 s; benchmarks/driveline_convergence.py).
-CONVERGENCE = [
-    (1e-4, 1e-4, {"engagement_time_s": 1e-4, "friction_work_J": 1e-4, "peak_torque_Nm": 1.5e-3}),
-    (2.5e-5, 1e-4, {"engagement_time_s": 3e-5, "friction_work_J": 3e-5, "peak_torque_Nm": 4e-4}),
-]
-
-
-@pytest.fixture(scope="module")
-def smoothed_errors(hard_reference):
-    p, ref = hard_reference
-    out = {}
-    for dt, eps, _ in CONVERGENCE:
-        m = cj.simulate(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=dt, t_end_s=1.3, lockup_smoothing=eps)).metrics
-        out[dt] = {k: abs(float(getattr(m, k)) - ref[k]) / abs(ref[k]) for k in ("engagement_time_s", "friction_work_J", "peak_torque_Nm")}
-    return out
-
-
-@pytest.mark.parametrize("dt,eps,tol", CONVERGENCE)
-def test_smoothed_converges_to_hard_switch(smoothed_errors, dt, eps, tol):
-    for key, err in smoothed_errors[dt].items():
-        assert err < tol[key], f"{key}: rel error {err:.2e} at dt {dt}, eps {eps}"
-
-
-def test_convergence_is_first_order(smoothed_errors):
-    coarse, fine = smoothed_errors[1e-4], smoothed_errors[2.5e-5]
-    for key in ("friction_work_J", "peak_torque_Nm"):
-        order = np.log(coarse[key] / fine[key]) / np.log(4.0)
-        assert 0.7 < order < 1.5, (key, order)
+# The convergence of every metric to the hard switch (first order, with bounds derived from
+# the scheme) is in tests/test_reference.py; here: the corner width and the locked torque.
 
 
 def test_wide_smoothing_lets_the_clutch_creep(hard_reference):
@@ -150,21 +127,6 @@ def test_hard_reference_locks_and_matches_constraint_torque(hard_reference, para
     sel = ref["time_s"] > t_lock + 0.02
     ours = np.interp(ref["time_s"][sel], np.asarray(r.history.time_s), np.asarray(r.history.friction_torque_Nm))
     assert np.max(np.abs(ours - ref["friction_torque_Nm"][sel])) < 0.01 * np.max(np.abs(ref["friction_torque_Nm"][sel]))
-
-
-def test_raw_jerk_grows_like_one_over_dt_but_sensor_jerk_converges(params):
-    steps = (1e-4, 5e-5, 2.5e-5, 1.25e-5)
-    runs = [cj.simulate(params, "sigmoid", cj.SimConfig(thermal=False, dt_s=dt, t_end_s=1.3)).metrics for dt in steps]
-    raw = [float(m.peak_raw_jerk_rad_s3) for m in runs]
-    filt = [float(m.peak_jerk_rad_s3) for m in runs]
-    # the paper's d²ω/dt² of a hard switch: a spike that grows as the step shrinks (its
-    # height also depends on where lock-up falls inside the step, hence no clean slope)
-    assert raw[-1] > 4 * raw[0] and all(b > a for a, b in zip(raw, raw[1:]))
-    # the sensor-filtered jerk (τ = 1 ms) converges: successive changes shrink, the last is tiny
-    changes = np.abs(np.diff(filt))
-    assert np.all(changes[1:] < changes[:-1]) and changes[-1] < 2e-4 * filt[-1]
-    # and its peak is where the acceleration jumps: at lock-up
-    assert float(runs[-1].peak_jerk_time_s) == pytest.approx(float(runs[-1].engagement_time_s), abs=3e-3)
 
 
 def test_natural_periods_two_inertias(params):

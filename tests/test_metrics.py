@@ -27,3 +27,23 @@ def test_streaming_log_sum_exp_equals_the_batch_formula(beta):
     assert float(smooth_max_value(acc, beta)) == pytest.approx(exact, rel=1e-13)
     # Bounds: the true maximum <= smooth maximum <= maximum + log(count)/beta.
     assert x.max() <= float(smooth_max_value(acc, beta)) <= x.max() + np.log(x.size) / beta + 1e-12
+
+
+def test_the_smooth_jerk_peak_of_a_run_is_the_log_sum_exp_of_its_jerk_history():
+    """peak_jerk_smooth_rad_s3 recomputed in NumPy from a history saved at every step:
+    (1/β)·ln Σ exp(β·|j_k|) over the steps, and between the true peak and the peak +
+    ln(steps)/β. Round-off: the streaming form rescales by the running maximum, a few ulps of
+    the peak (1e-12 relative leaves room for the 6000 terms' sum)."""
+    import clutchjax as cj
+
+    cfg = cj.SimConfig(thermal=False, dt_s=2e-4, t_end_s=1.2, save_dt_s=2e-4)
+    res = cj.simulate(cj.default_params(), "sigmoid", cfg)
+    jerk = np.abs(np.asarray(res.history.jerk_rad_s3))[1:]  # row 0 is t = 0, before the first step
+    assert jerk.size == cfg.n_steps
+    beta = cfg.jerk_sharpness_s3_rad
+    peak = jerk.max()
+    want = peak + np.log(np.sum(np.exp(beta * (jerk - peak)))) / beta
+    smooth = float(res.metrics.peak_jerk_smooth_rad_s3)
+    assert smooth == pytest.approx(want, rel=1e-12)
+    assert float(res.metrics.peak_jerk_rad_s3) == peak
+    assert peak <= smooth <= peak + np.log(jerk.size) / beta

@@ -403,6 +403,7 @@ def test_no_air_conductivity_no_loss_and_the_heat_balance(driven):
         bound = _balance_bound(r)
         assert bound < 1e-9 * float(m.heat_in_J)  # far below one step's heat
         assert abs(float(m.heat_in_J) - float(m.convective_loss_J) - content) < bound
+        assert abs(float(m.heat_content_change_J) - content) < bound  # the reported content, against the field's
         assert abs(float(m.thermal_energy_residual_J)) < bound
         mean = np.einsum("njk,jk->n", r.fields, cap) / cap.sum()
         # the mean: the balance bound over ΣρcV, plus the rounding of ΣρcV·T over the nodes
