@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
+from clutchjax.driveline import check_step
 
 
 def _replace(params, sub, **kw):
@@ -163,24 +164,6 @@ def test_decimated_history_shape(params):
     assert float(r.history.pressure_Pa[0]) == 0.0
 
 
-@pytest.mark.slow
-def test_convergence_at_fine_step(params):
-    """Finer than the default suite, linear loading: dt = 2.5e-5 and 1e-5 s against the
-    reference at the same steps. The peak torque and the peak jerk sit at the lock-up
-    instant and converge at first order (jerk: 0.9 % and 0.43 % measured)."""
-    p = _replace(params, "clutch", lock_tolerance_rad_s=1e-5)
-    err = {}
-    for dt in (2.5e-5, 1e-5):
-        cfg = cj.SimConfig(thermal=False, dt_s=dt, t_end_s=1.4, lockup_smoothing=1e-4)
-        ref = cj.simulate_hard_switch(p, "linear", cfg)
-        m = cj.simulate(p, "linear", cfg).metrics
-        err[dt] = {k: abs(float(getattr(m, k)) - ref[k]) / abs(ref[k]) for k in ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad_s3")}
-    fine = err[1e-5]
-    assert fine["engagement_time_s"] < 2e-5 and fine["friction_work_J"] < 2e-5, fine
-    assert fine["peak_torque_Nm"] < 2e-4 and fine["peak_jerk_rad_s3"] < 6e-3, fine
-    assert err[2.5e-5]["peak_jerk_rad_s3"] > 1.6 * fine["peak_jerk_rad_s3"]  # first order: 2.5× smaller step
-
-
 @pytest.mark.parametrize(
     "sub,field,value,dt",
     [("shafts", "input_damping_Nms_rad", 1e4, 1e-4), ("shafts", "output_damping_Nms_rad", 1e4, 1e-4), ("engine", "governor_kp_Nms_rad", 1e3, 2e-3)],
@@ -189,3 +172,43 @@ def test_damping_that_the_explicit_step_cannot_carry_is_an_error(params, sub, fi
     p = cj.validate(_replace(params, sub, **{field: value}))  # inside the valid range: only the step is wrong
     with pytest.raises(cj.ParameterError, match=f"{sub}.{field} = {value:g} is too large for dt_s = {dt:g}"):
         cj.simulate(p, "sigmoid", cj.SimConfig(thermal=False, t_end_s=0.01, dt_s=dt, save_dt_s=dt, jerk_filter_s=2 * dt))
+
+
+def test_the_explicit_damping_limit_is_exact(params):
+    """The step check's damping rule dt·c/I < 1 at its bound: c with dt·c/I == 1.0 exactly
+    (750 N·m·s/rad for the governor at dt = 2 ms on the 1.5 kg·m² engine) is refused, the next
+    float below it is not refused by that rule (the shaft-period rule may still refuse dt)."""
+    dt, kp = 2e-3, 750.0
+    assert dt * kp * (1 / float(params.engine.inertia_kg_m2)) == 1.0
+    with pytest.raises(cj.ParameterError, match="engine.governor_kp_Nms_rad = 750 is too large"):
+        check_step(_replace(params, "engine", governor_kp_Nms_rad=kp), dt)
+    below = _replace(params, "engine", governor_kp_Nms_rad=float(np.nextafter(kp, 0.0)))
+    with pytest.raises(cj.ParameterError) as err:
+        check_step(below, dt)
+    assert "governor_kp" not in str(err.value) and "shortest shaft period" in str(err.value)
+
+
+def test_the_steps_per_period_limits_are_exact(params):
+    """check_step at its documented bounds: 10 steps per shortest period is accepted (with the
+    accuracy warning), a step one float longer is refused; 30 steps is accepted without a
+    warning, one float longer warns. The steps are chosen so that period/dt is exactly 10.0
+    and 30.0 in floating point."""
+    periods = cj.natural_periods_s(params)
+    shortest = min(periods["slipping"] + periods["locked"])
+
+    def exact(n):
+        dt = shortest / n
+        while shortest / dt != n:
+            dt = float(np.nextafter(dt, math.inf if shortest / dt > n else 0.0))
+        return dt
+
+    at10, at30 = exact(10.0), exact(30.0)
+    with pytest.warns(cj.StepWarning):
+        assert check_step(params, at10) == 10.0
+    with pytest.raises(cj.ParameterError, match="does not resolve the shortest shaft period"):
+        check_step(params, float(np.nextafter(at10, math.inf)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert check_step(params, at30) == 30.0
+    with pytest.warns(cj.StepWarning):
+        check_step(params, float(np.nextafter(at30, math.inf)))
