@@ -27,11 +27,12 @@ KEYS = ("engagement_time_s", "friction_work_J", "peak_torque_Nm", "peak_jerk_rad
 def main():
     p = cj.default_params()
     p = dataclasses.replace(p, clutch=dataclasses.replace(p.clutch, lock_tolerance_rad_s=1e-4))
-    ref = cj.simulate_hard_switch(p, "sigmoid", cj.SimConfig(dt_s=2.5e-5, t_end_s=1.3))
+    # driveline metrics only: the field does not feed back (one-way coupling), so it is off
+    ref = cj.simulate_hard_switch(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=2.5e-5, t_end_s=1.3))
     table = []
     for dt in (1e-4, 5e-5, 2.5e-5):
         for eps in (1e-2, 3e-3, 1e-3, 1e-4):
-            m = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=dt, t_end_s=1.3, lockup_smoothing=eps)).metrics
+            m = cj.simulate(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=dt, t_end_s=1.3, lockup_smoothing=eps)).metrics
             row = {"dt_s": dt, "smoothing": eps}
             for k in KEYS:
                 row[k] = float(getattr(m, k))
@@ -40,7 +41,7 @@ def main():
             print(f"dt {dt:.1e} eps {eps:.0e}: " + ", ".join(f"{k} {row[k + '_rel_err']:.1e}" for k in KEYS))
     jerk = []
     for dt in (2e-4, 1e-4, 5e-5, 2.5e-5, 1.25e-5):
-        m = cj.simulate(p, "sigmoid", cj.SimConfig(dt_s=dt, t_end_s=1.3)).metrics
+        m = cj.simulate(p, "sigmoid", cj.SimConfig(thermal=False, dt_s=dt, t_end_s=1.3)).metrics
         jerk.append({"dt_s": dt, "peak_raw_jerk_rad_s3": float(m.peak_raw_jerk_rad_s3), "peak_sensor_jerk_rad_s3": float(m.peak_jerk_rad_s3)})
         print(f"dt {dt:.2e}: raw d2w/dt2 peak {jerk[-1]['peak_raw_jerk_rad_s3']:.4g}, sensor jerk (tau 1 ms) {jerk[-1]['peak_sensor_jerk_rad_s3']:.6g}")
     cfg = cj.SimConfig(thermal=False, t_end_s=1.3)
@@ -58,7 +59,7 @@ def main():
     path = write_result(
         "driveline_convergence",
         {
-            "hard_reference": {k: ref[k] for k in KEYS} | {"dt_s": 2.5e-5, "method": "RK4 + bisection lock-up, lock tolerance 1e-4 rad/s"},
+            "hard_reference": {k: ref[k] for k in KEYS} | {"dt_s": 2.5e-5, "method": "clutchjax.reference: RK4 + bisection lock-up, its own friction, fan and governor, lock tolerance 1e-4 rad/s"},
             "smoothed_vs_hard": table,
             "jerk_vs_dt": jerk,
             "gradient_checks": grads,

@@ -75,6 +75,21 @@ SELECTIONS = {
     "objectives": _OBJECTIVES,
 }
 
+# The second stage, for the survivors of the first only: the other default tests that
+# exercise the module (the duty cycle's coasts live in driveline.py and thermal.py, the
+# profile families in pressure.py), so that a survivor is one the default suite misses.
+_WIDER = ("tests/test_cycle.py", "tests/test_transforms.py", "tests/test_properties.py")
+SECOND_STAGE = {
+    "friction": _WIDER,
+    "fan": _WIDER,
+    "engine": _WIDER,
+    "driveline": _WIDER + ("tests/test_bad_inputs.py", "tests/test_schedule.py"),
+    "pressure": ("tests/test_optimize.py", "tests/test_transforms.py", "tests/test_file_contents.py", "tests/test_schedule.py", "tests/test_state.py"),
+    "thermal": _WIDER + ("tests/test_state.py",),
+    "metrics": _WIDER + ("tests/test_profiles.py", "tests/test_state.py"),
+    "objectives": ("tests/test_properties.py", "tests/test_reliability.py", "tests/test_transforms.py"),
+}
+
 # Mutants that cannot change any result, with the reason. Keyed by mutant id.
 EQUIVALENT: dict[str, str] = {}
 
@@ -341,6 +356,22 @@ def main(argv=None) -> int:
             status = "KILLED" if outcome != "passed" else "survived"
             print(f"[{k + 1}/{len(chosen)}] {status:8s} {secs:6.0f} s  {m['id']}  {m['original']!r} -> {m['mutated']!r}", flush=True)
             _write(out_path, key, done, chosen, len(mutants), baseline)
+        for m in chosen:  # the second stage, for the first stage's survivors
+            r = done[m["id"]]
+            if r["outcome"] != "passed" or "second_stage" in r:
+                continue
+            target = work / "clutchjax" / f"{m['module']}.py"
+            original = target.read_text()
+            target.write_text(mutated_source(tree, m))
+            try:
+                outcome, secs, last = _run_tests(work, SECOND_STAGE[m["module"]], 3600, cache)
+            finally:
+                target.write_text(original)
+            r["second_stage"] = {"outcome": outcome, "seconds": round(secs, 1), "caught_by": last if outcome != "passed" else None}
+            if outcome != "passed":
+                r["outcome"], r["caught_by"] = outcome, last
+            print(f"second stage: {'KILLED' if outcome != 'passed' else 'survived':8s} {secs:6.0f} s  {m['id']}", flush=True)
+            _write(out_path, key, done, chosen, len(mutants), baseline)
         _write(out_path, key, done, chosen, len(mutants), baseline)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
@@ -396,6 +427,8 @@ def _write(path, key, done, chosen, n_sites, baseline):
         "score": round(len(killed) / len(scored), 4) if scored else None,
         "unmutated_selection_s": baseline["seconds"],
         "selections": {k: list(v) for k, v in SELECTIONS.items()},
+        "second_stage": {k: list(v) for k, v in SECOND_STAGE.items()},
+        "killed_in_second_stage": sum(r.get("second_stage", {}).get("outcome", "passed") != "passed" for r in killed),
         "survivors": [f"{r['id']}  {r['original']!r} -> {r['mutated']!r}" for r in survivors],
         "equivalent_mutants": {r["id"]: EQUIVALENT[r["id"]] for r in equivalent},
     }

@@ -3,8 +3,10 @@ the paper study's entry point (optimize/calibrate.py). The kill-and-resume test 
 calibration: tests/test_resume.py."""
 
 import dataclasses
+import math
 
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 import clutchjax as cj
@@ -77,34 +79,37 @@ def test_the_paper_study_writes_into_its_committed_results_by_default(capsys, tm
     assert "--steps = 0 must be at least 1" in capsys.readouterr().err
 
 
-@pytest.mark.slow  # about 40 s: a two-parameter driveline fit of up to 150 gradient steps
+@pytest.mark.slow  # about 60 s: a two-parameter driveline fit of 200 gradient steps
 def test_a_fit_recovers_the_parameters_that_made_its_targets(params, tmp_path):
     """Calibration quality: the targets are the model's own numbers at a known set (μ_s and μ_c
     10 % and 8 % above the defaults); a fit from the defaults must find that set again.
 
-    Tolerances: with exact targets the only error left is the optimiser's. The loss is the
-    mean squared relative residual, so a loss below 1e-8 means every target within 1e-4;
-    the sensitivities d ln(target)/d ln(μ) of W_f and the lock-up time are of order 0.1–1
-    (tests/test_batch.py measures the elasticities), so the parameters must come back to
-    about 1e-3 relative."""
+    Tolerances. The loss cannot reach zero: the lock-up time and the peak torque move in
+    steps as lock-up moves from one time step to the next (tests/test_reference.py bounds
+    their resolution by one step, 1e-4 s in 1.1 s, and a few 1e-3 of the peak torque), so
+    the residuals are resolved to about 1e-3 and the loss (their mean square) to 1e-6. The
+    parameters then come back to within ‖r‖/σ_min of the sensitivity matrix J of the
+    relative residuals to the relative parameters (first order; twice that allows for the
+    curvature), computed here by forward differentiation at the known set."""
+    import jax
+
     cfg = cj.SimConfig(thermal=False, t_end_s=2.0, dt_s=1e-4)
     c = params.clutch
     known = dataclasses.replace(params, clutch=dataclasses.replace(c, mu_static=1.10 * c.mu_static, mu_coulomb=1.08 * c.mu_coulomb))
+    keys = ("friction_work_J", "engagement_time_s", "peak_torque_Nm")
     truth = cj.simulate(known, "sigmoid", cfg).metrics
     free = tuple(f for f in cal.PAPER_FREE if f[1] in ("mu_static", "mu_coulomb"))
-    keys = ("friction_work_J", "engagement_time_s", "peak_torque_Nm")
 
     def target(key):
         one = next(t for t in cj.paper.TARGETS if t.case == "sigmoid" and t.key == key)
-        # residual (measure − paper)/|paper| is zero exactly at the known set
-        scale = one.paper / float(getattr(truth, key))
+        scale = one.paper / float(getattr(truth, key))  # residual (measure − paper)/|paper| is zero at the known set
         return dataclasses.replace(one, measure=lambda p, r, k=key, s=scale: getattr(r.metrics, k) * s, weight=1.0)
 
     fit = cal.calibrate(
         tmp_path,
-        steps=150,
-        lr=0.05,
-        patience=150,
+        steps=200,
+        lr=0.01,
+        patience=200,
         base=params,
         log=lambda m: None,
         config=cfg,
@@ -113,7 +118,16 @@ def test_a_fit_recovers_the_parameters_that_made_its_targets(params, tmp_path):
         free=free,
         targets=[target(k) for k in keys],
     )
+    assert fit["loss"] < 1e-6
+
+    def residuals(x):  # relative residuals at relative parameters x = θ/θ_known − 1
+        kc = known.clutch
+        p = dataclasses.replace(known, clutch=dataclasses.replace(kc, mu_static=kc.mu_static * (1 + x[0]), mu_coulomb=kc.mu_coulomb * (1 + x[1])))
+        m = cj.rollout(p, cj.strategy("sigmoid"), cfg).metrics
+        return jnp.stack([getattr(m, k) / float(getattr(truth, k)) - 1 for k in keys])
+
+    sigma_min = float(np.linalg.svd(np.asarray(jax.jacfwd(residuals)(jnp.zeros(2))), compute_uv=False)[-1])
     found = cal.to_params(jnp.asarray(fit["u"]), params, free)
-    assert fit["loss"] < 1e-8
-    assert float(found.clutch.mu_static) == pytest.approx(float(known.clutch.mu_static), rel=1e-3)
-    assert float(found.clutch.mu_coulomb) == pytest.approx(float(known.clutch.mu_coulomb), rel=1e-3)
+    error = np.array([float(found.clutch.mu_static) / float(known.clutch.mu_static) - 1, float(found.clutch.mu_coulomb) / float(known.clutch.mu_coulomb) - 1])
+    assert np.linalg.norm(error) <= 2 * math.sqrt(3 * fit["loss"]) / sigma_min, (error, fit["loss"], sigma_min)
+    assert np.linalg.norm(error) < 0.01  # and the fit closes the 10 % and 8 % offsets to under 1 %
