@@ -4,8 +4,10 @@ Each mutant is one small change to one of the physics modules (an arithmetic ope
 swapped, a comparison made strict or loose, a sign dropped, a constant changed, min for
 max, and for or). The harness copies the repository tree to a scratch folder, writes the
 mutated module there, and runs a fast selection of the default tests against it with
-``pytest -x`` (stop at the first failure). A mutant is *killed* when a test fails or the
-run exceeds its time limit, and *survives* when the selection passes.
+``pytest -x`` (stop at the first failure): first the tests of that module's physics
+(``SELECTIONS``), then, for the survivors only, the other default tests that exercise it
+(``SECOND_STAGE``). A mutant is *killed* when a test fails or the run exceeds its time
+limit, and *survives* when both stages pass.
 
 Why not mutmut: mutmut 3 rewrites every function of the mutated modules into a
 trampoline that dispatches on an environment variable and runs the tests in its own

@@ -360,3 +360,19 @@ def test_friction_discs_need_an_even_number_of_pairs(params):
     with pytest.raises(cj.ParameterError, match="clutch.n_pairs = 3 must be an even whole number"):
         cj.simulate(odd, "sigmoid", _small())
     cj.simulate(odd, "sigmoid", cj.SimConfig(thermal=False, t_end_s=0.01))  # the driveline alone is fine
+
+
+@pytest.mark.parametrize("n_radial,t_end_s,every", [(41, 3.0, 10), (401, 3.0, 2), (41, 3.0002, 2)])
+def test_the_plan_takes_the_longest_stable_step_that_divides_the_saves(params, n_radial, t_end_s, every):
+    """Without a thermal_dt_s the plan takes k driveline steps per thermal step, k the largest
+    whole number with k·dt ≤ the stable step (Eq. 18) that divides both the save interval
+    (10 steps) and the tail after the last saved point: all of it on 41 radial nodes
+    (stable 2.6e-3 s), 2 on the paper's 401 (3.5e-4 s), and 2 on 41 nodes when the run ends
+    2 steps after a save. Written out here from the rule, not read from the plan."""
+    cfg = cj.SimConfig(n_radial=n_radial, n_axial=61, t_end_s=t_end_s)
+    stable = th.stable_step_s(params, n_radial, 61)
+    tail = cfg.n_steps % cfg.save_every
+    want = max(k for k in range(1, cfg.save_every + 1) if cfg.save_every % k == 0 and tail % k == 0 and k * cfg.dt_s <= stable)
+    assert want == every
+    plan = thermal_plan(params, cfg)
+    assert (plan.every, plan.substeps) == (every, 1) and plan.dt_s == pytest.approx(every * cfg.dt_s, rel=1e-15)
