@@ -296,6 +296,13 @@ def test_peak_jerk_matches_the_reference(case, strategy, model):
         # third derivative elsewhere (at most ``smooth``); the run's first step adds first/h.
         lo, hi = max(delta_a / (2 * h), first / h) - smooth, max(delta_a / h, first / h) + smooth
         assert lo <= _value(m.peak_raw_jerk_rad_s3) <= hi, (h, _value(m.peak_raw_jerk_rad_s3), lo, hi)
+        # The sign: the saved jerk history has the reference's sign wherever the reference's
+        # jerk is above half its peak (the lock-up's jerk is a deceleration's onset: negative);
+        # the metric is a magnitude and would not see a sensor whose output changed sign.
+        t_saved, j_saved = np.asarray(r.history.time_s), np.asarray(r.history.jerk_rad_s3)
+        j_ref = np.interp(t_saved, ref["time_s"], ref["jerk_rad_s3"])
+        strong = np.abs(j_ref) > 0.5 * ref["peak_jerk_rad_s3"]
+        assert strong.sum() >= 2 and np.all(np.sign(j_saved[strong]) == np.sign(j_ref[strong])), (j_saved[strong], j_ref[strong])
     assert max(delta_a / (2 * H_REF), first / H_REF) - smooth <= ref["peak_raw_jerk_rad_s3"] <= max(delta_a / H_REF, first / H_REF) + smooth
 
 
