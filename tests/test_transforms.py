@@ -59,7 +59,7 @@ def test_grad_jacfwd_and_vmap_grad_agree():
     assert float(g_vmap[0]) == pytest.approx(float(g_rev), rel=1e-10)
 
 
-def test_gradients_wrt_physical_parameters_are_finite(params):
+def test_gradients_wrt_physical_parameters_are_finite_and_match_finite_differences(params):
     def wf(p):
         return cj.rollout(p, cj.Sigmoid(), CFG).metrics.friction_work_J
 
@@ -68,6 +68,21 @@ def test_gradients_wrt_physical_parameters_are_finite(params):
     assert all(np.isfinite(float(x)) for x in leaves)
     # more fan inertia: more kinetic energy to transfer, more friction work
     assert float(grads.fan.inertia_kg_m2) > 0
+    # and three of them against central differences. The step h = 1e-6·x keeps both runs on
+    # the same lock-up step (at 1e-4·x the lock-up moves by a step and the difference quotient
+    # is off by 1e-4); then truncation, O((h/x)²), is negligible and round-off dominates: each
+    # run's W_f carries up to n_steps·ε·W_f of it, so the quotient is good to n·ε·W_f/h.
+    forward = jax.jit(wf)
+    w = float(forward(params))
+    for sub, field in (("fan", "inertia_kg_m2"), ("clutch", "mu_coulomb"), ("engine", "speed_rpm")):
+        x = float(getattr(getattr(params, sub), field))
+        h = 1e-6 * x
+
+        def moved(v, sub=sub, field=field):
+            return dataclasses.replace(params, **{sub: dataclasses.replace(getattr(params, sub), **{field: v})})
+
+        fd = (float(forward(moved(x + h))) - float(forward(moved(x - h)))) / (2 * h)
+        assert float(getattr(getattr(grads, sub), field)) == pytest.approx(fd, abs=CFG.n_steps * np.finfo(float).eps * w / h), (sub, field)
 
 
 def test_no_recompilation_on_second_call(params, caplog):
