@@ -93,7 +93,14 @@ SECOND_STAGE = {
 }
 
 # Mutants that cannot change any result, with the reason. Keyed by mutant id.
-EQUIVALENT: dict[str, str] = {}
+EQUIVALENT: dict[str, str] = {
+    "pressure:411:101:1.0->2.0": "Bernstein.from_profile's starting point clipped to [0, 2] instead of [0, 1]: the first projected-gradient "
+    "iteration clips it to [0, 1], and the least-squares problem is convex with a full-rank basis, so 2000 iterations reach the same fit",
+    "driveline:243:26:Gt->GtE": "natural periods: an eigenvalue is dropped as a rigid-body mode when not above 1e-9 of the largest; the rigid mode "
+    "is round-off (about 1e-13 of it) and the shaft modes are above 1e-3 of it, so > and >= never differ",
+    "driveline:346:40:Mult->Div": "the ideal engine's side acceleration 0.0 * w vs 0.0 / w in a coast: both 0 unless the engine speed is exactly 0, "
+    "which an ideal engine never has (it holds its set speed, > 0 by validation)",
+}
 
 _SWAP_BIN = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult, ast.Pow: ast.Mult, ast.FloorDiv: ast.Div, ast.Mod: ast.Mult}
 _SWAP_CMP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt, ast.Eq: ast.NotEq, ast.NotEq: ast.Eq}
@@ -297,6 +304,8 @@ def main(argv=None) -> int:
         "killed it, and tests/conftest.py, are byte-identical in both trees",
     )
     ap.add_argument("--reuse-tree", type=Path, help="the tree of the --reuse result (default: the one it names)")
+    ap.add_argument("--first-stage-only", action="store_true", help="do not run the second stage for the survivors")
+    ap.add_argument("--summarize", action="store_true", help="only rewrite the summary of the result file (after editing EQUIVALENT)")
     args = ap.parse_args(argv)
 
     tree = args.tree.resolve()
@@ -320,6 +329,10 @@ def main(argv=None) -> int:
             done = {r["id"]: r for r in old.get("mutants", [])}
             print(f"resuming: {len(done)} mutants already run", flush=True)
 
+    if args.summarize:
+        _write(out_path, key, done, chosen, len(mutants), done.get("__baseline__", {"seconds": {}}))
+        print(json.dumps(json.loads(out_path.read_text())["summary"], indent=2))
+        return 0
     if args.reuse:
         done.update(_reusable(args.reuse, tree, {m["id"] for m in chosen} - set(done), args.reuse_tree))
 
@@ -360,7 +373,7 @@ def main(argv=None) -> int:
             _write(out_path, key, done, chosen, len(mutants), baseline)
         for m in chosen:  # the second stage, for the first stage's survivors
             r = done[m["id"]]
-            if r["outcome"] != "passed" or "second_stage" in r:
+            if args.first_stage_only or r["outcome"] != "passed" or "second_stage" in r:
                 continue
             target = work / "clutchjax" / f"{m['module']}.py"
             original = target.read_text()
