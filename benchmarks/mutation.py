@@ -335,6 +335,10 @@ def main(argv=None) -> int:
         return 0
     if args.reuse:
         done.update(_reusable(args.reuse, tree, {m["id"] for m in chosen} - set(done), args.reuse_tree))
+        if "__baseline__" not in done:  # the earlier tree's selection times, for the time limits only
+            old_baseline = next((r for r in json.loads(args.reuse.read_text())["mutants"] if r["id"] == "__baseline__"), None)
+            if old_baseline is not None:
+                done["__baseline__"] = {**old_baseline, "reused_from": args.reuse.name}
 
     scratch = Path(tempfile.mkdtemp(prefix="clutchjax_mutation_"))
     work, cache = scratch / "work", scratch / "cache"
