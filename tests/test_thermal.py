@@ -241,6 +241,7 @@ def test_smooth_peak_converges_to_true_peak(params):
     assert gaps[0] > gaps[1] > gaps[2]
 
 
+@pytest.mark.slow  # the default suite checks the thermal gradients in test_thermal_independent.py
 def test_peak_temperature_gradient_matches_finite_differences(params):
     cfg = _small()
     plan = thermal_plan(params, cfg)
