@@ -98,6 +98,8 @@ EQUIVALENT: dict[str, str] = {
     "iteration clips it to [0, 1], and the least-squares problem is convex with a full-rank basis, so 2000 iterations reach the same fit",
     "driveline:243:26:Gt->GtE": "natural periods: an eigenvalue is dropped as a rigid-body mode when not above 1e-9 of the largest; the rigid mode "
     "is round-off (about 1e-13 of it) and the shaft modes are above 1e-3 of it, so > and >= never differ",
+    "metrics:85:11:Add->Sub": "faces_and_lines' backward pass builds its zero as 0 + res, where res is the forward pass's residual, "
+    "itself a zero scalar: 0 - 0 is the same zero",
     "driveline:346:40:Mult->Div": "the ideal engine's side acceleration 0.0 * w vs 0.0 / w in a coast: both 0 unless the engine speed is exactly 0, "
     "which an ideal engine never has (it holds its set speed, > 0 by validation)",
 }
