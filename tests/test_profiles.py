@@ -191,6 +191,19 @@ def test_objectives_of_a_run(params):
     np.testing.assert_allclose(np.asarray(obj.main()), [float(obj.friction_work_J), float(obj.peak_jerk_rad_s3), float(obj.peak_temperature_C)])
 
 
+def test_the_engagement_time_objective_of_a_run_that_does_not_lock(params):
+    """Not locked by t_end: the objective is t_end·(1 + |final slip|/ω_in) (docs/OPTIMIZATION.md),
+    later than t_end by the share of the input speed still to be taken up."""
+    cfg = cj.SimConfig(thermal=False, t_end_s=0.3)
+    prof = cj.strategy("sigmoid")
+    res = cj.rollout(params, prof, cfg)
+    assert not bool(res.metrics.locked)
+    slip = abs(float(res.metrics.final_slip_rad_s))
+    assert slip > 0.5 * 6000 * math.pi / 30  # the slip still large at 0.3 s
+    obj = cj.objectives(res, params, prof, cfg)
+    assert float(obj.engagement_time_s) == pytest.approx(0.3 * (1 + slip / (6000 * math.pi / 30)), rel=1e-15)
+
+
 @pytest.mark.slow
 def test_engagement_time_continues_past_t_end_when_not_locked(params):
     cfg = _small(thermal=False, t_end_s=0.8)
