@@ -379,7 +379,7 @@ def main(argv=None) -> int:
             _write(out_path, key, done, chosen, len(mutants), baseline)
         for m in chosen:  # the second stage, for the first stage's survivors
             r = done[m["id"]]
-            if args.first_stage_only or r["outcome"] != "passed" or "second_stage" in r:
+            if args.first_stage_only or r["outcome"] != "passed" or "second_stage" in r or m["id"] in EQUIVALENT:
                 continue
             target = work / "clutchjax" / f"{m['module']}.py"
             original = target.read_text()
