@@ -442,3 +442,24 @@ def test_the_mean_and_coldest_temperature_histories_are_those_of_the_field():
         assert float(r.thermal.history.mean_temperature_C[i]) == pytest.approx(mean, rel=1e-12)
         assert float(r.thermal.history.min_temperature_C[i]) == float(field.min())
     assert float(r.thermal.history.mean_temperature_C[-1]) > float(p.thermal.initial_temperature_C) + 1.0
+
+
+def test_a_coast_from_the_steady_state_holds_the_engine_at_its_set_speed(params):
+    """The governed engine coasting with the clutch open, from the steady pre-engagement state:
+    the governor's integral already holds the drag (c_e + c_c1)·ω_set and the speed error is
+    zero, so a coast of 20 s in 0.01 s steps must keep both, to round-off (a governor whose
+    error were wrong in the coast would wind its integral up to the torque limit and lift
+    the engine some 13 rad/s above ω_set). The fan side, at rest, stays at rest."""
+    from clutchjax import driveline
+
+    e, c = params.engine, params.clutch
+    w_set = cj.rpm_to_rad_s(float(e.speed_rpm))
+    y, _ = driveline.open_clutch(params, cj.initial_state(params).driveline, 0.01)
+
+    def body(y, _):
+        return driveline.coast_step(params, y, 0.01)[0], None
+
+    y = jax.lax.scan(body, y, None, length=2000)[0]
+    assert float(y.speed_engine_rad_s) == pytest.approx(w_set, rel=1e-12)
+    assert float(y.governor_integral_Nm) == pytest.approx((float(e.damping_Nms_rad) + float(c.damping_driving_Nms_rad)) * w_set, rel=1e-9)
+    assert float(y.speed_fan_rad_s) == 0.0
