@@ -298,7 +298,7 @@ def main(argv=None) -> int:
     ap.add_argument("--name", default="mutation", help="result name: benchmarks/results/NAME.json")
     ap.add_argument("--timeout-factor", type=float, default=3.0, help="a mutant's time limit, in units of its unmutated selection's time (+ 60 s)")
     ap.add_argument("--list", action="store_true", help="count the mutation sites per module and exit")
-    ap.add_argument("--only", nargs="*", help="run only these mutant ids")
+    ap.add_argument("--only", nargs="*", help="run only these mutant ids (ID, or ID@INDEX for one of several mutants that share an id)")
     ap.add_argument(
         "--reuse",
         type=Path,
@@ -321,7 +321,10 @@ def main(argv=None) -> int:
     if _fingerprint(tree) != _committed_fingerprint():
         print(f"the physics modules of {tree} differ from this repository's last commit; the mutants would not be the same", file=sys.stderr)
         return 2
-    chosen = [m for m in mutants if m["id"] in set(args.only)] if args.only else sample(mutants, args.sample, args.seed)
+    # an id can name more than one mutant (two operators of one expression that start at the same
+    # column): ``--only ID@INDEX`` names one, a plain ID all of them
+    wanted = set(args.only or ())
+    chosen = [m for m in mutants if m["id"] in wanted or f"{m['id']}@{m['index']}" in wanted] if args.only else sample(mutants, args.sample, args.seed)
     out_path = REPO / "benchmarks" / "results" / f"{args.name}.json"
     key = {"tree_tests": _tests_fingerprint(tree), "physics": _fingerprint(tree), "selections": {k: list(v) for k, v in SELECTIONS.items()}, "seed": args.seed}
     done = {}
