@@ -100,6 +100,8 @@ EQUIVALENT: dict[str, str] = {
     "is round-off (about 1e-13 of it) and the shaft modes are above 1e-3 of it, so > and >= never differ",
     "metrics:85:11:Add->Sub": "faces_and_lines' backward pass builds its zero as 0 + res, where res is the forward pass's residual, "
     "itself a zero scalar: 0 - 0 is the same zero",
+    "thermal:434:41:Mult->Div": "cooling_factors' small-rate branch φ = Δt·(1 − 0.5·Δt·λ), mutated to Δt·(1 − 0.5·λ/Δt): it applies only where "
+    "λ·Δt ≤ 1e-8, i.e. to the zero mode of the insulated-rim operator (λ = 0 up to round-off), where both give Δt",
     "driveline:346:40:Mult->Div": "the ideal engine's side acceleration 0.0 * w vs 0.0 / w in a coast: both 0 unless the engine speed is exactly 0, "
     "which an ideal engine never has (it holds its set speed, > 0 by validation)",
 }
