@@ -44,7 +44,7 @@ from . import limits
 from .config import SimConfig
 from .driveline import check_step
 from .files import remove_stale_temporaries
-from .params import SUBSYSTEMS, ParameterError, Params, validate
+from .params import ParameterError, Params, _param_path, get_param, set_param, validate
 from .pressure import as_profile
 from .results import Metrics, ThermalMetrics, plain_value
 from .simulate import rollout
@@ -66,28 +66,41 @@ def metric_unit(name: str) -> str:
 
 
 def _split(path: str):
-    parts = path.split(".")
+    parts = path.split(".") if isinstance(path, str) else []
     if len(parts) != 2:
         raise ParameterError(f"sample path {path!r} must be 'subsystem.field' or 'profile.field'")
     return parts
 
 
-def get_leaf(params: Params, profile, path: str):
+def _check_path(params: Params, profile, path: str):
     root, field = _split(path)
-    obj = profile if root == "profile" else getattr(params, root, None)
-    if obj is None or root not in (*SUBSYSTEMS, "profile") or field not in {f.name for f in dataclasses.fields(obj)}:
-        raise ParameterError(f"sample path {path!r} names no parameter or profile field")
-    return getattr(obj, field)
+    if root == "profile":
+        if profile is None or not dataclasses.is_dataclass(profile) or field not in {f.name for f in dataclasses.fields(profile)}:
+            fields = ", ".join(f.name for f in dataclasses.fields(profile)) if dataclasses.is_dataclass(profile) else "none"
+            raise ParameterError(f"sample path {path!r} names no parameter or profile field (the profile's fields: {fields})")
+        return root, field
+    try:
+        _param_path(params, path)
+    except ParameterError as e:
+        raise ParameterError(f"sample path {path!r} names no parameter or profile field: {e}") from None
+    return root, field
+
+
+def get_leaf(params: Params, profile, path: str):
+    """The value at ``path``: a parameter (``'subsystem.field'``, :func:`~clutchjax.params.get_param`)
+    or a field of the profile (``'profile.field'``)."""
+    root, field = _check_path(params, profile, path)
+    return getattr(profile, field) if root == "profile" else get_param(params, path)
 
 
 def set_leaf(params: Params, profile, path: str, value):
-    """``(params, profile)`` with the leaf at ``path`` replaced by ``value``."""
-    get_leaf(params, profile, path)  # checks the path
-    root, field = _split(path)
+    """``(params, profile)`` with the leaf at ``path`` replaced by ``value``: a parameter
+    through :func:`~clutchjax.params.set_param`, or a field of the profile (rebuilt with
+    ``dataclasses.replace``, so a concrete value is checked by the profile's constructor)."""
+    root, field = _check_path(params, profile, path)
     if root == "profile":
         return params, dataclasses.replace(profile, **{field: value})
-    sub = dataclasses.replace(getattr(params, root), **{field: value})
-    return dataclasses.replace(params, **{root: sub}), profile
+    return set_param(params, path, value), profile
 
 
 @dataclasses.dataclass

@@ -33,8 +33,11 @@ __all__ = [
     "Thermal",
     "Params",
     "ParameterError",
+    "RecompileWarning",
     "default_params",
     "validate",
+    "set_param",
+    "get_param",
     "parameter_table",
     "parameter_ranges",
     "rpm_to_rad_s",
@@ -73,6 +76,15 @@ PUBLISHED = "published value"  # a cited source other than the paper
 class ParameterError(ValueError):
     """A parameter, file or option is not valid. The message names the field, the value
     and the valid range; the CLI prints it as one line and exits with status 2."""
+
+
+class RecompileWarning(UserWarning):
+    """A profile whose every new instance compiles the simulation again: a plain callable
+    ``t -> P`` is a static part of the compiled program (seconds per new callable for a
+    run, tens of seconds for a gradient; ``docs/PROFILES.md`` has the measured numbers).
+    Write the profile as a pytree with its numbers as leaves instead
+    (:func:`~clutchjax.pressure.profile_pytree`), or a :class:`~clutchjax.pressure.Tabulated`
+    curve, and it compiles once for any values."""
 
 
 def rpm_to_rad_s(rpm):
@@ -198,7 +210,7 @@ def _numbers(x, sequence=False):
 
 def _not_a_number(label, value, rng, what="a number", why="") -> str:
     flag = isinstance(value, (bool, np.bool_)) or (isinstance(value, (np.ndarray, jax.Array)) and value.dtype == bool)
-    return f"{label} = {_show(value)} must be {what}{', not a bool' if flag else ''}; valid range {_range_text(rng)} {rng['unit']}{why}"
+    return f"{label} = {_show(value)} must be {what}{', not a bool' if flag else ''}; valid range {_range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
 
 
 def _check_elements(label, arr, rng, *, whole=False, why=""):
@@ -213,7 +225,7 @@ def _check_elements(label, arr, rng, *, whole=False, why=""):
     if np.all(ok):
         return
     v = flat[int(np.argmin(ok))]
-    where = f"valid range {_range_text(rng)} {rng['unit']}{why}"
+    where = f"valid range {_range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
     if not np.isfinite(v):
         raise ParameterError(f"{label} = {v} is not finite; {where}")
     if not _in_range(float(v), rng):
@@ -751,9 +763,65 @@ class Params:
 SUBSYSTEMS = {"engine": Engine, "shafts": Shafts, "clutch": Clutch, "fan": Fan, "thermal": Thermal}
 
 
+def _param_path(params, path):
+    """``(subsystem, field)`` named by ``path`` = ``'subsystem.field'``; the message of a
+    wrong one lists what exists."""
+    if not isinstance(params, Params):
+        raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
+    parts = path.split(".") if isinstance(path, str) else None
+    if not parts or len(parts) != 2:
+        raise ParameterError(f"parameter path {_show(path)} must be 'subsystem.field', with subsystem one of {', '.join(SUBSYSTEMS)}")
+    name, field = parts
+    if name not in SUBSYSTEMS:
+        raise ParameterError(f"parameter path {path!r} names no subsystem {name!r}; subsystems: {', '.join(SUBSYSTEMS)}")
+    fields = [f.name for f in dataclasses.fields(SUBSYSTEMS[name])]
+    if field not in fields:
+        raise ParameterError(f"parameter path {path!r} names no field of {name}; its fields: {', '.join(fields)}")
+    return name, field
+
+
+def get_param(params: Params, path: str):
+    """The value of the parameter at ``path`` = ``'subsystem.field'`` (``"clutch.mu_static"``).
+
+    Raises:
+        ParameterError: ``params`` not a :class:`Params`, or ``path`` naming no parameter
+            (the message lists the subsystems, or the subsystem's fields).
+    """
+    name, field = _param_path(params, path)
+    return getattr(getattr(params, name), field)
+
+
+def set_param(params: Params, path: str, value) -> Params:
+    """A copy of ``params`` with the parameter at ``path`` = ``'subsystem.field'`` replaced
+    by ``value`` (in the field's SI unit), everything else shared::
+
+        p = set_param(params, "clutch.mu_static", 0.3)
+        dW = jax.grad(lambda mu: sim("sigmoid", set_param(params, "clutch.mu_static", mu)).metrics.friction_work_J)(0.3)
+
+    Only the path is checked, never the value: ``value`` may be a tracer (under ``jax.jit``,
+    ``vmap``, ``grad``) or an array (a batch), so its range is not known here. Check a
+    concrete result with :func:`validate` (``Simulation``, ``simulate`` and the file readers
+    do); a traced one is the caller's to keep in range. A static field (``engine.model``)
+    can be set too, with a concrete choice.
+
+    Raises:
+        ParameterError: ``params`` not a :class:`Params`, or ``path`` naming no parameter
+            (the message lists the subsystems, or the subsystem's fields).
+    """
+    name, field = _param_path(params, path)
+    sub = dataclasses.replace(getattr(params, name), **{field: value})
+    return dataclasses.replace(params, **{name: sub})
+
+
 def default_params() -> Params:
     """The built-in default parameter set (the paper's case, reconstructed)."""
     return Params()
+
+
+def _unit_suffix(unit: str) -> str:
+    """ " [unit]" after a range in a message; nothing for a dimensionless field ("-" there
+    read like a truncated sentence)."""
+    return "" if unit in ("", "-") else f" {unit}"
 
 
 def _range_text(meta) -> str:
@@ -816,7 +884,7 @@ def validate(params: Params) -> Params:
             _check_elements(label, arr, meta, whole=meta.get("whole", False))
             if table and meta["increasing"] and np.any(np.diff(arr, axis=-1) <= 0):
                 shown = [float(v) for v in np.ravel(arr)]
-                raise ParameterError(f"{label} = {shown} must be strictly increasing; valid range {_range_text(meta)} {meta['unit']} each")
+                raise ParameterError(f"{label} = {shown} must be strictly increasing; valid range {_range_text(meta)}{_unit_suffix(meta['unit'])} each")
     r1 = _concrete(params.clutch.radius_inner_m)
     r2 = _concrete(params.clutch.radius_outer_m)
     if r1 is not None and r2 is not None and np.any(r2 <= r1):

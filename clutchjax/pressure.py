@@ -5,9 +5,35 @@ a loading strategy's parameters flow through the simulation. :func:`pressure_Pa`
 any profile and clips it to ``[0, P_max]``. The paper's four strategies are
 :class:`Linear`, :class:`Sigmoid`, :class:`Exponential` and :class:`Quartic` with the
 paper's coefficients as defaults; :func:`strategy` returns them by name. A user profile is
-a :class:`Tabulated` curve (piecewise linear, differentiable in its values) or any
-callable ``t -> P`` wrapped in :class:`FunctionProfile` (a plain callable passed to
-``simulate`` is wrapped automatically).
+a :class:`Tabulated` curve (piecewise linear, differentiable in its times and its
+pressures), a class of one's own (the profile protocol, below) or, slowest, any callable
+``t -> P`` wrapped in :class:`FunctionProfile`.
+
+**The profile protocol** (``docs/PROFILES.md``). A profile is any pytree with a method
+``unclipped_Pa(self, t, p_max, xp=jnp)`` returning the pressure [Pa] at time ``t`` [s]
+(``p_max`` [Pa] is ``clutch.pressure_max_Pa``; ``xp`` is ``jax.numpy``, or NumPy when the
+library samples the curve outside JAX). Its array leaves are its parameters: the simulation
+is compiled once per pytree structure (class, static fields, leaf shapes and dtypes) and
+runs again for any values of the leaves without recompiling, and ``jax.grad``/``vmap`` act
+on them. :func:`profile_pytree` makes a class such a pytree (a frozen dataclass whose fields
+are leaves, except those named static), the mechanism of every profile here::
+
+    @clutchjax.profile_pytree
+    class TwoStage:
+        knee_s: float = 0.4          # end of the first, steep stage [s]
+        knee_Pa: float = 6e5         # pressure at the knee [Pa]
+        end_s: float = 1.2           # full pressure reached [s]
+
+        def unclipped_Pa(self, t, p_max, xp=jnp):
+            first = self.knee_Pa * t / self.knee_s
+            second = self.knee_Pa + (p_max - self.knee_Pa) * (t - self.knee_s) / (self.end_s - self.knee_s)
+            return xp.where(t < self.knee_s, first, second)
+
+The pressure is clipped to ``[0, P_max]`` by :func:`pressure_Pa` wherever the model reads
+it, so ``unclipped_Pa`` need not clip. A plain callable, by contrast, is static: its
+identity is part of the compiled program, so every new callable (a new lambda, a closure
+over other numbers) compiles the whole simulation again; :func:`as_profile` wraps one in a
+:class:`FunctionProfile` and warns (:class:`RecompileWarning`) the first time it sees it.
 
 Two families are made for optimisation (beyond the paper), each linear in a parameter
 vector kept in a box (``bounds()``, enforced by clipping, so an optimiser projects onto
@@ -26,7 +52,11 @@ Profiles rebuilt by JAX transformations (tracers, tangents, batches) are not che
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
+import sys
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -34,7 +64,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._pytree import pytree_dataclass
-from .params import ParameterError, _is_abstract, _numbers, _plain, _show, check_number, is_real_number
+from .params import ParameterError, RecompileWarning, _is_abstract, _numbers, _plain, _show, check_number, is_real_number
 
 __all__ = [
     "Linear",
@@ -43,6 +73,7 @@ __all__ = [
     "Quartic",
     "Tabulated",
     "FunctionProfile",
+    "profile_pytree",
     "Shifted",
     "Monotone",
     "Bernstein",
@@ -57,6 +88,71 @@ __all__ = [
 T_MAX_S = 3600.0  # the longest run SimConfig allows (t_end_s <= 3600 s): the bound of every profile time
 
 _WHY_TIME = "a run lasts at most 3600 s"
+
+
+def _leaf_value(name, field, value):
+    """A leaf of a :func:`profile_pytree` class at construction: a Python int, NumPy scalar
+    or 0-d NumPy array becomes the Python float it holds (a weakly typed leaf: an int would
+    be a separate compilation and has no gradient, and a NumPy scalar would set the
+    precision of the run), a list or tuple of numbers a float64 NumPy array; arrays,
+    tracers, None and nested pytrees (another profile) are kept. A string or a bool is
+    refused: it cannot be traced (mark such a field static)."""
+    if isinstance(value, (str, bytes, bool, np.bool_)):
+        raise ParameterError(
+            f"{name}.{field} = {_show(value)} is not a number: the fields of a profile are its traced parameters "
+            f"(numbers or arrays); declare a flag or a name static, @profile_pytree(static=({field!r},))"
+        )
+    if is_real_number(value):
+        return float(value)
+    if isinstance(value, (list, tuple)) and value and all(is_real_number(v) for v in value):
+        return np.asarray(value, dtype=float)
+    return value
+
+
+def profile_pytree(cls=None, *, static=()):
+    """Make ``cls`` a profile: a frozen dataclass registered as a JAX pytree (the mechanism
+    of every profile in this module, :func:`clutchjax._pytree.pytree_dataclass`).
+
+    Its fields are the leaves (the parameters: traced, differentiable, batchable), except
+    those named in ``static`` or declared ``dataclasses.field(metadata={"static": True})``,
+    which are part of the compiled program (a flag, a count, a name: each new value compiles
+    again). ``cls`` must define ``unclipped_Pa(self, t, p_max, xp=jnp)``: the pressure [Pa]
+    at times ``t`` [s] (an array), before the clip to ``[0, p_max]`` that the model applies
+    (``p_max`` = ``clutch.pressure_max_Pa`` [Pa]), written with ``xp`` (``jax.numpy`` inside
+    the model, NumPy when a curve is sampled outside it) and without Python control flow on
+    the leaves (``xp.where``, not ``if``).
+
+    At construction a Python int, NumPy scalar or 0-d array given for a leaf becomes the
+    Python float it holds and a list of numbers a float64 NumPy array, so ``TwoStage(1, ...)``
+    and ``TwoStage(1.0, ...)`` share one compilation; a string or bool leaf is a
+    :class:`~clutchjax.params.ParameterError`. Then the class's own ``__post_init__`` runs,
+    if any: the place to check the values (with :func:`~clutchjax.params.check_number`, which
+    passes tracers through). Rebuilding from leaves (``jax.grad``, ``vmap``) runs neither.
+
+    Raises:
+        TypeError: ``cls`` has no callable ``unclipped_Pa``.
+    """
+
+    def wrap(cls):
+        if not callable(getattr(cls, "unclipped_Pa", None)):
+            raise TypeError(f"a profile class must define unclipped_Pa(self, t, p_max, xp=jnp) -> pressure [Pa]; {cls.__name__} does not")
+        own = cls.__dict__.get("__post_init__")
+        inherited = None if own is not None else getattr(cls, "__post_init__", None)
+        names = set(static)
+
+        def __post_init__(self):
+            for f in dataclasses.fields(self):
+                if f.name not in names and not f.metadata.get("static"):
+                    object.__setattr__(self, f.name, _leaf_value(type(self).__name__, f.name, getattr(self, f.name)))
+            check = own or inherited
+            if check is not None:
+                check(self)
+
+        cls.__post_init__ = __post_init__
+        return pytree_dataclass(cls, static=static)
+
+    return wrap if cls is None else wrap(cls)
+
 
 # The valid range of every scalar field of the paper's strategies (lo, hi [unit]; open at lo
 # where said) and why: a rate must be > 0 (a zero or negative one never engages), and the
@@ -150,7 +246,13 @@ class Quartic:
 @pytree_dataclass
 class Tabulated:
     """Piecewise-linear P(t) through ``(times_s[i], pressures_Pa[i])``, held constant
-    outside the table. Differentiable with respect to ``pressures_Pa``.
+    outside the table. Differentiable with respect to both ``times_s`` and ``pressures_Pa``
+    (linear interpolation is smooth in the knots between them): moving knot i moves the
+    curve on its two neighbouring segments, so ``jax.grad`` with respect to the times is the
+    derivative of the curve at every time that is not itself a knot (at a knot the curve has
+    a corner and the gradient is one of its one-sided derivatives). The knot times stay
+    strictly increasing only as long as an optimiser keeps them so: validation is at
+    construction, not under the transformations.
 
     Attributes:
         times_s: knot times [s], shape (K,), K ≥ 2, finite, strictly increasing and within
@@ -189,8 +291,19 @@ class Tabulated:
 
 @pytree_dataclass(static=("fn",))
 class FunctionProfile:
-    """Any callable ``fn(t_s) -> P_Pa`` written with ``jax.numpy`` (static: the function's
-    identity is part of the compiled program)."""
+    """Any callable ``fn(t_s) -> P_Pa`` written with ``jax.numpy``.
+
+    The function is static: its identity is part of the compiled program, so each new
+    callable (a new lambda, a closure over other numbers) compiles the simulation again and
+    nothing can be differentiated with respect to the numbers inside it. For a profile that
+    changes, use :func:`profile_pytree` or :class:`Tabulated` (``docs/PROFILES.md``).
+    :func:`as_profile` (hence ``simulate``, ``Simulation``) warns with
+    :class:`RecompileWarning` the first time it wraps a plain callable; constructing
+    ``FunctionProfile(fn)`` yourself is the explicit, silent choice of a static function.
+
+    Attributes:
+        fn: a hashable callable of the time [s] (an array) returning the pressure [Pa].
+    """
 
     fn: Callable
 
@@ -429,8 +542,61 @@ def strategy(name: str):
         raise ParameterError(f"unknown strategy {name!r}; choose one of {', '.join(STRATEGIES)}") from None
 
 
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
+_WARNED_CALLABLES: set = set()  # the callables already warned about (strong references, as JAX's compilation cache holds them)
+
+
+def _inside_package(code) -> bool:
+    """A frame of this package, or the ``__init__`` that ``dataclasses`` generates (``Shifted(fn)``)."""
+    if code.co_filename == "<string>" and code.co_name == "__init__":
+        return True
+    folder = os.path.dirname(os.path.abspath(code.co_filename))
+    return folder == _PACKAGE_DIR or folder.startswith(_PACKAGE_DIR + os.sep)
+
+
+def _outside_stacklevel() -> int:
+    """The ``stacklevel`` of the first frame outside this package: a warning then points at
+    the user's line (``simulate(..., lambda t: ...)``), however deep the library called."""
+    frame, level = sys._getframe(1), 1
+    while frame is not None and _inside_package(frame.f_code):
+        frame, level = frame.f_back, level + 1
+    return level
+
+
+def _warn_recompile(fn) -> None:
+    """Warn once per new callable that it compiles the simulation again (at the boundary,
+    in Python: a callable seen before, or one wrapped inside a trace that has seen it, is
+    silent)."""
+    try:
+        seen = fn in _WARNED_CALLABLES
+    except TypeError:
+        raise ParameterError(
+            f"profile {_show(fn)} is an unhashable callable: a callable profile is a static part of the compiled program and must be hashable; "
+            "better, write it as a pytree (clutchjax.profile_pytree, docs/PROFILES.md)"
+        ) from None
+    if seen:
+        return
+    if len(_WARNED_CALLABLES) >= 4096:  # bounded; a program making this many callables has been warned
+        _WARNED_CALLABLES.clear()
+    _WARNED_CALLABLES.add(fn)
+    name = getattr(fn, "__qualname__", type(fn).__name__)
+    warnings.warn(
+        f"profile {name} at {id(fn):#x} is a plain callable: it is static, so every new callable compiles the whole simulation again "
+        "(seconds per call, more per gradient) and the numbers inside it cannot be differentiated; write it as a pytree with its numbers as "
+        "leaves (clutchjax.profile_pytree) or a clutchjax.Tabulated curve, which compile once for any values: see docs/PROFILES.md",
+        RecompileWarning,
+        stacklevel=_outside_stacklevel(),
+    )
+
+
 def as_profile(profile):
-    """Accept a profile pytree, a strategy name or a plain callable."""
+    """Accept a profile pytree, a strategy name or a plain callable (wrapped in a
+    :class:`FunctionProfile`, with a :class:`RecompileWarning` the first time this callable
+    is seen).
+
+    Raises:
+        ParameterError: anything else, or an unhashable callable.
+    """
     if isinstance(profile, str):
         return strategy(profile)
     if hasattr(profile, "unclipped_Pa"):
@@ -438,6 +604,7 @@ def as_profile(profile):
     if hasattr(profile, "raw"):
         raise ParameterError(f"profile {type(profile).__name__} defines raw(t, p_max, xp); the method is now called unclipped_Pa (same arguments)")
     if callable(profile):
+        _warn_recompile(profile)
         return FunctionProfile(profile)
     raise ParameterError(f"profile must be a strategy name, a profile object or a callable t -> P, got {type(profile).__name__}")
 

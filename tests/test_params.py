@@ -204,3 +204,81 @@ def test_an_integer_beyond_the_float_range_is_refused_naming_the_field():
         cj.Sigmoid(rate_per_s=10**400)
     with pytest.raises(cj.ParameterError, match=r"config.dt_s = -inf is not finite"):
         cj.SimConfig(dt_s=-(10**400))
+
+
+# ---- set_param / get_param: one nested parameter by its path ---------------------------------
+
+
+def test_set_param_replaces_one_field_and_shares_the_rest(params):
+    p = cj.params.set_param(params, "clutch.mu_static", 0.3)
+    assert p.clutch.mu_static == 0.3 and params.clutch.mu_static != 0.3  # a copy: the original is unchanged
+    assert p.clutch.mu_coulomb == params.clutch.mu_coulomb and p.engine is params.engine and p.thermal is params.thermal
+    assert cj.params.get_param(p, "clutch.mu_static") == 0.3
+    assert cj.params.set_param(params, "engine.model", "ideal").engine.model == "ideal"  # a static choice too
+    # the value is not checked (it may be traced): validate checks a concrete one
+    bad = cj.params.set_param(params, "clutch.mu_static", -0.1)
+    with pytest.raises(cj.ParameterError, match=r"clutch.mu_static = -0.1 is outside"):
+        cj.validate(bad)
+
+
+@pytest.mark.parametrize(
+    "path, match",
+    [
+        ("clutch.colour", r"names no field of clutch; its fields: .*mu_static"),
+        ("gearbox.ratio", r"names no subsystem 'gearbox'; subsystems: engine, shafts, clutch, fan, thermal"),
+        ("mu_static", r"must be 'subsystem.field'"),
+        ("clutch.mu_static.x", r"must be 'subsystem.field'"),
+        (3, r"must be 'subsystem.field'"),
+    ],
+)
+def test_set_param_refuses_a_path_naming_no_parameter(params, path, match):
+    with pytest.raises(cj.ParameterError, match=match):
+        cj.params.set_param(params, path, 0.3)
+    with pytest.raises(cj.ParameterError, match=match):
+        cj.params.get_param(params, path)
+
+
+def test_set_param_needs_a_params_object():
+    with pytest.raises(cj.ParameterError, match="params must be a clutchjax.Params, got dict"):
+        cj.params.set_param({"clutch": {}}, "clutch.mu_static", 0.3)
+
+
+def test_set_param_under_grad_jit_and_vmap(params):
+    import jax
+
+    pressure = 5e5
+    capacity = lambda p: cj.friction.capacity_Nm(p.clutch, pressure)  # noqa: E731  T_cmax = u_s·P·(2π/3)·N·(r2³ − r1³)
+    via_path = jax.grad(lambda mu: capacity(cj.params.set_param(params, "clutch.mu_static", mu)))(0.3)
+    direct = jax.grad(capacity)(params).clutch.mu_static
+    c = params.clutch
+    closed = pressure * 2 * np.pi / 3 * c.n_pairs * (c.radius_outer_m**3 - c.radius_inner_m**3)
+    assert float(via_path) == pytest.approx(float(direct), rel=1e-14)
+    assert float(via_path) == pytest.approx(closed, rel=1e-12)
+    mus = np.array([0.2, 0.3, 0.4])
+    batch = jax.jit(jax.vmap(lambda mu: capacity(cj.params.set_param(params, "clutch.mu_static", mu))))(mus)
+    np.testing.assert_allclose(np.asarray(batch), closed * mus, rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_set_param_gradient_of_a_run_equals_the_params_gradient(params):
+    import jax
+
+    sim = cj.Simulation(params, cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2, snapshot_times_s=()))
+    work = lambda p: sim("sigmoid", p).metrics.friction_work_J  # noqa: E731
+    mu = float(params.clutch.mu_static)
+    via_path = jax.grad(lambda v: work(cj.params.set_param(params, "clutch.mu_static", v)))(mu)
+    direct = jax.grad(work)(params).clutch.mu_static
+    assert float(via_path) == pytest.approx(float(direct), rel=1e-10)
+
+
+def test_batch_set_leaf_builds_on_set_param(params):
+    from clutchjax.batch import get_leaf, set_leaf
+
+    p, q = set_leaf(params, cj.Sigmoid(), "clutch.mu_static", 0.3)
+    assert p == cj.params.set_param(params, "clutch.mu_static", 0.3) and q == cj.Sigmoid()
+    p, q = set_leaf(params, cj.Sigmoid(), "profile.rate_per_s", 12.0)
+    assert p is params and q == cj.Sigmoid(rate_per_s=12.0) and get_leaf(p, q, "profile.rate_per_s") == 12.0
+    with pytest.raises(cj.ParameterError, match=r"names no parameter or profile field.*its fields: .*mu_static"):
+        set_leaf(params, None, "clutch.colour", 1.0)
+    with pytest.raises(cj.ParameterError, match=r"names no parameter or profile field \(the profile's fields: rate_per_s, midpoint_s\)"):
+        get_leaf(params, cj.Sigmoid(), "profile.colour")
