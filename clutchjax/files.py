@@ -23,6 +23,8 @@ from pathlib import Path
 from .params import RENAMED_KEYS, SUBSYSTEMS, ParameterError, Params, default_params, validate
 
 __all__ = [
+    "atomic_write",
+    "json_ready",
     "params_to_dict",
     "params_from_dict",
     "load_params",
@@ -454,7 +456,7 @@ def remove_inflight() -> int:
     return removed
 
 
-def _atomic_write(path: str | os.PathLike, write) -> Path:
+def atomic_write(path: str | os.PathLike, write) -> Path:
     """Call ``write(binary_file)`` on a temporary file in the target's folder, flush it to
     disk, then rename it over ``path``: a reader (or a rerun after a kill) sees the old
     file or the new one, never half of one. The temporary goes if anything fails. The
@@ -480,14 +482,14 @@ def _atomic_write(path: str | os.PathLike, write) -> Path:
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically (a temporary file, then a rename)."""
-    return _atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
+    return atomic_write(path, lambda fh: fh.write(text.encode("utf-8")))
 
 
 def atomic_save_npz(path: str | os.PathLike, **arrays) -> Path:
     """``numpy.savez`` to ``path`` atomically (a temporary file, then a rename)."""
     import numpy as np
 
-    return _atomic_write(path, lambda fh: np.savez(fh, **arrays))
+    return atomic_write(path, lambda fh: np.savez(fh, **arrays))
 
 
 def atomic_save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
@@ -496,7 +498,7 @@ def atomic_save_figure(fig, path: str | os.PathLike, dpi: int = 120) -> Path:
 
     fig.tight_layout()
     try:
-        return _atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi, bbox_inches="tight"))
+        return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi, bbox_inches="tight"))
     finally:
         plt.close(fig)
 
@@ -652,3 +654,24 @@ def load_profile(path: str | os.PathLike):
         return profile_from_dict(data, source=f"profile file {str(path)!r}")
     except ParameterError as e:
         raise ParameterError(_file_message(str(e), str(path))) from None
+
+
+def json_ready(x):
+    """``x`` ready for ``json.dumps(..., allow_nan=False)``: dicts (keys as text), lists and
+    tuples walked, NumPy scalars and arrays as Python numbers and lists, NaN and infinities
+    as None (invalid JSON otherwise)."""
+    import numpy as np
+
+    if isinstance(x, dict):
+        return {str(k): json_ready(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_ready(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return json_ready(x.tolist())
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else None
+    return x

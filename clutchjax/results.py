@@ -14,7 +14,19 @@ import numpy as np
 
 from ._pytree import pytree_dataclass
 
-__all__ = ["Metrics", "History", "Result", "ThermalMetrics", "ThermalHistory", "ThermalResult", "HISTORY_FIELDS", "plain_value"]
+__all__ = [
+    "Metrics",
+    "History",
+    "Result",
+    "ThermalMetrics",
+    "ThermalHistory",
+    "ThermalResult",
+    "HISTORY_FIELDS",
+    "THERMAL_HISTORY_FIELDS",
+    "THERMAL_ARRAYS",
+    "VARIABLE_UNITS",
+    "plain_value",
+]
 
 
 @pytree_dataclass
@@ -40,8 +52,13 @@ class Metrics:
         engine_work_J, damping_loss_J, load_work_J: work of the engine, losses in all
             dampers, work against the fan load [J].
         kinetic_energy_change_J, spring_energy_change_J: over the run [J].
-        energy_residual_J: engine work − (ΔKE + ΔPE + damping + load + W_f) [J]; O(dt).
+        energy_residual_J: engine work − (ΔKE + ΔPE + damping + load + W_f) [J]; round-off
+            (about 1e-7 J in float64 on the paper case, 1e2 J in float32).
         finite: False if any state went non-finite.
+        params_valid: True when every parameter lies in its documented range
+            (:func:`clutchjax.validity.params_in_range`, the ranges
+            :func:`~clutchjax.params.validate` enforces); computed inside the run, so it is
+            the per-member flag of a ``vmap``-ed batch, where ``validate`` cannot run.
     """
 
     engagement_time_s: Any
@@ -66,6 +83,7 @@ class Metrics:
     spring_energy_change_J: Any
     energy_residual_J: Any
     finite: Any
+    params_valid: Any
 
 
 HISTORY_FIELDS = {
@@ -118,14 +136,58 @@ class Result:
     final_state: Any = None
 
     def metrics_dict(self) -> dict:
-        """Driveline and thermal metrics as plain Python values (floats, bools; NaN becomes
-        None)."""
+        """Driveline and thermal metrics as plain Python values (floats, bools, and ints for
+        the counts in :data:`COUNT_FIELDS`; NaN becomes None)."""
         out = {}
         sources = [(self.metrics, Metrics)] + ([(self.thermal.metrics, ThermalMetrics)] if self.thermal is not None else [])
         for obj, f in ((o, f) for o, cls in sources for f in dataclasses.fields(cls)):
             v = np.asarray(getattr(obj, f.name))
-            out[f.name] = [plain_value(x) for x in v.ravel()] if v.ndim else plain_value(v)
+            plain = _count_value if f.name in COUNT_FIELDS else plain_value
+            out[f.name] = [plain(x) for x in v.ravel()] if v.ndim else plain(v)
         return out
+
+    def to_dict(self) -> dict:
+        """The run as plain Python and NumPy values::
+
+            {"metrics": metrics_dict(),
+             "history": {name: ndarray (n_saved,)},            # HISTORY_FIELDS
+             "thermal": {name: ndarray} or None,               # THERMAL_HISTORY_FIELDS, THERMAL_ARRAYS
+             "units": {name: unit}}                            # for every array above
+
+        ``thermal`` (with the field on) holds the thermal histories at the saved times
+        (``radial_line_C`` (n_saved, n_radial), ``axial_line_C`` (n_saved, n_axial)), the
+        snapshots ``field_C`` (n_snapshots, n_radial, n_axial) at ``snapshot_times_s``, the
+        field at t_end ``final_field_C`` (n_radial, n_axial) and the node coordinates
+        ``r_m``, ``z_m`` and line positions ``axial_line_r_m``, ``radial_line_z_m`` [m].
+        Batch axes, if any, lead every array."""
+        history = {f.name: np.asarray(getattr(self.history, f.name)) for f in dataclasses.fields(History)}
+        units = {name: HISTORY_FIELDS[name] for name in history}
+        thermal = None
+        if self.thermal is not None:
+            th = self.thermal
+            thermal = {f.name: np.asarray(getattr(th.history, f.name)) for f in dataclasses.fields(ThermalHistory)}
+            thermal.update(snapshot_times_s=np.asarray(th.snapshot_times_s), field_C=np.asarray(th.field_C))
+            final = getattr(self.final_state, "field_C", None)
+            if final is not None:
+                thermal["final_field_C"] = np.asarray(final)
+            thermal.update(
+                r_m=np.asarray(th.r_m),
+                z_m=np.asarray(th.z_m),
+                axial_line_r_m=np.asarray(th.metrics.axial_line_r_m),
+                radial_line_z_m=np.asarray(th.metrics.radial_line_z_m),
+            )
+            units.update({name: VARIABLE_UNITS[name] for name in thermal})
+        return {"metrics": self.metrics_dict(), "history": history, "thermal": thermal, "units": units}
+
+
+# Metrics that count things: whole numbers, which JSON and CSV should show as such
+# (15000, not 15000.0); the pytree holds them as floats so that they batch with the rest.
+COUNT_FIELDS = frozenset({"thermal_steps", "thermal_node_updates"})
+
+
+def _count_value(x):
+    v = plain_value(x)
+    return int(v) if isinstance(v, float) and v.is_integer() else v
 
 
 def plain_value(x):
@@ -201,6 +263,37 @@ class ThermalHistory:
     axial_line_C: Any
     min_temperature_C: Any
     mean_temperature_C: Any
+
+
+# The units of the thermal histories, one entry per ThermalHistory field (U_T is a ratio of
+# temperatures in °C, Eq. 19: dimensionless, written "-").
+THERMAL_HISTORY_FIELDS = {
+    "peak_temperature_C": "°C",
+    "max_axial_delta_C": "°C",
+    "max_radial_delta_C": "°C",
+    "uniformity_radial": "-",
+    "uniformity_axial": "-",
+    "radial_line_C": "°C",
+    "axial_line_C": "°C",
+    "min_temperature_C": "°C",
+    "mean_temperature_C": "°C",
+}
+
+# The thermal arrays that are not histories: the field snapshots and their times, the field
+# at t_end, the grid coordinates and where the two lines are.
+THERMAL_ARRAYS = {
+    "snapshot_times_s": "s",
+    "field_C": "°C",
+    "final_field_C": "°C",
+    "r_m": "m",
+    "z_m": "m",
+    "axial_line_r_m": "m",
+    "radial_line_z_m": "m",
+}
+
+# Every named array of a run and its unit: the one table that Result.to_dict, the run folder
+# (clutchjax.export) and the plots (clutchjax.run_plots) read.
+VARIABLE_UNITS = {**HISTORY_FIELDS, **THERMAL_HISTORY_FIELDS, **THERMAL_ARRAYS}
 
 
 @pytree_dataclass

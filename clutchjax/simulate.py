@@ -61,6 +61,7 @@ from .pressure import as_profile, pressure_Pa
 from .results import HISTORY_FIELDS, History, Metrics, Result, ThermalHistory, ThermalMetrics, ThermalResult, plain_value  # noqa: F401 - importable from here as before the move to results.py
 from .state import State, check_state, initial_state
 from .thermal import ThermalPlan, heat_content_J, make_grid, thermal_plan
+from .validity import params_in_range, warn_if_imprecise
 from .wear import wear_depth_m, wear_radii_m
 
 __all__ = ["simulate", "rollout", "Simulation", "macro_step", "observe", "finalize", "Model", "Carry"]
@@ -252,6 +253,8 @@ def _driveline_metrics(model: Model, start: State, carry: Carry, history: Histor
         spring_energy_change_J=d_pe,
         energy_residual_J=tally.engine_work_J - losses,
         finite=finite,
+        # traced with the run, so a vmap-ed batch flags its out-of-range members
+        params_valid=params_in_range(p),
     )
 
 
@@ -635,7 +638,15 @@ class Simulation:
     def __call__(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None) -> Result:
         """Run: a :class:`Result` for ``profile`` (a profile pytree, a strategy name or a
         callable ``t_s -> P_Pa``), with ``params`` (default: the ones built with) from
-        ``initial_state`` (default: the steady pre-engagement state)."""
+        ``initial_state`` (default: the steady pre-engagement state).
+
+        Warns :class:`~clutchjax.validity.PrecisionWarning` when the result is concrete,
+        float32, and its energy balance does not close (:func:`~clutchjax.validity.warn_if_imprecise`)."""
+        result = self._run(profile, params, initial_state)
+        warn_if_imprecise(result)
+        return result
+
+    def _run(self, profile, params, initial_state) -> Result:
         params, profile, start = self._arguments(profile, params, initial_state)
         return _rollout(params, profile, start, self.config, _static_plan(self.config, self.plan), self.remat)
 
@@ -648,12 +659,16 @@ class Simulation:
     def compile(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """Compile ahead of time for arguments shaped like these; returns
         ``run(profile, params=None, initial_state=None) -> Result``, which neither traces
-        nor compiles again (arguments of other shapes or dtypes are refused by JAX)."""
+        nor compiles again (arguments of other shapes or dtypes are refused by JAX). Like a
+        call, ``run`` warns :class:`~clutchjax.validity.PrecisionWarning` for an imprecise
+        float32 result."""
         compiled = self.lower(profile, params, initial_state).compile()
         default = profile
 
         def run(profile=default, params: Params | None = None, initial_state: State | None = None) -> Result:
-            return compiled(*self._arguments(profile, params, initial_state))
+            result = compiled(*self._arguments(profile, params, initial_state))
+            warn_if_imprecise(result, stacklevel=3)
+            return result
 
         return run
 
@@ -707,11 +722,15 @@ def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig 
     Returns:
         :class:`~clutchjax.results.Result` with ``metrics``, decimated ``history``,
         ``thermal`` and ``final_state``. The dtype follows the parameters' (enable
-        ``jax_enable_x64`` for float64, as the CLI does).
+        ``jax_enable_x64`` for float64, as the CLI does); a float32 result whose energy
+        balance is off by more than :data:`~clutchjax.validity.PRECISION_RTOL` × the engine
+        work warns :class:`~clutchjax.validity.PrecisionWarning`.
 
     Raises:
         ParameterError: ``params`` not a :class:`Params`, ``config`` not a
             :class:`SimConfig`, any value invalid, or an initial state that does not fit the
             grid (named, with its valid range), before anything is computed.
     """
-    return Simulation(params, config)(profile, initial_state=initial_state)
+    result = Simulation(params, config)._run(profile, None, initial_state)
+    warn_if_imprecise(result)
+    return result

@@ -358,7 +358,7 @@ def test_temporary_name_and_cleanup(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     with pytest.raises(OSError, match="disk full"):
-        files._atomic_write(tmp_path / "a.txt", broken)
+        files.atomic_write(tmp_path / "a.txt", broken)
     assert [p.name for p in tmp_path.iterdir()] == ["a.txt"] and (tmp_path / "a.txt").read_text() == "one"
 
 

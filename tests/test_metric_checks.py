@@ -42,6 +42,11 @@ CHECKS = {
     "spring_energy_change_J": [_REF],
     "energy_residual_J": [_REF],
     "finite": ["test_bad_inputs.py::test_a_run_that_blows_up_is_flagged_and_a_batch_marks_only_its_bad_members"],
+    # the traced range flag against validate (NumPy, raising) at and beyond every bound, and under vmap
+    "params_valid": [
+        "test_validity.py::test_the_flag_agrees_with_validate_at_and_beyond_every_bound",
+        "test_validity.py::test_vmap_flags_the_out_of_range_member",
+    ],
     # thermal: NumPy recomputations from lines and snapshots saved at every thermal step,
     # closed forms (Eq. 11, 13, 18, Carslaw and Jaeger) and the heat balance
     "peak_temperature_C": [_LINES, "test_thermal_independent.py::test_field_matches_an_independent_numpy_march"],

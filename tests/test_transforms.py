@@ -98,7 +98,8 @@ def test_no_recompilation_on_second_call(params, caplog):
 
 def test_float32_is_preserved(params):
     p32 = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float32), params)
-    r32 = cj.simulate(p32, "sigmoid", CFG)
+    with pytest.warns(cj.PrecisionWarning, match="float32"):  # its energy balance misses by ~10 J: the run says so
+        r32 = cj.simulate(p32, "sigmoid", CFG)
     r64 = cj.simulate(params, "sigmoid", CFG)
     assert r32.metrics.friction_work_J.dtype == jnp.float32
     assert r32.history.speed_fan_rad_s.dtype == jnp.float32
