@@ -33,7 +33,7 @@ import clutchjax as cj
 from clutchjax.batch import chunk_files, run_batch
 from clutchjax.sensitivity import sobol_study
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings("ignore::clutchjax.sensitivity.SobolAccuracyWarning")]  # N = 8 on purpose
 
 # Shared by the workers and the single-process reference (the worker execs this text).
 SETUP = textwrap.dedent("""

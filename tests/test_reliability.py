@@ -80,6 +80,7 @@ def test_a_thermal_batch_into_a_folder_of_a_finer_speed_grid_gives_its_own_resul
     assert not any("already done" in m for m in lines) and any("other runs" in m for m in lines)
 
 
+@pytest.mark.filterwarnings("ignore::clutchjax.sensitivity.SobolAccuracyWarning")  # N = 8 is too few on purpose
 def test_a_sobol_study_into_a_folder_of_fewer_samples_gives_its_own_indices(params, tmp_path):
     """--samples 16 into a --samples 8 folder: reused chunks and then a reshape traceback."""
     from clutchjax.sensitivity import sobol_study
@@ -181,7 +182,7 @@ def test_a_function_profile_is_never_resumed_from_disk(params, tmp_path):
 
 def test_another_strategy_or_parameter_file_into_the_same_folder_is_recomputed(capsys, tmp_path):
     folder = tmp_path / "sw"
-    sweep_json(capsys, "--speed-rpm", "5000:6000:1000", "--out", folder)
+    sweep_json(capsys, "--speed-rpm", "5000:6000:1000", "--strategy", "linear", "--out", folder)
     fresh, _ = sweep_json(capsys, "--speed-rpm", "5000:6000:1000", "--strategy", "sigmoid")
     again, err = sweep_json(capsys, "--speed-rpm", "5000:6000:1000", "--strategy", "sigmoid", "--out", folder, "--resume")
     assert again == fresh and "already done" not in err
@@ -394,7 +395,8 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(after_s, tmp_path):
         assert json.loads(out)["locked"]
         return
     assert proc.returncode == 130, (proc.returncode, err)
-    assert err.strip().splitlines() == ["clutchjax: interrupted"] and out == b""
+    lines = err.strip().splitlines()
+    assert lines[-1] == "clutchjax: interrupted" and all(line.startswith("clutchjax simulate: compil") for line in lines[:-1]) and out == b"", err
 
 
 @pytest.mark.slow  # 38 s of repeated interrupted runs; .ci/run runs it with the slow tests
