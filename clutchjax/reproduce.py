@@ -26,7 +26,7 @@ from .pressure import strategy
 from .simulate import rollout
 from .thermal import thermal_plan
 
-__all__ = ["run_cases", "table2_rows", "target_rows", "error_summary", "reproduce", "TABLE2"]
+__all__ = ["run_cases", "table2_rows", "target_rows", "error_summary", "reproduce", "write_figures", "TABLE2"]
 
 # (label, unit, where, metric, {case: reported key})
 TABLE2 = (
@@ -215,6 +215,21 @@ OUTPUTS = (
 )
 
 
+def write_figures(results: dict, folder) -> list[Path]:
+    """Figures 6–11 of ``results`` (by case) into ``folder``, with the paper's reported
+    values (:data:`clutchjax.paper.REPORTED`) marked where it gives them."""
+    folder = Path(folder)
+    sig, rep = results["sigmoid"], paper.REPORTED
+    return [
+        plots.dynamics(sig, folder / "fig06_dynamics.png", reported=rep["sigmoid"]),
+        plots.field_snapshots(sig, folder / "fig07_temperature_field.png"),
+        plots.node_histories(sig, folder / "fig08_node_histories.png", reported=rep["sigmoid"]),
+        plots.gradients_uniformity(sig, folder / "fig09_differences_uniformity.png", reported=rep["sigmoid"]),
+        plots.strategies_dynamics(results, folder / "fig10_strategies_dynamics.png", reported=rep),
+        plots.strategies_thermal(results, folder / "fig11_strategies_thermal.png", reported=rep),
+    ]
+
+
 def _prepare_out(out: Path | None, force: bool) -> tuple[Path, Path]:
     """(final folder, folder to write into). A new folder is written in a temporary sibling
     and renamed into place at the end; an existing one (--force) file by file."""
@@ -245,13 +260,7 @@ def reproduce(out=None, force=False, params: Params | None = None, config: SimCo
         atomic_write_text(work / "targets.md", targets_markdown(targets, summary))
         atomic_write_text(work / "targets.csv", _csv(targets))
         progress("writing figures")
-        sig = results["sigmoid"]
-        plots.dynamics(sig, work / "fig06_dynamics.png")
-        plots.field_snapshots(sig, work / "fig07_temperature_field.png")
-        plots.node_histories(sig, work / "fig08_node_histories.png")
-        plots.gradients_uniformity(sig, work / "fig09_differences_uniformity.png")
-        plots.strategies_dynamics(results, work / "fig10_strategies_dynamics.png")
-        plots.strategies_thermal(results, work / "fig11_strategies_thermal.png")
+        write_figures(results, work)
         if work != final:
             rename_into_place(work, final)
     except BaseException:
