@@ -135,6 +135,23 @@ _EXPORTS = {
     "example_schedule": ("schedule", "example_schedule"),
     "schedule_to_toml": ("schedule", "schedule_to_toml"),
     "wear_depth_m": ("wear", "wear_depth_m"),
+    "write_run": ("export", "write_run"),
+    "load_run": ("export", "load_run"),
+    "plottable": ("export", "plottable"),
+    "Run": ("export", "Run"),
+    "plot_variables": ("run_plots", "plot_variables"),
+    "params_in_range": ("validity", "params_in_range"),
+    "params_in_range_by_field": ("validity", "params_in_range_by_field"),
+    "PrecisionWarning": ("validity", "PrecisionWarning"),
+    "VARIABLE_UNITS": ("results", "VARIABLE_UNITS"),
+    "relative_ranges": ("sensitivity", "relative_ranges"),
+    "load_ranges": ("sensitivity", "load_ranges"),
+    "SobolAccuracyWarning": ("sensitivity", "SobolAccuracyWarning"),
+    "run_sensitivity": ("sensitivity_outputs", "run_sensitivity"),
+    "profile_pytree": ("pressure", "profile_pytree"),
+    "RecompileWarning": ("params", "RecompileWarning"),
+    "set_param": ("params", "set_param"),
+    "get_param": ("params", "get_param"),
     "engagements_to_limit": ("wear", "engagements_to_limit"),
 }
 
@@ -203,6 +220,10 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .driveline import StepWarning as StepWarning
     from .driveline import check_step as check_step
     from .driveline import natural_periods_s as natural_periods_s
+    from .export import Run as Run
+    from .export import load_run as load_run
+    from .export import plottable as plottable
+    from .export import write_run as write_run
     from .fan import fan_load_Nm as fan_load_Nm
     from .files import atomic_save_figure as atomic_save_figure
     from .files import atomic_save_npz as atomic_save_npz
@@ -242,12 +263,15 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .params import Fan as Fan
     from .params import ParameterError as ParameterError
     from .params import Params as Params
+    from .params import RecompileWarning as RecompileWarning
     from .params import Shafts as Shafts
     from .params import Thermal as Thermal
     from .params import default_params as default_params
+    from .params import get_param as get_param
     from .params import parameter_ranges as parameter_ranges
     from .params import parameter_table as parameter_table
     from .params import rpm_to_rad_s as rpm_to_rad_s
+    from .params import set_param as set_param
     from .params import validate as validate
     from .pressure import FAMILIES as FAMILIES
     from .pressure import STRATEGIES as STRATEGIES
@@ -261,14 +285,17 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .pressure import Sigmoid as Sigmoid
     from .pressure import Tabulated as Tabulated
     from .pressure import pressure_Pa as pressure_Pa
+    from .pressure import profile_pytree as profile_pytree
     from .pressure import strategy as strategy
     from .reference import simulate_hard_switch as simulate_hard_switch
+    from .results import VARIABLE_UNITS as VARIABLE_UNITS
     from .results import History as History
     from .results import Metrics as Metrics
     from .results import Result as Result
     from .results import ThermalHistory as ThermalHistory
     from .results import ThermalMetrics as ThermalMetrics
     from .results import ThermalResult as ThermalResult
+    from .run_plots import plot_variables as plot_variables
     from .schedule import Phase as Phase
     from .schedule import Schedule as Schedule
     from .schedule import coast as coast
@@ -279,8 +306,12 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .schedule import release as release
     from .schedule import schedule_from_dict as schedule_from_dict
     from .schedule import schedule_to_toml as schedule_to_toml
+    from .sensitivity import SobolAccuracyWarning as SobolAccuracyWarning
     from .sensitivity import elasticities as elasticities
+    from .sensitivity import load_ranges as load_ranges
+    from .sensitivity import relative_ranges as relative_ranges
     from .sensitivity import sobol_study as sobol_study
+    from .sensitivity_outputs import run_sensitivity as run_sensitivity
     from .simulate import Simulation as Simulation
     from .simulate import rollout as rollout
     from .simulate import simulate as simulate
@@ -296,5 +327,8 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .store import save_record as save_record
     from .thermal import ThermalPlan as ThermalPlan
     from .thermal import thermal_plan as thermal_plan
+    from .validity import PrecisionWarning as PrecisionWarning
+    from .validity import params_in_range as params_in_range
+    from .validity import params_in_range_by_field as params_in_range_by_field
     from .wear import engagements_to_limit as engagements_to_limit
     from .wear import wear_depth_m as wear_depth_m

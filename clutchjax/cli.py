@@ -1,8 +1,14 @@
 """Command line: ``clutchjax params``, ``simulate``, ``cycle``, ``reproduce``, ``calibrate``,
-``optimize``, ``sweep``, ``sensitivity`` and ``doctor``.
+``optimize``, ``sweep``, ``sensitivity``, ``plot`` and ``doctor``.
 
-Bad input of any kind ends with exit status 2 and one line on stderr, without traceback; an
-interrupt with status 130 and one line. What every command-line entry point shares (the
+Bad input of any kind ends with exit status 2 and one line on stderr, ``clutchjax <command>:
+error: <message>`` (the parser's errors and the library's alike), before any computation and
+without traceback; an interrupt with status 130 and one line. Every command that runs one
+profile takes ``--strategy NAME | --profile FILE`` (default: the sigmoid strategy); every
+command that runs the model takes the same run options (:func:`_add_run_options`, read by
+:func:`_run_params` and :func:`_run_config`); stdout holds only the table or, with ``--json``,
+the JSON (:func:`_json_value`: counts as integers, NaN as null); progress and the compiling
+lines go to stderr. What every command-line entry point shares (the
 ``clutchjax`` command and the scripts of the repository's ``optimize/`` studies): the argument
 parser :class:`Parser`, the error handling :func:`guarded`, the interrupt notes
 :func:`interrupt_note`, and :func:`enable_x64` and :func:`enable_cache`, called once per entry
@@ -29,12 +35,23 @@ class UsageError(Exception):
     """A command-line usage error: its text is the one line to print (exit status 2)."""
 
 
+class _Exit(SystemExit):
+    """argparse is done (``--help``, ``--version``): :func:`guarded` returns its status
+    (outside it, it is the ``SystemExit`` argparse would raise)."""
+
+
 class Parser(argparse.ArgumentParser):
     """argparse whose errors raise :class:`UsageError` (one line, ``prog: error: ...``)
-    instead of printing the usage and exiting, so that :func:`guarded` reports them."""
+    instead of printing the usage and exiting, so that :func:`guarded` reports them; its
+    ``--help`` and ``--version`` end with a status :func:`guarded` returns, not an exit."""
 
     def error(self, message):
         raise UsageError(f"{self.prog}: error: {message}")
+
+    def exit(self, status=0, message=None):
+        if message:
+            _error_line(message.rstrip("\n"))
+        raise _Exit(status)
 
 
 RESUME_FROM_CHECKPOINT = "rerun the same command to resume from the last checkpoint"
@@ -96,6 +113,8 @@ def guarded(body, prog: str = "clutchjax", interrupted: str = "clutchjax: interr
 
     try:
         return body()
+    except _Exit as e:
+        return e.code
     except UsageError as e:
         _error_line(str(e))
         return 2
@@ -159,34 +178,58 @@ _NO_CACHE_HELP = (
     "else ~/.cache/clutchjax/jax-cache; CLUTCHJAX_NO_CACHE=1 also turns it off; clutchjax doctor shows it)"
 )
 _DT_HELP = "driveline time step [s], at most 5e-4 (default 1e-4, or smaller where the parameter set's shafts need it; stderr says so)"
-_FORCE_HELP = "overwrite: write into an existing --out folder, discarding the results stored there"
+_FORCE_HELP = "recompute: write into an existing --out folder, discarding every result stored there (chunks and outputs)"
 _RESUME_HELP = (
-    "continue an interrupted run in an existing --out folder: reuse only the stored chunks that are verifiably this run's "
+    "reuse: continue an interrupted run in an existing --out folder from the stored results that are verifiably this run's "
     "(same inputs, code and checksum); recompute the rest"
 )
+_JSON_HELP = "print one JSON object on stdout instead of a table (progress and notes stay on stderr)"
+DEFAULT_STRATEGY = "sigmoid"
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Wide enough for the long option texts (argparse wraps at the terminal's width)."""
+
+    def __init__(self, prog):
+        super().__init__(prog, max_help_position=32)
+
+
+def _version() -> str:
+    from . import __version__
+
+    return f"clutchjax {__version__}"
 
 
 def _build_parser(defaults=None):
     """The ``clutchjax`` parser; ``defaults`` (command -> {option dest: value}) replaces
     option defaults of subcommands (the ``optimize/`` studies point ``--out`` at their
     committed results)."""
-    parser = Parser(prog="clutchjax", description="Differentiable dry friction clutch engagement model (JAX).")
+    parser = Parser(prog="clutchjax", description="Differentiable dry friction clutch engagement model (JAX).", formatter_class=_HelpFormatter)
+    parser.add_argument("--version", action="version", version=_version(), help="print the version (clutchjax X.Y.Z) and exit")
     parser.add_argument("--no-cache", action="store_true", help=_NO_CACHE_HELP)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="command")
 
-    p = sub.add_parser("params", help="print the default parameters (TOML, or JSON with --format json)")
-    p.add_argument("--format", choices=("toml", "json"), default="toml")
-    p.add_argument("--params", metavar="FILE", help="print this parameter file merged over the defaults instead")
-    _add_no_cache(p)
+    def add_params(sub):
+        p = sub.add_parser("params", help="print the default parameters (TOML, or JSON with --format json)", formatter_class=_HelpFormatter)
+        p.add_argument(
+            "--format", choices=("toml", "json"), default="toml", help="output format: toml (with each value's unit and source) or json (default toml)"
+        )
+        p.add_argument("--params", metavar="FILE", help="print this parameter file merged over the defaults instead (default: the built-in set)")
+        return p
+
     commands = {
+        "params": add_params,
         "simulate": _add_simulate,
         "cycle": _add_cycle,
         "reproduce": _add_reproduce,
         "calibrate": _add_calibrate,
         "optimize": _add_optimize,
         "sweep": _add_sweep,
-        "doctor": lambda sub: sub.add_parser("doctor", help="print versions, devices and precision, and run a short self-check (for bug reports)"),
+        "doctor": lambda sub: sub.add_parser(
+            "doctor", help="print versions, devices and precision, and run a short self-check (for bug reports)", formatter_class=_HelpFormatter
+        ),
         "sensitivity": _add_sensitivity,
+        "plot": _add_plot,
     }
     for name, add in commands.items():
         parser_of_command = add(sub)
@@ -201,27 +244,70 @@ def _add_no_cache(command_parser):
     command_parser.add_argument("--no-cache", action="store_true", default=argparse.SUPPRESS, help=_NO_CACHE_HELP)
 
 
-def _add_simulate(sub):
-    from .params import ENGINE_MODELS
+def _add_profile_options(p):
+    """``--strategy NAME | --profile FILE`` (one of them; neither: the sigmoid strategy)."""
     from .pressure import STRATEGIES
 
-    s = sub.add_parser("simulate", help="simulate one engagement and print its metrics")
-    s.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid", help="pressure loading strategy (paper Eq. 20)")
-    s.add_argument("--profile", metavar="FILE", help="pressure profile file (JSON, e.g. from clutchjax optimize) instead of --strategy")
-    s.add_argument("--speed-rpm", type=_positive_float("--speed-rpm"), default=None, help="input speed [r/min] (default: the parameter set's, 6000)")
-    s.add_argument("--params", metavar="FILE", help="parameter file (.toml or .json) over the defaults")
-    s.add_argument("--engine", choices=ENGINE_MODELS, default=None, help="engine model (default: the parameter set's, governed)")
-    s.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help="driveline time step [s], at most 5e-4 (default 1e-4)")
-    s.add_argument("--t-end", type=_positive_float("--t-end"), default=None, metavar="SECONDS", help="simulated duration [s] (default 3)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--strategy",
+        choices=tuple(STRATEGIES),
+        default=None,
+        help=f"pressure loading strategy of paper Eq. 20: {', '.join(STRATEGIES)} (default {DEFAULT_STRATEGY})",
+    )
+    g.add_argument("--profile", metavar="FILE", help="pressure profile file (JSON, e.g. from clutchjax optimize) instead of --strategy (default: none)")
+
+
+def _add_run_options(p, *, speed=True, t_end="3", grid="401 x 61", grid_note="", params_help=None):
+    """The options that mean the same on every command that runs the model: ``--params``,
+    ``--engine``, ``--dt``, ``--t-end`` (unless ``t_end`` is None: the command's cases fix
+    their length), ``--n-radial``, ``--n-axial`` (unless ``grid`` is None; ``grid`` is the
+    command's default grid, ``grid_note`` what the options do there) and ``--speed-rpm``
+    (one input speed, where ``speed``). :func:`_run_params` and :func:`_run_config` read them."""
+    from .params import ENGINE_MODELS
+
+    p.add_argument("--params", metavar="FILE", help=params_help or "parameter file (.toml or .json) over the defaults (default: the built-in calibrated set)")
+    if speed:
+        p.add_argument(
+            "--speed-rpm", type=_positive_float("--speed-rpm"), default=None, metavar="RPM", help="input speed [r/min] (default: the parameter set's, 6000)"
+        )
+    p.add_argument("--engine", choices=ENGINE_MODELS, default=None, help=f"engine model: {' or '.join(ENGINE_MODELS)} (default: the parameter set's, governed)")
+    p.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
+    if t_end is not None:
+        p.add_argument(
+            "--t-end", type=_positive_float("--t-end"), default=None, metavar="SECONDS", help=f"simulated duration of each run [s] (default {t_end})"
+        )
+    if grid is not None:
+        nr, nz = (g.strip() for g in grid.split("x"))
+        note = f"; {grid_note}" if grid_note else ""
+        p.add_argument("--n-radial", type=int, default=None, metavar="N", help=f"thermal grid nodes in r (default {nr}{note})")
+        p.add_argument("--n-axial", type=int, default=None, metavar="N", help=f"thermal grid nodes in z (default {nz}{note})")
+
+
+def _add_out_options(p, prefix, what):
+    """``--out DIR`` and ``--force | --resume`` of a command that stores resumable results."""
+    p.add_argument("--out", metavar="DIR", default=None, help=f"{what} (default: {prefix})")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--force", action="store_true", help=_FORCE_HELP)
+    g.add_argument("--resume", action="store_true", help=_RESUME_HELP)
+
+
+def _add_simulate(sub):
+    s = sub.add_parser("simulate", help="simulate one engagement and print its metrics", formatter_class=_HelpFormatter)
+    _add_profile_options(s)
+    _add_run_options(s)
     s.add_argument("--no-thermal", action="store_true", help="skip the friction disc's temperature field (driveline only)")
-    s.add_argument("--n-radial", type=int, default=None, metavar="N", help="thermal grid nodes in r (default 401)")
-    s.add_argument("--n-axial", type=int, default=None, metavar="N", help="thermal grid nodes in z (default 61)")
     s.add_argument(
         "--thermal-dt", type=_positive_float("--thermal-dt"), default=None, metavar="SECONDS", help="thermal step [s] (default: the largest stable one)"
     )
-    s.add_argument("--initial-state", metavar="FILE", help="start from this saved state (from --save-state) instead of the steady pre-engagement state")
-    s.add_argument("--save-state", metavar="FILE", help="write the state at t_end (speeds, twists, the temperature field) to FILE (.npz)")
-    s.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    s.add_argument("--initial-state", metavar="FILE", help="start from this saved state (from --save-state) (default: the steady pre-engagement state)")
+    s.add_argument(
+        "--save-state", metavar="FILE", help="write the state at t_end (speeds, twists, the temperature field) to FILE (.npz) (default: not written)"
+    )
+    s.add_argument("--out", metavar="DIR", default=None, help="write the run (histories, metrics, inputs) into the folder DIR (default: not written)")
+    s.add_argument("--mat", action="store_true", help="with --out: also write a MATLAB .mat file")
+    s.add_argument("--force", action="store_true", help="with --out: overwrite an existing, non-empty folder")
+    s.add_argument("--json", action="store_true", help=_JSON_HELP)
     return s
 
 
@@ -231,41 +317,62 @@ def _add_cycle(sub):
         help="run a duty cycle (engagements, holds, releases, coasts) with the state carried through, temperature fade and wear",
         description="Run the phases of a schedule file in order, each from the state the last one ended in. "
         "Without --schedule, the built-in example: three sigmoid engagements at 6000 r/min, each held 2 s, released, then a 60 s coast. "
-        "Temperature fade (the two-way μ(T) coupling) is on unless the schedule says fade = false.",
+        "Temperature fade (the two-way μ(T) coupling) is on unless the schedule says fade = false. "
+        "The schedule sets each phase's duration and speed: cycle has no --t-end or --speed-rpm.",
+        formatter_class=_HelpFormatter,
     )
     c.add_argument("--schedule", metavar="FILE", help="schedule file (TOML, [[phase]] tables; default: the built-in example, see --print-example)")
     c.add_argument("--print-example", action="store_true", help="print the built-in example schedule as TOML and exit")
-    c.add_argument("--params", metavar="FILE", help="parameter file (.toml or .json) over the defaults")
-    c.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help="driveline time step of the pressed phases [s] (default 1e-4)")
-    c.add_argument("--n-radial", type=int, default=None, metavar="N", help="thermal grid nodes in r (default 401)")
-    c.add_argument("--n-axial", type=int, default=None, metavar="N", help="thermal grid nodes in z (default 61)")
+    _add_run_options(c, speed=False, t_end=None)
     c.add_argument("--no-thermal", action="store_true", help="skip the temperature field (driveline only; no fade)")
     c.add_argument("--coast-dt", type=_positive_float("--coast-dt"), default=None, metavar="SECONDS", help="cool-down step of the coasts [s] (default 0.1)")
-    c.add_argument("--out", metavar="DIR", help="write the tables, histories and figures, and one resumable record per phase, into DIR")
-    c.add_argument("--resume", action="store_true", help="continue the run stored in --out DIR after its last finished phase")
-    c.add_argument("--force", action="store_true", help="overwrite an existing --out DIR (its stored phases too)")
-    c.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    c.add_argument("--out", metavar="DIR", help="write the tables, histories and figures, and one resumable record per phase, into DIR (default: not written)")
+    g = c.add_mutually_exclusive_group()
+    g.add_argument("--resume", action="store_true", help="reuse: continue the run stored in --out DIR after its last finished phase")
+    g.add_argument("--force", action="store_true", help="recompute: overwrite an existing --out DIR, discarding its stored phases")
+    c.add_argument("--json", action="store_true", help=_JSON_HELP)
     return c
 
 
 def _add_reproduce(sub):
-    r = sub.add_parser("reproduce", help="run the paper's cases; write Table 2, every reported number beside ours, Figures 6-11")
+    r = sub.add_parser(
+        "reproduce",
+        help="run the paper's cases; write Table 2, every reported number beside ours, Figures 6-11",
+        description="The paper's Section 3.2 sigmoid case and its four strategies of Section 4.1 at 6000 r/min, 3 s each (the figures need the 3 s: "
+        "reproduce has no --t-end or --speed-rpm).",
+        formatter_class=_HelpFormatter,
+    )
     r.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-reproduce-<time> folder)")
     r.add_argument("--force", action="store_true", help="overwrite: write into an existing --out folder, replacing its files")
-    r.add_argument("--params", metavar="FILE", help="parameter file over the defaults")
-    r.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
+    _add_run_options(r, speed=False, t_end=None)
+    r.add_argument("--json", action="store_true", help=_JSON_HELP)
     return r
 
 
 def _add_calibrate(sub):
-    c = sub.add_parser("calibrate", help="fit the parameters the paper does not state to the numbers it reports (gradient descent, resumable)")
-    out_help = "output folder: checkpoint, fitted parameters, report (default ./clutchjax-calibrate); a rerun with the same settings resumes there"
-    c.add_argument("--out", type=Path, default=Path("clutchjax-calibrate"), help=out_help)
+    from .calibration import DEFAULT_OUT
+
+    c = sub.add_parser(
+        "calibrate",
+        help="fit the parameters the paper does not state to the numbers it reports (gradient descent, resumable)",
+        description="A bounded gradient fit of the parameters the paper does not state to the numbers it reports, on the paper's cases "
+        "(3 s each, 6000 r/min: calibrate has no --t-end or --speed-rpm). A rerun with the same settings resumes from the checkpoint in --out.",
+        formatter_class=_HelpFormatter,
+    )
+    out_help = f"output folder: checkpoint, fitted parameters, report (default ./{DEFAULT_OUT}); a rerun with the same settings resumes there"
+    c.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), help=out_help)
     c.add_argument("--steps", type=int, default=150, help="optimiser steps (default 150)")
     c.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space (default 0.05)")
-    c.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
-    c.add_argument("--params", type=Path, help="starting parameter file (default: the package's calibration_start.toml, a first fit from estimates)")
-    c.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
+    c.add_argument("--restart", action="store_true", help="ignore an existing checkpoint and start afresh")
+    _add_run_options(
+        c,
+        speed=False,
+        t_end=None,
+        grid="101 x 61",
+        grid_note="the fit's own grid",
+        params_help="starting parameter file (default: the package's calibration_start.toml, a first fit from estimates)",
+    )
+    c.add_argument("--json", action="store_true", help=_JSON_HELP)
     return c
 
 
@@ -280,63 +387,96 @@ def _add_optimize(sub):
     from .profile_optimization import DEFAULT_OUT, Settings
 
     d = Settings()
-    o = sub.add_parser("optimize", help="optimise the pressure profile against each of the paper's four strategies")
+    o = sub.add_parser(
+        "optimize",
+        help="optimise the pressure profile against each of the paper's four strategies",
+        description="Optimise a pressure profile against each of the paper's four strategies (friction work, jerk and peak temperature at once). "
+        "The optimisation runs on its own reduced thermal grid (21 x 61, 2 s) and the result is evaluated on the full one (401 x 61, 3 s): "
+        "optimize has no grid or --t-end options. A rerun with the same settings resumes from the checkpoint in --out.",
+        formatter_class=_HelpFormatter,
+    )
     o.add_argument("--family", default=d.family, help=f"profile family: bernstein or monotone (default {d.family})")
     o.add_argument("--knots", type=int, default=d.knots, help=f"profile parameters K (default {d.knots})")
     o.add_argument("--steps", type=int, default=d.steps, help=f"optimiser steps (default {d.steps})")
-    o.add_argument("--optimizer", default=d.optimizer, help="adam (default) or lbfgs")
+    o.add_argument("--optimizer", default=d.optimizer, help=f"optimiser: adam or lbfgs (default {d.optimizer})")
     o.add_argument("--lr", type=_float, default=d.lr, help=f"adam learning rate (default {d.lr})")
-    o.add_argument("--temperature-limit", type=_float, default=d.temperature_limit_C, help="peak temperature limit [°C] (default 250)")
-    o.add_argument("--torque-cap", type=_float, default=d.torque_cap_Nm, help="peak friction torque cap [N·m] (default none)")
-    o.add_argument("--rate-limit", type=_float, default=d.rate_limit_Pa_s, help="actuator limit on dP/dt [Pa/s] (default none)")
+    o.add_argument("--temperature-limit", type=_float, default=d.temperature_limit_C, help=f"peak temperature limit [°C] (default {d.temperature_limit_C:g})")
+    o.add_argument("--torque-cap", type=_float, default=d.torque_cap_Nm, help="peak friction torque cap [N·m] (default: none)")
+    o.add_argument("--rate-limit", type=_float, default=d.rate_limit_Pa_s, help="actuator limit on dP/dt [Pa/s] (default: none)")
     o.add_argument("--patience", type=int, default=d.patience, help=f"stop after this many steps without improvement (default {d.patience})")
-    o.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="steps between checkpoints (default 10)")
-    o.add_argument("--params", type=Path, help="parameter file over the defaults")
-    o.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
+    o.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help=f"steps between checkpoints (default {d.checkpoint_every})")
+    _add_run_options(o, speed=False, t_end=None, grid=None)
     o.add_argument(
         "--out",
         type=Path,
         default=Path(DEFAULT_OUT),
         help=f"output folder (default ./{DEFAULT_OUT}); a rerun with the same settings resumes from its verified checkpoint, other settings start afresh",
     )
-    o.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
+    o.add_argument("--restart", action="store_true", help="ignore an existing checkpoint and start afresh")
     o.add_argument("--no-plots", action="store_true", help="skip the figures")
     o.add_argument("--json", action="store_true", help="print one JSON object (the profile that dominates the most strategies)")
     return o
 
 
 def _add_sweep(sub):
-    from .pressure import STRATEGIES
-
-    w = sub.add_parser("sweep", help="simulate a range of input speeds in one batched call")
-    w.add_argument("--strategy", choices=tuple(STRATEGIES), default="linear")
-    w.add_argument("--speed-rpm", required=True, metavar="START:STOP:STEP", help="inclusive range of input speeds [r/min], e.g. 1500:6000:500")
-    w.add_argument("--params", metavar="FILE")
-    w.add_argument("--no-thermal", action="store_true")
-    w.add_argument("--chunk", type=_count_option("--chunk"), default=16, help="samples per compiled call (default 16; never more than the speeds)")
-    w.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
-    w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects")
-    w.add_argument("--out", metavar="DIR", help="write sweep.csv and figures; per-chunk results there let --resume continue an interrupted run")
-    g = w.add_mutually_exclusive_group()
-    g.add_argument("--force", action="store_true", help=_FORCE_HELP)
-    g.add_argument("--resume", action="store_true", help=_RESUME_HELP)
-
+    w = sub.add_parser("sweep", help="simulate a range of input speeds in one batched call", formatter_class=_HelpFormatter)
+    w.add_argument("--speed-rpm", required=True, metavar="START:STOP:STEP", help="inclusive range of input speeds [r/min], e.g. 1500:6000:500 (required)")
+    _add_profile_options(w)
+    _add_run_options(w, speed=False)
+    w.add_argument("--no-thermal", action="store_true", help="skip the friction disc's temperature field (driveline only)")
+    w.add_argument("--chunk", type=_count_option("--chunk"), default=16, metavar="N", help="samples per compiled call (default 16; never more than the speeds)")
+    w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects instead of a table")
+    _add_out_options(w, "not written", "write sweep.csv and figures; per-chunk results there let --resume continue an interrupted run")
     return w
 
 
-def _add_sensitivity(sub):
-    from .pressure import STRATEGIES
+def _spread_option(text):
+    """``--spread``: a relative spread in (0, 0.5]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--spread = {text!r} is not a number") from None
+    if not (math.isfinite(value) and 0 < value <= 0.5):
+        raise argparse.ArgumentTypeError(f"--spread = {text} is outside the valid range (0, 0.5]")
+    return value
 
-    n = sub.add_parser("sensitivity", help="elasticities (reverse mode) and Sobol' indices (batched) of the main metrics")
-    n.add_argument("--strategy", choices=tuple(STRATEGIES), default="sigmoid")
-    n.add_argument("--samples", type=_count_option("--samples", 8), default=128, help="Sobol' base samples N (runs: N·(d + 2)); default 128")
-    n.add_argument("--params", metavar="FILE")
-    n.add_argument("--dt", type=_step_option, default=None, metavar="SECONDS", help=_DT_HELP)
-    n.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-sensitivity-<time>)")
+
+SENSITIVITY_GRID = (101, 16)
+
+
+def _add_sensitivity(sub):
+    n = sub.add_parser(
+        "sensitivity",
+        help="elasticities (reverse mode) and Sobol' indices (batched) of the main metrics",
+        description="Local elasticities of the main metrics (one reverse-mode pass each) and global Sobol' indices over ranges around the "
+        "parameter set (--spread, or a --ranges file), on a reduced thermal grid (101 x 16 unless --n-radial/--n-axial say otherwise).",
+        formatter_class=_HelpFormatter,
+    )
+    _add_profile_options(n)
+    _add_run_options(n, grid=f"{SENSITIVITY_GRID[0]} x {SENSITIVITY_GRID[1]}", grid_note="sensitivity's own reduced grid; the option replaces it")
+    n.add_argument("--samples", type=_count_option("--samples", 8), default=128, metavar="N", help="Sobol' base samples N (runs: N·(d + 2)) (default 128)")
     g = n.add_mutually_exclusive_group()
-    g.add_argument("--force", action="store_true", help=_FORCE_HELP)
-    g.add_argument("--resume", action="store_true", help=_RESUME_HELP)
+    g.add_argument(
+        "--spread", type=_spread_option, default=None, metavar="FRACTION", help="relative spread of each parameter around the set, in (0, 0.5] (default 0.1)"
+    )
+    g.add_argument("--ranges", metavar="FILE", help="TOML file of the parameters' ranges instead of --spread (default: none)")
+    n.add_argument("--json", action="store_true", help=_JSON_HELP)
+    _add_out_options(n, "a new clutchjax-sensitivity-<time> folder", "output folder: tables, indices, figures and the resumable stored runs")
     return n
+
+
+def _add_plot(sub):
+    p = sub.add_parser(
+        "plot",
+        help="plot variables of runs written by clutchjax simulate --out",
+        description="Arguments that are folders holding a run.json are runs (from clutchjax simulate --out DIR); the others are the names of "
+        "the variables to plot (--list shows them). Nothing is simulated.",
+        formatter_class=_HelpFormatter,
+    )
+    p.add_argument("items", nargs="*", metavar="RUN|VAR", help="run folders, then variable names (default: none)")
+    p.add_argument("--png", metavar="FILE", default=None, help="the figure's file (default: <first run>/plot_<var1>[_<var2>...].png)")
+    p.add_argument("--list", action="store_true", help="print the plottable variables of the runs (name and unit) and exit")
+    return p
 
 
 def _cmd_params(args):
@@ -376,45 +516,102 @@ _THERMAL_TABLE = [
 ]
 
 
+def _run_params(args, base=None):
+    """The parameter set of a command that runs the model: ``--params`` over the defaults
+    (or over ``base``'s file when given), with ``--speed-rpm`` (a number: one speed) and
+    ``--engine`` applied, validated."""
+    from .files import load_params
+    from .params import ParameterError, default_params, validate
+
+    if args.params:
+        params = load_params(args.params)
+    else:
+        params = load_params(base) if base is not None else default_params()
+    engine = params.engine
+    speed = getattr(args, "speed_rpm", None)
+    if isinstance(speed, float):
+        if speed > _MAX_SPEED_RPM():
+            raise ParameterError(f"--speed-rpm = {speed:g} is outside the valid range (0, {_MAX_SPEED_RPM():g}] r/min")
+        engine = dataclasses.replace(engine, speed_rpm=speed)
+    if getattr(args, "engine", None) is not None:
+        engine = dataclasses.replace(engine, model=args.engine)
+    return validate(dataclasses.replace(params, engine=engine))
+
+
+def _run_config(args, base_config, params):
+    """``base_config`` (the command's own configuration) with the run options applied, the
+    same way on every command: ``--dt`` (or the step ``params`` needs), ``--t-end``,
+    ``--n-radial``, ``--n-axial``, ``--thermal-dt``, ``--no-thermal`` where the command
+    has them; one run of it checked to fit in memory before the thermal plan builds the grid."""
+    from . import limits
+
+    dt = _chosen_step(params, getattr(args, "dt", None))
+    options = (("t_end_s", "t_end"), ("n_radial", "n_radial"), ("n_axial", "n_axial"), ("thermal_dt_s", "thermal_dt"))
+    overrides = {field: getattr(args, dest) for field, dest in options if getattr(args, dest, None) is not None}
+    if getattr(args, "no_thermal", False):
+        overrides["thermal"] = False
+    config = dataclasses.replace(base_config, **overrides, dt_s=dt, save_dt_s=max(base_config.save_dt_s, dt))
+    limits.check_grid(config, grid_option="--n-radial", duration_option="--t-end")
+    return config
+
+
+def _run_profile(args):
+    """The pressure profile of ``--profile FILE`` or ``--strategy NAME`` (default sigmoid)."""
+    from .files import load_profile
+    from .pressure import strategy
+
+    return load_profile(args.profile) if args.profile else strategy(args.strategy or DEFAULT_STRATEGY)
+
+
+def _profile_label(args) -> str:
+    return f"profile {args.profile}" if args.profile else f"strategy {args.strategy or DEFAULT_STRATEGY}"
+
+
 def _simulate_inputs(args):
     """The parameters, configuration, profile and initial state of ``clutchjax simulate``,
     each checked before any work (the step against the shafts when the Simulation is
     built): ``(params, config, profile, start)``."""
-    from . import limits
     from .config import SimConfig
-    from .files import load_params, load_profile
-    from .params import ParameterError, default_params, validate
-    from .pressure import strategy
+    from .params import ParameterError
     from .state import check_state, load_state
 
-    params = load_params(args.params) if args.params else default_params()
-    engine = params.engine
-    if args.speed_rpm is not None:
-        if args.speed_rpm > _MAX_SPEED_RPM():
-            raise ParameterError(f"--speed-rpm = {args.speed_rpm:g} is outside the valid range (0, {_MAX_SPEED_RPM():g}] r/min")
-        engine = dataclasses.replace(engine, speed_rpm=args.speed_rpm)
-    if args.engine is not None:
-        engine = dataclasses.replace(engine, model=args.engine)
-    params = validate(dataclasses.replace(params, engine=engine))
-    dt = _chosen_step(params, args.dt)
-    options = (("t_end_s", args.t_end), ("n_radial", args.n_radial), ("n_axial", args.n_axial), ("thermal_dt_s", args.thermal_dt))
-    overrides = {k: v for k, v in options if v is not None}
-    config = SimConfig(**overrides, thermal=not args.no_thermal, dt_s=dt, save_dt_s=max(SimConfig.save_dt_s, dt))
-    limits.check_grid(config, grid_option="--n-radial", duration_option="--t-end")  # before the thermal plan builds the grid
-    profile = load_profile(args.profile) if args.profile else strategy(args.strategy)
+    params = _run_params(args)
+    config = _run_config(args, SimConfig(), params)
+    profile = _run_profile(args)
     if args.save_state and not Path(args.save_state).resolve().parent.is_dir():
         raise ParameterError(f"--save-state {args.save_state}: the folder {Path(args.save_state).resolve().parent} does not exist")
     start = load_state(args.initial_state) if args.initial_state else None
     if start is not None:
         check_state(start, config, name=f"--initial-state {args.initial_state}")
+    if getattr(args, "out", None):
+        _check_run_folder(args.out, args.force)
+    elif getattr(args, "mat", False) or getattr(args, "force", False):
+        raise ParameterError(f"{'--mat' if args.mat else '--force'} needs --out DIR")
     return params, config, profile, start
+
+
+def _check_run_folder(out, force):
+    """``simulate --out DIR``, before the run: DIR's parent exists, DIR is not a file, and
+    an existing, non-empty DIR needs ``--force``. Nothing is created here."""
+    from .params import ParameterError
+
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ParameterError(f"--out {str(path)!r} exists and is not a folder")
+    if path.is_dir() and any(path.iterdir()) and not force:
+        raise ParameterError(f"--out {str(path)!r} already exists and is not empty; use --force to overwrite it")
+    parent = path.resolve().parent
+    if not parent.is_dir():
+        raise ParameterError(f"--out {str(path)!r}: the parent folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ParameterError(f"--out {str(path)!r} is not writable")
 
 
 def _print_simulate(args, out, config, plan):
     """The table ``clutchjax simulate`` prints without ``--json``."""
     grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {plan.dt_s:g} s" if config.thermal else ", no thermal field"
     print(
-        f"clutchjax simulate: {'profile ' + args.profile if args.profile else 'strategy ' + args.strategy}, "
+        f"clutchjax simulate: {_profile_label(args)}, "
         f"{out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
         f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
     )
@@ -426,6 +623,83 @@ def _print_simulate(args, out, config, plan):
     print(f"  {'compile / run time':<44} {out['compile_time_s']:>6.2f} / {out['run_time_s']:.2f} s")
     if args.save_state:
         print(f"  final state written to {args.save_state}")
+    if out.get("out"):
+        print(f"  run written to {out['out']}/")
+
+
+# Counts among the metrics and summaries the commands print: whole numbers in JSON, even
+# where the library hands them over as floats (Result.metrics_dict makes every number a float).
+_COUNT_KEYS = frozenset(
+    {"thermal_steps", "thermal_node_updates", "n_radial", "n_axial", "runs", "n", "samples", "chunks", "chunk_length", "padding", "steps", "within_5pct"}
+)
+
+
+def _json_value(value, key=None):
+    """``value`` ready for ``json.dumps``: dicts and lists walked, a float under one of the
+    count keys (:data:`_COUNT_KEYS`) that is a whole number written as an int, NumPy scalars
+    and arrays made plain, NaN and infinities as None (invalid JSON otherwise)."""
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {k: _json_value(v, k) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_value(v, key) for v in value]
+    if isinstance(value, np.ndarray):
+        return _json_value(value.tolist(), key)
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return None
+        if key in _COUNT_KEYS and value.is_integer():
+            return int(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def _print_json(value) -> None:
+    print(json.dumps(_json_value(value)))
+
+
+class _Compiling:
+    """The stderr lines around a command's first compilation: ``clutchjax <command>:
+    compiling ...`` before it, ``clutchjax <command>: compiled in 12.3 s`` after it (stdout
+    stays clean for ``--json``)."""
+
+    def __init__(self, command, what="the model"):
+        self.command, self.what = command, what
+
+    def __enter__(self):
+        _progress(f"clutchjax {self.command}: compiling {self.what}...")
+        self.t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, kind, value, tb):
+        self.elapsed = time.perf_counter() - self.t0
+        if kind is None:
+            _progress(f"clutchjax {self.command}: compiled in {self.elapsed:.1f} s")
+        return False
+
+
+def _first_line_before(progress, line):
+    """``progress`` that prints ``line`` before its first message (a command's compiling line
+    where the library checks its inputs before it reports anything)."""
+    pending = [line]
+
+    def say(message):
+        while pending:
+            progress(pending.pop())
+        progress(message)
+
+    return say
+
+
+def _command_line(args) -> str:
+    """The command line that is running, as a shell would take it (stored with the results)."""
+    import shlex
+
+    return shlex.join(["clutchjax", *getattr(args, "argv", [args.command])])
 
 
 def _cmd_simulate(args):
@@ -440,8 +714,10 @@ def _cmd_simulate(args):
     sim = Simulation(params, config)
     step_option = "--thermal-dt" if args.thermal_dt is not None else None
     limits.check_budget(config, sim.plan, step_option=step_option, grid_option="--n-radial", duration_option="--t-end")
-    t0 = time.perf_counter()
-    run = sim.compile(profile, initial_state=start)
+    if args.out:
+        from .export import write_run  # the writer is there before the run starts
+    with _Compiling("simulate") as compiling:
+        run = sim.compile(profile, initial_state=start)
     t1 = time.perf_counter()
     result = jax.block_until_ready(run(profile, initial_state=start))
     t2 = time.perf_counter()
@@ -450,8 +726,21 @@ def _cmd_simulate(args):
         raise ParameterError("the simulation produced non-finite values; check the parameters and the time step")
     if args.save_state:
         save_state(result.final_state, args.save_state)
+    written = None
+    if args.out:
+        written = write_run(
+            Path(args.out),
+            result,
+            params=params,
+            profile=profile,
+            config=config,
+            initial_state=start,
+            mat=args.mat,
+            force=args.force,
+            metadata={"command": _command_line(args)},
+        )
     out = {
-        "strategy": None if args.profile else args.strategy,
+        "strategy": None if args.profile else (args.strategy or DEFAULT_STRATEGY),
         "profile_file": args.profile,
         "initial_state_file": args.initial_state,
         "final_state_file": args.save_state,
@@ -460,11 +749,13 @@ def _cmd_simulate(args):
         "dt_s": config.dt_s,
         "t_end_s": config.t_end_s,
         **metrics,
-        "compile_time_s": t1 - t0,
+        "compile_time_s": compiling.elapsed,
         "run_time_s": t2 - t1,
     }
+    if args.out:
+        out["out"] = str(written if isinstance(written, (str, os.PathLike)) else args.out)
     if args.json:
-        print(json.dumps(out))
+        _print_json(out)
     else:
         _print_simulate(args, out, config, sim.plan)
     return 0
@@ -478,15 +769,14 @@ def _cmd_cycle(args):
     from .config import SimConfig
     from .cycle import Cycle, CycleConfig
     from .cycle_outputs import load_phases, run_identity, save_phase, summary_dict, write_cycle_outputs
-    from .files import load_params
-    from .params import ParameterError, default_params
+    from .params import ParameterError
     from .schedule import example_schedule, load_schedule, schedule_to_toml
 
     if args.print_example:
         print(schedule_to_toml(example_schedule()), end="")
         return 0
     schedule = load_schedule(args.schedule) if args.schedule else example_schedule()
-    params = load_params(args.params) if args.params else default_params()
+    params = _run_params(args)
     options = (("n_radial", args.n_radial), ("n_axial", args.n_axial))
     sim = SimConfig(**{k: v for k, v in options if v is not None}, thermal=not args.no_thermal, snapshot_times_s=(), dt_s=_chosen_step(params, args.dt))
     for i, phase in enumerate(schedule.phases):
@@ -532,7 +822,7 @@ def _cmd_cycle(args):
     summary["run_time_s"] = time.perf_counter() - t_start
     summary["out"] = None if out is None else str(out)
     if args.json:
-        print(json.dumps(summary))
+        _print_json(summary)
         return 0
     print(
         f"clutchjax cycle: {args.schedule or 'built-in example schedule'}, {n} phases, {summary['duration_s']:g} s, "
@@ -561,13 +851,19 @@ def _cmd_cycle(args):
 
 def _cmd_reproduce(args):
     from .config import SimConfig
-    from .files import load_params
-    from .params import default_params
     from .reproduce import reproduce
 
-    params = load_params(args.params) if args.params else default_params()
-    config = _step_config(params, args.dt, SimConfig())
+    params = _run_params(args)
+    config = _run_config(args, SimConfig(), params)
+    if args.out:  # refused before the compiling line (reproduce checks it again, and creates it)
+        from .files import output_folder
+
+        output_folder(args.out, args.force, "clutchjax-reproduce")
+    _progress("clutchjax reproduce: compiling and running the paper's cases (the first case compiles)...")
     s = reproduce(args.out, args.force, params, config)
+    if args.json:
+        _print_json(s)
+        return 0
     print(f"clutchjax reproduce: wrote {s['out']}/ (table2.md, table2.csv, targets.md, targets.csv, fig06-fig11 PNG)")
     for case, m in s["cases"].items():
         print(
@@ -660,29 +956,28 @@ def _chosen_step(params, dt):
     return dt
 
 
-def _step_config(params, dt, config):
-    """``config`` with the driveline step that ``--dt`` gives or the parameter set needs."""
-    from .limits import with_step
-
-    return with_step(config, _chosen_step(params, dt))
-
-
 def _cmd_sweep(args):
     from . import plots
     from .batch import run_batch
     from .config import SimConfig
-    from .files import atomic_write_text, load_params
-    from .params import default_params
-    from .pressure import strategy
+    from .files import atomic_write_text
 
     speeds = _speed_range(args.speed_rpm)
-    params = load_params(args.params) if args.params else default_params()
-    config = _step_config(params, args.dt, SimConfig(thermal=not args.no_thermal, snapshot_times_s=()))
+    params = _run_params(args)
+    config = _run_config(args, SimConfig(snapshot_times_s=()), params)
+    profile = _run_profile(args)
+    label = args.profile or args.strategy or DEFAULT_STRATEGY
     out = _out_folder(args.out, args.force, args.resume, "clutchjax-sweep") if (args.out or args.force or args.resume) else None
     progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+
+    def on_start():  # every input checked: nothing was refused
+        if out is not None:
+            _clear_outputs(out, ("sweep.csv", "sweep.png"), chunks=args.force)
+        progress(f"clutchjax sweep: {speeds.size} speeds; the first chunk compiles the batched model...")
+
     res = run_batch(
         params,
-        strategy(args.strategy),
+        profile,
         config,
         {"engine.speed_rpm": speeds},
         args.chunk,
@@ -690,13 +985,16 @@ def _cmd_sweep(args):
         progress=progress,
         chunk_option="--chunk",
         runs_option="--speed-rpm",
-        on_start=None if out is None else (lambda: _clear_outputs(out, ("sweep.csv", "sweep.png"), chunks=args.force)),
+        on_start=on_start,
     )
+    if res.compile_time_s > 0:  # nothing compiled when every chunk was reused (--resume)
+        progress(f"clutchjax sweep: compiled in {res.compile_time_s:.1f} s")
     rows = []
     for row in res.rows():
         rows.append(
             {
-                "strategy": args.strategy,
+                "strategy": None if args.profile else label,
+                "profile_file": args.profile,
                 "speed_rpm": row.pop("engine.speed_rpm"),
                 "engine_model": params.engine.model,
                 "dt_s": config.dt_s,
@@ -713,14 +1011,14 @@ def _cmd_sweep(args):
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
         writer.writeheader()
-        writer.writerows([{k: ("" if v is None else v) for k, v in r.items()} for r in rows])
+        writer.writerows([{k: ("" if v is None else _json_value(v, k)) for k, v in r.items()} for r in rows])
         atomic_write_text(out / "sweep.csv", buf.getvalue())
-        plots.sweep(res, out / "sweep.png", title=f"Speed sweep, {args.strategy} loading")
+        plots.sweep(res, out / "sweep.png", title=f"Speed sweep, {label} loading")
     if args.json:
-        print(json.dumps(rows))
+        _print_json(rows)
     else:
         print(
-            f"clutchjax sweep: {args.strategy}, {speeds.size} speeds in {res.run_time_s:.2f} s (+ {res.compile_time_s:.2f} s compile)"
+            f"clutchjax sweep: {_profile_label(args)}, {speeds.size} speeds in {res.run_time_s:.2f} s (+ {res.compile_time_s:.2f} s compile)"
             + (f"; wrote {out}/sweep.csv, sweep.png" if out is not None else "")
         )
         keys = ["engagement_time_s", "friction_work_J", "peak_jerk_rad_s3"] + (["peak_temperature_C"] if config.thermal else [])
@@ -733,45 +1031,92 @@ def _cmd_sweep(args):
     return 0
 
 
-def _cmd_sensitivity(args):
-    from . import plots
-    from .config import SimConfig
-    from .files import atomic_write_text, load_params
-    from .params import default_params
-    from .pressure import strategy
-    from .sensitivity import SOBOL_RANGES, elasticities, sobol_budget, sobol_study
+def _sensitivity_case(args, params, config) -> dict:
+    """What a sensitivity study was run on, as stored with its results."""
+    return {
+        "strategy": None if args.profile else (args.strategy or DEFAULT_STRATEGY),
+        "profile_file": args.profile,
+        "speed_rpm": float(params.engine.speed_rpm),
+        "params_file": args.params,
+        "engine_model": params.engine.model,
+        "dt_s": config.dt_s,
+        "t_end_s": config.t_end_s,
+        "n_radial": config.n_radial,
+        "n_axial": config.n_axial,
+    }
 
-    params = load_params(args.params) if args.params else default_params()
+
+def _cmd_sensitivity(args):
+    from .config import SimConfig
+    from .sensitivity import sobol_budget
+
+    params = _run_params(args)
     # The coupled model on a reduced thermal grid (stated in the outputs) keeps this to minutes.
-    config = _step_config(params, args.dt, SimConfig(n_radial=101, n_axial=16, snapshot_times_s=()))
+    config = _run_config(args, SimConfig(n_radial=SENSITIVITY_GRID[0], n_axial=SENSITIVITY_GRID[1], snapshot_times_s=()), params)
+    profile = _run_profile(args)
+    ranges = None
+    if args.ranges:
+        from .sensitivity import load_ranges
+
+        ranges = load_ranges(args.ranges, params)
     # every size checked before the elasticities' minutes of work
-    runs = sobol_budget(params, config, args.samples, runs_option="--samples", chunk_option="the Sobol' chunk (32 runs)")["runs"]
+    sobol_budget(params, config, args.samples, ranges=ranges, runs_option="--samples", chunk_option="the Sobol' chunk (32 runs)")
     out = _out_folder(args.out, args.force, args.resume, "clutchjax-sensitivity")
-    _clear_outputs(out, ("elasticities.md", "elasticities.json", "elasticities.png", "sobol.json", "sobol_convergence.png"), chunks=args.force)
-    progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
-    progress("elasticities: one reverse-mode pass per metric")
-    table = elasticities(params, strategy(args.strategy), config)
-    lines = ["| parameter | " + " | ".join(table) + " |", "|---|" + "---|" * len(table)]
-    for path in next(iter(table.values())):
-        lines.append(f"| `{path}` | " + " | ".join(f"{table[m][path]:+.4f}" for m in table) + " |")
-    atomic_write_text(
-        out / "elasticities.md",
-        f"Elasticities ∂ln m/∂ln p, {args.strategy} loading, {float(params.engine.speed_rpm):g} r/min, dt {config.dt_s:g} s, thermal grid 101 x 16.\n\n"
-        + "\n".join(lines)
-        + "\n",
+    from .sensitivity_outputs import run_sensitivity
+
+    # its own checks come first: the compiling line goes with its first progress line, once they passed
+    progress = _first_line_before(_progress, "clutchjax sensitivity: compiling the model for the elasticities, then the batched runs...")
+    summary = run_sensitivity(
+        params,
+        profile,
+        config,
+        out,
+        samples=args.samples,
+        spread=0.1 if args.spread is None else args.spread,
+        ranges=ranges,
+        case=_sensitivity_case(args, params, config),
+        progress=progress,
+        force=args.force,
+        resume=args.resume,
     )
-    atomic_write_text(out / "elasticities.json", json.dumps(table, indent=2) + "\n")
-    plots.elasticity_bars(table, out / "elasticities.png")
-    progress(f"Sobol': {args.samples} base samples x {runs // args.samples} = {runs} runs")
-    study = sobol_study(params, strategy(args.strategy), config, n=args.samples, progress=progress, out=out / "chunks", runs_option="--samples")
-    study["ranges"] = {k: list(v) for k, v in SOBOL_RANGES.items()}
-    atomic_write_text(out / "sobol.json", json.dumps(study, indent=2) + "\n")
-    plots.sobol_convergence(study, out / "sobol_convergence.png")
-    print(f"clutchjax sensitivity: wrote {out}/ (elasticities.md/.json/.png, sobol.json, sobol_convergence.png)")
-    for name, s in study["metrics"].items():
-        best = sorted(zip(study["parameters"], s["total"]), key=lambda kv: -kv[1])[:3]
-        print(f"  {name}: largest total Sobol' indices " + ", ".join(f"{p} {v:.2f}" for p, v in best))
+    summary = summary if isinstance(summary, dict) else {"out": str(out)}
+    if args.json:
+        _print_json({"out": str(out), **summary})
+        return 0
+    files = summary.get("files")
+    shown = ", ".join(str(Path(f).name) for f in files) if isinstance(files, (list, tuple)) and files else None
+    print(f"clutchjax sensitivity: wrote {out}/" + (f" ({shown})" if shown else ""))
+    sobol = summary.get("sobol") if isinstance(summary.get("sobol"), dict) else {}
+    for name, entry in (sobol.get("metrics") or {}).items():
+        ranked = sorted(_total_indices(entry, sobol.get("parameters") or []), key=lambda t: -t[1])[:3]
+        if ranked:
+            shown = ", ".join(f"{path} {total:.2f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "") for path, total, ci in ranked)
+            print(f"  {name}: largest total Sobol' indices {shown}")
     return 0
+
+
+def _total_indices(entry, parameters) -> list:
+    """``[(parameter, total index, (lo, hi) or None)]`` of one metric of a Sobol' summary,
+    which holds either ``{"total": [...], "total_ci": [...]}`` (one value per parameter, in
+    the order of ``parameters``) or ``{parameter: {"total", "total_ci"}}``; missing or
+    non-finite values are left out."""
+
+    def number(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+    def interval(ci):
+        return (float(ci[0]), float(ci[1])) if isinstance(ci, (list, tuple)) and len(ci) == 2 and all(number(c) for c in ci) else None
+
+    if not isinstance(entry, dict):
+        return []
+    if isinstance(entry.get("total"), (list, tuple)):
+        cis = entry.get("total_ci") if isinstance(entry.get("total_ci"), (list, tuple)) else []
+        return [
+            (parameters[i] if i < len(parameters) else f"#{i}", float(t), interval(cis[i]) if i < len(cis) else None)
+            for i, t in enumerate(entry["total"])
+            if number(t)
+        ]
+    return [(path, float(v["total"]), interval(v.get("total_ci"))) for path, v in entry.items() if isinstance(v, dict) and number(v.get("total"))]
 
 
 def _out_dir(out: Path) -> Path:
@@ -785,8 +1130,6 @@ def _out_dir(out: Path) -> Path:
 
 def _cmd_calibrate(args):
     from . import calibration
-    from .files import load_params
-    from .limits import with_step
     from .params import ParameterError
 
     if args.steps < 1:
@@ -794,35 +1137,93 @@ def _cmd_calibrate(args):
     if not (0 < args.lr < 10):
         raise ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
     out = _out_dir(args.out)
-    base = load_params(args.params if args.params else calibration.START)
-    config = with_step(calibration.FIT_CONFIG, _chosen_step(base, args.dt))
+    base = _run_params(args, base=calibration.START)
+    config = _run_config(args, calibration.FIT_CONFIG, base)
+    _progress("clutchjax calibrate: compiling the model and its gradient...")
     report = calibration.calibrate(out, args.steps, args.lr, restart=args.restart, base=base, log=_progress, config=config)
     s = report["summary_all"]
+    if args.json:
+        _print_json({"out": str(out), **report})
+        return 0
     print(f"calibrated: median |error| {s['median_abs_error_pct']:.1f} %, worst {s['worst_abs_error_pct']:.1f} % over {s['n']} numbers")
     return 0
 
 
 def _cmd_optimize(args):
-    from . import check_step, default_params
+    from . import check_step
     from . import profile_optimization as po
-    from .files import load_params
     from .limits import with_step
 
     options = ("family", "knots", "steps", "optimizer", "lr", "temperature_limit", "torque_cap", "rate_limit")
     settings = po.validate_settings(po.Settings(*(getattr(args, k) for k in options), po.Settings.span_factor, args.patience, args.checkpoint_every))
-    params = load_params(args.params) if args.params else default_params()
+    params = _run_params(args)
     out = _out_dir(args.out)
     dt = _chosen_step(params, args.dt)
     opt_config, final_config = with_step(po.OPT_CONFIG, dt), with_step(po.FINAL_CONFIG, dt)
     check_step(params, final_config)
+    _progress("clutchjax optimize: compiling the model and its gradient...")
     best_theta, problem, history = po.optimise(params, settings, out, args.restart, _progress, config=opt_config)
     summary = po.summarise(params, settings, best_theta, problem, history, out, plots=not args.no_plots, opt_config=opt_config, final_config=final_config)
     if args.json:
         keys = ("friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C", "engagement_time_s", "profile_file", "dominates", "against")
-        print(json.dumps({**{k: summary[k] for k in keys}, "profiles": summary["profiles"]}))
+        _print_json({**{k: summary[k] for k in keys}, "profiles": summary["profiles"]})
     else:
         print(po.summary_markdown(summary))
         print(f"wrote {out}/ (profile_*.json, summary.json, summary.md" + ("" if args.no_plots else ", profiles.png, progress.png") + ")")
+    return 0
+
+
+def _is_run_folder(text) -> bool:
+    path = Path(text)
+    return path.is_dir() and (path / "run.json").is_file()
+
+
+def _name_unit_pairs(items):
+    """``(name, unit)`` of what :func:`clutchjax.export.plottable` returns: a mapping name ->
+    unit, or a sequence of pairs, of ``{"name", "unit"}`` mappings or of names."""
+    if isinstance(items, dict):
+        return [(k, v if isinstance(v, str) else (v.get("unit", "") if isinstance(v, dict) else "")) for k, v in items.items()]
+    pairs = []
+    for item in items:
+        if isinstance(item, dict):
+            pairs.append((item.get("name", ""), item.get("unit", "")))
+        elif isinstance(item, (list, tuple)):
+            pairs.append((item[0], item[1] if len(item) > 1 else ""))
+        else:
+            pairs.append((item, ""))
+    return pairs
+
+
+def _cmd_plot(args):
+    """``clutchjax plot RUN [RUN ...] VAR [VAR ...]``: no model is run."""
+    from .params import ParameterError
+
+    runs = [Path(a) for a in args.items if _is_run_folder(a)]
+    names = [a for a in args.items if not _is_run_folder(a)]
+    if not runs:
+        missing = next((a for a in names if Path(a).is_dir()), None)
+        why = f" ({missing} has no run.json)" if missing else ""
+        raise ParameterError(f"no run folder given{why}: pass folders written by clutchjax simulate --out DIR")
+    from .export import plottable
+
+    if args.list:
+        if names:
+            raise ParameterError(f"--list takes run folders only, not {names[0]!r}")
+        for run in runs:
+            if len(runs) > 1:
+                print(f"{run}:")
+            for name, unit in _name_unit_pairs(plottable(run)):
+                print(f"{name}  {unit}")
+        return 0
+    if not names:
+        raise ParameterError("no variable given: name one or more after the run folders (--list shows them)")
+    png = Path(args.png) if args.png else runs[0] / f"plot_{'_'.join(names)}.png"
+    if not png.resolve().parent.is_dir():
+        raise ParameterError(f"--png {str(png)!r}: the folder {str(png.resolve().parent)!r} does not exist")
+    from .run_plots import plot_variables
+
+    written = plot_variables(runs, names, png)
+    print(f"clutchjax plot: wrote {written if isinstance(written, (str, os.PathLike)) else png}")
     return 0
 
 
@@ -897,7 +1298,18 @@ _COMMANDS = {
     "optimize": _cmd_optimize,
     "sweep": _cmd_sweep,
     "sensitivity": _cmd_sensitivity,
+    "plot": _cmd_plot,
 }
+
+
+_NO_MODEL = ("params", "plot")  # commands that run no model: no x64 switch needed, no compilation cache
+
+
+def _prog(argv) -> str:
+    """``clutchjax <command>`` for a known command in ``argv``, else ``clutchjax``: the prefix
+    of every error line (``clutchjax <command>: error: <message>``)."""
+    command = _command_name(argv)
+    return f"clutchjax {command}" if command in _COMMANDS or command == "doctor" else "clutchjax"
 
 
 def main(argv=None, defaults=None) -> int:
@@ -906,20 +1318,30 @@ def main(argv=None, defaults=None) -> int:
     for an interrupt). ``defaults`` (command -> {option dest: value}) replaces option
     defaults (see :func:`_build_parser`). float64 is switched on here, once, after the
     arguments are parsed and before any command runs, and so is the persistent compilation
-    cache (:func:`enable_cache`) for every command that runs the model, unless ``--no-cache``."""
+    cache (:func:`enable_cache`) for every command that runs the model, unless ``--no-cache``.
+    Every bad input, of the parser or of the command, is one line ``clutchjax <command>:
+    error: <message>``."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    prog = _prog(argv)
 
     def dispatch():
-        args = _build_parser(defaults).parse_args(argv)
+        try:
+            args = _build_parser(defaults).parse_args(argv)
+        except UsageError as e:  # the top-level parser's own (unrecognized arguments) under the command's name too
+            text = str(e)
+            if prog != "clutchjax" and text.startswith("clutchjax: error: "):
+                text = f"{prog}: error: " + text[len("clutchjax: error: ") :]
+            raise UsageError(text) from None
+        args.argv = list(argv)
         x64_before = enable_x64()
-        runs_model = args.command != "params" and not getattr(args, "print_example", False)
+        runs_model = args.command not in _NO_MODEL and not getattr(args, "print_example", False)
         if runs_model and not args.no_cache:
             enable_cache()
         if args.command == "doctor":
             return _cmd_doctor(args, x64_before)
         return _COMMANDS[args.command](args)
 
-    return guarded(dispatch, "clutchjax", interrupt_note(_command_name(argv)))
+    return guarded(dispatch, prog, interrupt_note(_command_name(argv)))
 
 
 def _wait_for_sigint(note):

@@ -189,7 +189,10 @@ def test_cli_turns_a_non_finite_run_into_a_clear_error(capsys, monkeypatch):
     real = cj.Result.metrics_dict
     monkeypatch.setattr(cj.Result, "metrics_dict", lambda self: {**real(self), "finite": False})
     rc, out, err = run(capsys, "simulate", "--no-thermal", "--t-end", "0.2")
-    assert_one_line_error(rc, out, err, "the simulation produced non-finite values")
+    # after the run: the compiling lines come first, then the one error line
+    lines = err.splitlines()
+    assert lines[:1] == ["clutchjax simulate: compiling the model..."] and lines[1].startswith("clutchjax simulate: compiled in ")
+    assert_one_line_error(rc, out, "\n".join(lines[2:]) + "\n", "clutchjax simulate: error: the simulation produced non-finite values")
     assert out == ""
 
 

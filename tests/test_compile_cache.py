@@ -36,6 +36,7 @@ def _start(argv, env):
 
 def _finish(proc):
     out, err = proc.communicate(timeout=300)
+    err = "".join(line for line in err.splitlines(keepends=True) if not line.startswith("clutchjax simulate: compil"))  # the progress lines
     return proc.returncode, out, err
 
 

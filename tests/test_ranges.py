@@ -98,6 +98,11 @@ class Range:
         return f"{self.label} ({self.context})" if self.context else self.label
 
 
+def _unit_text(unit: str) -> str:
+    """What a message shows after the range: " N·m", and nothing for a dimensionless "-"."""
+    return "" if unit == "-" else f" {unit}"
+
+
 def _interval(lo, hi, lo_open, hi_open) -> str:
     return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
 
@@ -214,7 +219,7 @@ def _param_range(key):
     """The documented range of ``key``, probed on the code (the field list and the whole-number
     flag come from parameter_ranges(), the bounds from the README)."""
     d = DOCUMENTED[key]
-    shows = f"{_interval(d['lo'], d['hi'], d['lo_open'], d['hi_open'])} {d['unit']}"
+    shows = _interval(d["lo"], d["hi"], d["lo_open"], d["hi_open"]) + _unit_text(d["unit"])
     return Range(key, d["lo"], d["hi"], d["lo_open"], d["hi_open"], _param_build(key), whole=PARAM_RANGES[key]["whole"], shows=shows)
 
 
@@ -312,7 +317,7 @@ def _config_build(name, companions=None):
 
 
 def _config(name, lo, hi, unit, companions=None, *, lo_open=True, shows=True):
-    text = f"{_interval(lo, hi, lo_open, False)} {unit}" if shows else None
+    text = _interval(lo, hi, lo_open, False) + _unit_text(unit) if shows else None
     return Range(f"config.{name}", lo, hi, lo_open, False, _config_build(name, companions), shows=text)
 
 
@@ -408,7 +413,7 @@ STRATEGY_RANGES = [
         d["lo_open"],
         d["hi_open"],
         _strategy_build(getattr(cj, key.split(".")[0]), key.split(".")[1]),
-        shows=_interval(d["lo"], d["hi"], d["lo_open"], d["hi_open"]) + f" {d['unit']}",
+        shows=_interval(d["lo"], d["hi"], d["lo_open"], d["hi_open"]) + _unit_text(d["unit"]),
     )
     for key, d in DOCUMENTED_STRATEGIES.items()
 ]
@@ -611,6 +616,7 @@ CLI = [
     ),
     Range("--coast-dt", 0.0, math.inf, True, False, _option("cycle", "--coast-dt"), shows="must be a finite number > 0", error=cli.UsageError, strict=False),
     Range("--chunk", 1, math.inf, False, False, _option("sweep", "--chunk", "--speed-rpm", "1000:2000:500"), whole=True, error=cli.UsageError, strict=False),
+    Range("--spread", 0.0, 0.5, True, False, _option("sensitivity", "--spread"), shows="(0, 0.5]", error=cli.UsageError, strict=False),
     Range("--samples", 8, math.inf, False, False, _option("sensitivity", "--samples"), whole=True, error=cli.UsageError, strict=False),
     Range(
         "--steps", 1, math.inf, False, False, _calibrate("--steps"), whole=True, error=(cli.UsageError, cj.ParameterError), strict=False, context="calibrate"
