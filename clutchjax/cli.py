@@ -1223,7 +1223,7 @@ def _cmd_plot(args):
     from .run_plots import plot_variables
 
     written = plot_variables(runs, names, png)
-    print(f"clutchjax plot: wrote {written if isinstance(written, (str, os.PathLike)) else png}")
+    print(f"clutchjax plot: wrote {written}")
     return 0
 
 
@@ -1239,7 +1239,7 @@ def _cmd_doctor(args, x64_before: bool):
     import jax
 
     print(f"clutchjax {importlib.metadata.version('clutchjax')}  python {platform.python_version()}  {platform.platform()}")
-    for pkg in ("jax", "jaxlib", "optax", "numpy", "matplotlib"):
+    for pkg in ("jax", "jaxlib", "optax", "numpy", "scipy", "matplotlib"):
         try:
             version = importlib.metadata.version(pkg)
         except importlib.metadata.PackageNotFoundError:
