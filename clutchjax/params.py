@@ -818,6 +818,10 @@ def default_params() -> Params:
     return Params()
 
 
+# validate's cross-field rule on the disc's shape (and clutchjax.validity's traced copy of it)
+MAX_THICKNESS_PER_WIDTH = 10
+
+
 def _unit_suffix(unit: str) -> str:
     """ " [unit]" after a range in a message; nothing for a dimensionless field ("-" there
     read like a truncated sentence)."""
@@ -894,8 +898,8 @@ def validate(params: Params) -> Params:
     if temps is not None and factors is not None and temps.shape[-1] != factors.shape[-1]:
         raise ParameterError(f"thermal.fade_factors has {factors.shape[-1]} values but thermal.fade_temperatures_C has {temps.shape[-1]}; they must match")
     h = _concrete(th.thickness_m)
-    if h is not None and r1 is not None and r2 is not None and np.any(h > (r2 - r1) * 10):
-        raise ParameterError(f"thermal.thickness_m = {np.max(h):g} is more than 10 × the friction ring width r2 − r1; not a disc")
+    if h is not None and r1 is not None and r2 is not None and np.any(h > (r2 - r1) * MAX_THICKNESS_PER_WIDTH):
+        raise ParameterError(f"thermal.thickness_m = {np.max(h):g} is more than {MAX_THICKNESS_PER_WIDTH} × the friction ring width r2 − r1; not a disc")
     return params
 
 

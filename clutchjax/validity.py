@@ -20,12 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .params import SUBSYSTEMS, Params, parameter_ranges
+from .params import MAX_THICKNESS_PER_WIDTH, SUBSYSTEMS, Params, parameter_ranges
 
 __all__ = ["params_in_range", "params_in_range_by_field", "PrecisionWarning", "precision_tolerance_J", "warn_if_imprecise", "PRECISION_RTOL"]
-
-# validate's cross-field rule: a disc's thickness is at most this many ring widths r2 − r1.
-_THICKNESS_PER_WIDTH = 10
 
 
 @functools.lru_cache(maxsize=1)
@@ -85,7 +82,7 @@ def params_in_range_by_field(params: Params) -> dict:
     c, th = params.clutch, params.thermal
     r1, r2 = jnp.asarray(c.radius_inner_m), jnp.asarray(c.radius_outer_m)
     out["clutch.radius_outer_m > clutch.radius_inner_m"] = r2 > r1
-    out[f"thermal.thickness_m <= {_THICKNESS_PER_WIDTH} (r2 - r1)"] = jnp.asarray(th.thickness_m) <= (r2 - r1) * _THICKNESS_PER_WIDTH
+    out[f"thermal.thickness_m <= {MAX_THICKNESS_PER_WIDTH} (r2 - r1)"] = jnp.asarray(th.thickness_m) <= (r2 - r1) * MAX_THICKNESS_PER_WIDTH
     # the lengths are static shapes: known in Python even under a transformation
     out["thermal.fade_factors length"] = jnp.asarray(_as_array(th.fade_factors).shape[-1] == _as_array(th.fade_temperatures_C).shape[-1])
     return out
