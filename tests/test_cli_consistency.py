@@ -293,7 +293,7 @@ def test_simulate_out_writes_a_run_and_plot_lists_and_plots_it(capsys, tmp_path)
 def test_plot_sorts_runs_from_variables_and_names_the_default_png(capsys, tmp_path, monkeypatch):
     calls = []
     _fake_module(monkeypatch, "export", plottable=lambda run: {"time_s": "s", "friction_work_J": "J"})
-    _fake_module(monkeypatch, "run_plots", plot_variables=lambda runs, names, png: calls.append((runs, names, png)))
+    _fake_module(monkeypatch, "run_plots", plot_variables=lambda runs, names, png: calls.append((runs, names, png)) or png)  # it returns the path written
     runs = []
     for name in ("a", "b"):
         (tmp_path / name).mkdir()
