@@ -17,6 +17,7 @@ from pathlib import Path
 from .export import LINE_VARIABLES, load_run, plottable
 from .files import atomic_save_figure
 from .params import ParameterError
+from .plots import coincidences
 
 __all__ = ["plot_variables", "LINE_STYLES"]
 
@@ -93,6 +94,7 @@ def plot_variables(run_dirs, names, path, *, labels=None) -> Path:
                     shown = f"max over nodes of {n}"
                 marker = _MARKERS[(i // len(LINE_STYLES)) % len(_MARKERS)]
                 ax.plot(run.time_s, y, LINE_STYLES[i % len(LINE_STYLES)], color=colour, marker=marker, markevery=0.1, label=f"{label}: {shown} [{unit}]")
+        _mark_coinciding(ax, unit)
         ax.set_ylabel(f"[{unit}]")
         # jerk (1e5 rad/s³) and pressure (1e5 Pa) read as 1e5 factors, not 6-digit ticks
         fmt = ScalarFormatter(useMathText=True)
@@ -102,3 +104,17 @@ def plot_variables(run_dirs, names, path, *, labels=None) -> Path:
         ax.legend(fontsize="small", loc="best")
     axes[-1, 0].set_xlabel("time [s]")
     return atomic_save_figure(fig, path)
+
+
+def _mark_coinciding(ax, unit):
+    """A curve that lies on an earlier one of its panel (within 1 % of the panel's range,
+    :func:`clutchjax.plots.coincidences`) would hide it: its legend entry says so, and its
+    markers are moved between those of the curve it covers, so that both stay visible."""
+    notes = coincidences(ax)
+    for ln in ax.get_lines():
+        note = notes.get(ln.get_label())
+        if note is not None:
+            other, d = note
+            ln.set_label(f"{ln.get_label()} (coincides with {other.split(' [')[0]}: max |Δ| {d:.2g} {unit})")
+            ln.set_marker(ln.get_marker() if ln.get_marker() not in (None, "None", "") else "x")
+            ln.set_markevery((0.05, 0.1))

@@ -226,6 +226,7 @@ def test_plot_variables_one_panel_per_unit(run, tmp_path, monkeypatch):
 
     def keep(fig, path):
         captured["axes"] = [(ax.get_ylabel(), [(ln.get_label(), ln.get_linestyle(), ln.get_ydata().copy()) for ln in ax.get_lines()]) for ax in fig.axes]
+        captured["markevery"] = [ln.get_markevery() for ln in fig.axes[0].get_lines()]
         return save(fig, path)
 
     monkeypatch.setattr(run_plots, "atomic_save_figure", keep)
@@ -235,12 +236,16 @@ def test_plot_variables_one_panel_per_unit(run, tmp_path, monkeypatch):
     axes = captured["axes"]
     assert [a[0] for a in axes] == ["[rad/s]", "[rad/s³]", "[°C]"]
     speeds = axes[0][1]
+    # both engines hold ~628 rad/s: the later curve would hide the first, and its label says so
+    d = np.max(np.abs(speeds[1][2] - speeds[0][2]))
+    assert d < 0.01 * 630
     assert [label for label, _, _ in speeds] == [
         "S: speed_engine_rad_s [rad/s]",
-        "L: speed_engine_rad_s [rad/s]",
+        f"L: speed_engine_rad_s [rad/s] (coincides with S: speed_engine_rad_s: max |Δ| {d:.2g} rad/s)",
         "S: speed_driven_rad_s [rad/s]",
         "L: speed_driven_rad_s [rad/s]",
     ]
+    assert captured["markevery"][1] == (0.05, 0.1) and captured["markevery"][0] != (0.05, 0.1)  # its markers fall between the other's
     assert speeds[0][1] != speeds[1][1]  # runs differ in line style
     np.testing.assert_array_equal(speeds[2][2], np.asarray(result.history.speed_driven_rad_s))
     # a line is drawn as its hottest node per saved time
