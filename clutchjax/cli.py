@@ -593,18 +593,9 @@ def _simulate_inputs(args):
 def _check_run_folder(out, force):
     """``simulate --out DIR``, before the run: DIR's parent exists, DIR is not a file, and
     an existing, non-empty DIR needs ``--force``. Nothing is created here."""
-    from .params import ParameterError
+    from .files import output_folder
 
-    path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise ParameterError(f"--out {str(path)!r} exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()) and not force:
-        raise ParameterError(f"--out {str(path)!r} already exists and is not empty; use --force to overwrite it")
-    parent = path.resolve().parent
-    if not parent.is_dir():
-        raise ParameterError(f"--out {str(path)!r}: the parent folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise ParameterError(f"--out {str(path)!r} is not writable")
+    output_folder(out, force, "clutchjax-simulate", "use --force to overwrite it", empty_ok=True)
 
 
 def _print_simulate(args, out, config, plan):

@@ -149,11 +149,7 @@ def params_to_json(params: Params) -> str:
 def load_params(path: str | os.PathLike) -> Params:
     """Read a parameter file (``.toml`` or ``.json``) over the defaults and validate it."""
     path = Path(path)
-    if not path.is_file():
-        raise ParameterError(f"parameter file {str(path)!r} does not exist or is not a file")
-    fmt = path.suffix.lower()[1:]
-    if fmt not in ("json", "toml"):
-        raise ParameterError(f"parameter file {str(path)!r}: unknown extension {path.suffix!r}; use .toml or .json")
+    fmt = _data_file_format(path, "parameter file", ("json", "toml"), "use .toml or .json")
     data = _read_data_file(path, "parameter file", fmt, needs=2)
     try:
         return params_from_dict(data, source=str(path))
@@ -312,9 +308,24 @@ def _file_message(message: str, name: str) -> str:
     return message
 
 
+def _data_file_format(path: Path, kind: str, formats=None, hint: str = "") -> str:
+    """The format of the data file ``path`` (a ``kind``, e.g. "parameter file"): its
+    extension, which must be one of ``formats`` (``hint`` says which, in the message), or
+    ``json`` with ``formats`` None (any extension). A path that is not a file, or an
+    unknown extension, is a one-line :class:`ParameterError` naming the file."""
+    if not path.is_file():
+        raise ParameterError(f"{kind} {str(path)!r} does not exist or is not a file")
+    if formats is None:
+        return "json"
+    fmt = path.suffix.lower()[1:]
+    if fmt not in formats:
+        raise ParameterError(f"{kind} {str(path)!r}: unknown extension {path.suffix!r}; {hint}")
+    return fmt
+
+
 def _read_data_file(path: Path, kind: str, fmt: str, needs: int):
-    """The data in a ``json`` or ``toml`` file, for :func:`load_params` and
-    :func:`load_profile`: at most :data:`MAX_FILE_BYTES`, UTF-8, nested at most
+    """The data in a ``json`` or ``toml`` file (the loaders of parameters, profiles,
+    schedules and sensitivity ranges; :func:`_data_file_format` checks the path first): at most :data:`MAX_FILE_BYTES`, UTF-8, nested at most
     :data:`MAX_NESTING` levels, no integer of more than :data:`MAX_INT_DIGITS` digits, no
     key twice. Every problem is a one-line :class:`ParameterError` that names the file."""
     label = f"{kind} {str(path)!r}"
@@ -515,20 +526,23 @@ def remove_stale_temporaries(folder: str | os.PathLike) -> int:
     return len(stale)
 
 
-def output_folder(out, force: bool, prefix: str, exists_hint: str = "use --force to write into it") -> Path:
+def output_folder(out, force: bool, prefix: str, exists_hint: str = "use --force to write into it", *, empty_ok: bool = False) -> Path:
     """Check an output folder given on the command line (``--out``): ``None`` means a new
-    ``<prefix>-<time>`` folder; an existing folder needs ``force``; a file, a missing parent
-    or a read-only folder are errors (``exists_hint`` says how to use an existing one).
-    Nothing is created here."""
+    ``<prefix>-<time>`` folder; an existing folder needs ``force`` (with ``empty_ok``, only
+    a non-empty one); a file, a missing parent or a read-only folder are errors
+    (``exists_hint`` says how to use an existing one). Nothing is created here."""
     import time
 
     out = Path(out) if out else Path(f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}")
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
     if out.exists() and not force:
-        raise ParameterError(f"--out {str(out)!r} already exists; {exists_hint}")
+        if not empty_ok:
+            raise ParameterError(f"--out {str(out)!r} already exists; {exists_hint}")
+        if any(out.iterdir()):
+            raise ParameterError(f"--out {str(out)!r} already exists and is not empty; {exists_hint}")
     parent = out.resolve().parent
-    if not parent.exists():
+    if not parent.is_dir():
         raise ParameterError(f"--out {str(out)!r}: the parent folder {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
         raise ParameterError(f"--out {str(out)!r} is not writable")
@@ -647,9 +661,7 @@ def save_profile(profile, path: str | os.PathLike, pressure_max_Pa=None, note: s
 def load_profile(path: str | os.PathLike):
     """Read a JSON profile file written by :func:`save_profile` (or by hand)."""
     path = Path(path)
-    if not path.is_file():
-        raise ParameterError(f"profile file {str(path)!r} does not exist or is not a file")
-    data = _read_data_file(path, "profile file", "json", needs=3)
+    data = _read_data_file(path, "profile file", _data_file_format(path, "profile file"), needs=3)
     try:
         return profile_from_dict(data, source=f"profile file {str(path)!r}")
     except ParameterError as e:

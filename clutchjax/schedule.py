@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from . import pressure
-from .files import _file_message, _read_data_file, load_profile
+from .files import _data_file_format, _file_message, _read_data_file, load_profile
 from .params import Engine, ParameterError, _show, check_number
 
 __all__ = [
@@ -383,10 +383,7 @@ def load_schedule(path: str | os.PathLike) -> Schedule:
     that names the file. The file is read with the guards of parameter files (size,
     nesting, integer digits, duplicate keys)."""
     path = Path(path)
-    if not path.is_file():
-        raise ParameterError(f"schedule file {str(path)!r} does not exist or is not a file")
-    if path.suffix.lower() != ".toml":
-        raise ParameterError(f"schedule file {str(path)!r}: unknown extension {path.suffix!r}; a schedule is a .toml file")
+    _data_file_format(path, "schedule file", ("toml",), "a schedule is a .toml file")
     # three levels: the file, the array of phases, a phase's table
     data = _read_data_file(path, "schedule file", "toml", needs=3)
     try:

@@ -173,14 +173,11 @@ def load_ranges(path: str | os.PathLike, params: Params) -> dict:
     values in ``params``. An unknown path, a bad key, ``lo >= hi``, a bound outside the
     parameter's valid range or a spread outside (0, 1) is a :class:`ParameterError` that
     names the file and the entry."""
-    from .files import _file_message, _read_data_file
+    from .files import _data_file_format, _file_message, _read_data_file
 
     path = Path(path)
     name = str(path)
-    if not path.is_file():
-        raise ParameterError(f"ranges file {name!r} does not exist or is not a file")
-    if path.suffix.lower() != ".toml":
-        raise ParameterError(f"ranges file {name!r}: unknown extension {path.suffix!r}; use .toml")
+    _data_file_format(path, "ranges file", ("toml",), "use .toml")
     data = _read_data_file(path, "ranges file", "toml", needs=2)
 
     def fail(what):
