@@ -108,6 +108,23 @@ _EXPORTS = {
     "Checkpoint": ("checkpoint", "Checkpoint"),
     "run_identity": ("checkpoint", "run_identity"),
     "calibrate": ("calibration", "calibrate"),
+    "fit_targets": ("calibration", "fit_targets"),
+    "TargetFit": ("calibration", "TargetFit"),
+    "compile_fit": ("calibration", "compile_fit"),
+    "Targets": ("targets", "Targets"),
+    "Case": ("targets", "Case"),
+    "Measured": ("targets", "Measured"),
+    "Free": ("targets", "Free"),
+    "TARGET_METRICS": ("targets", "TARGET_METRICS"),
+    "load_targets": ("targets", "load_targets"),
+    "targets_from_dict": ("targets", "targets_from_dict"),
+    "free_parameters": ("targets", "free_parameters"),
+    "Posterior": ("posterior", "Posterior"),
+    "laplace": ("posterior", "laplace"),
+    "propagate": ("posterior", "propagate"),
+    "sample_posterior": ("posterior", "sample"),
+    "save_posterior": ("posterior", "save_posterior"),
+    "load_posterior": ("posterior", "load_posterior"),
     "RecordError": ("store", "RecordError"),
     "load_record": ("store", "load_record"),
     "record_identity": ("store", "identity"),
@@ -200,7 +217,10 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from . import paper as paper
     from .batch import BatchResult as BatchResult
     from .batch import run_batch as run_batch
+    from .calibration import TargetFit as TargetFit
     from .calibration import calibrate as calibrate
+    from .calibration import compile_fit as compile_fit
+    from .calibration import fit_targets as fit_targets
     from .checkpoint import Checkpoint as Checkpoint
     from .checkpoint import run_identity as run_identity
     from .compile_cache import enable_compilation_cache as enable_compilation_cache
@@ -273,6 +293,12 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .params import rpm_to_rad_s as rpm_to_rad_s
     from .params import set_param as set_param
     from .params import validate as validate
+    from .posterior import Posterior as Posterior
+    from .posterior import laplace as laplace
+    from .posterior import load_posterior as load_posterior
+    from .posterior import propagate as propagate
+    from .posterior import sample as sample_posterior  # noqa: F401
+    from .posterior import save_posterior as save_posterior
     from .pressure import FAMILIES as FAMILIES
     from .pressure import STRATEGIES as STRATEGIES
     from .pressure import Bernstein as Bernstein
@@ -325,6 +351,14 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .store import identity as record_identity  # noqa: F401
     from .store import load_record as load_record
     from .store import save_record as save_record
+    from .targets import TARGET_METRICS as TARGET_METRICS
+    from .targets import Case as Case
+    from .targets import Free as Free
+    from .targets import Measured as Measured
+    from .targets import Targets as Targets
+    from .targets import free_parameters as free_parameters
+    from .targets import load_targets as load_targets
+    from .targets import targets_from_dict as targets_from_dict
     from .thermal import ThermalPlan as ThermalPlan
     from .thermal import thermal_plan as thermal_plan
     from .validity import PrecisionWarning as PrecisionWarning

@@ -43,7 +43,7 @@ from . import paper as _paper
 from .checkpoint import CHECKPOINT_FILE, Checkpoint, run_identity
 from .files import atomic_write_text, load_params, remove_stale_temporaries, save_params
 from .limits import with_step
-from .params import ParameterError
+from .params import ParameterError, get_param
 
 __all__ = [
     "PAPER_FREE",
@@ -359,3 +359,309 @@ def report_markdown(report) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# Calibration to measured targets with standard uncertainties (χ² in σ units)
+# ---------------------------------------------------------------------------------------
+
+TARGETS_CHECKPOINT_KIND = "calibrate-targets-checkpoint"
+
+
+def _theta(u, free):
+    """Physical values of the ``free`` parameters from the unconstrained vector u."""
+    lo = jnp.asarray([f.lower for f in free])
+    hi = jnp.asarray([f.upper for f in free])
+    return lo + (hi - lo) * jax.nn.sigmoid(u)
+
+
+def _u_of(theta, free):
+    return jnp.asarray([_logit(min(max((float(t) - f.lower) / (f.upper - f.lower), 1e-6), 1 - 1e-6)) for t, f in zip(theta, free)])
+
+
+def with_free(base, free, theta):
+    """``base`` with each of the ``free`` parameters set to its value in ``theta``."""
+    from .params import set_param
+
+    for i, f in enumerate(free):
+        base = set_param(base, f.path, theta[i])
+    return base
+
+
+def _case_config(config: SimConfig, case) -> SimConfig:
+    return dataclasses.replace(config, thermal=bool(case.thermal), snapshot_times_s=())
+
+
+def case_plans(base, targets, config):
+    """The thermal plan of every case of ``targets`` (None for a driveline-only case), from
+    ``base`` with the case's speed and overrides."""
+    from .targets import case_params
+
+    return tuple(thermal_plan(case_params(base, c), _case_config(config, c)) if c.thermal else None for c in targets.cases)
+
+
+def model_values(theta, base, free, targets, config, plans, remat=False):
+    """Our value of every measured target of ``targets`` (a vector, in the targets' order)
+    with the ``free`` parameters at ``theta``; each case simulated once."""
+    from .targets import case_params
+
+    params = with_free(base, free, theta)
+    results = []
+    for case, plan in zip(targets.cases, plans):
+        p = case_params(params, case)
+        results.append((p, rollout(p, case.profile, _case_config(config, case), plan, remat)))
+    return jnp.stack([jnp.asarray(m.model(*results[m.case]), dtype=jnp.result_type(float)) for m in targets.measured])
+
+
+def _priors(free):
+    idx = [i for i, f in enumerate(free) if f.prior_mean is not None]
+    return idx, np.array([free[i].prior_mean for i in idx]), np.array([free[i].prior_sigma for i in idx])
+
+
+def make_residuals(base, free, targets, config, plans=None, remat=False):
+    """``residuals(theta, values, sigmas)``: (model − values)/sigmas for the data, then
+    (θ − prior mean)/prior σ for the free parameters with a prior. ``values`` and ``sigmas``
+    are arguments, so that new data (a synthetic draw) reuse the compiled function."""
+    plans = case_plans(base, targets, config) if plans is None else plans
+    idx, pm, ps = _priors(free)
+
+    def residuals_(theta, values, sigmas):
+        r = (model_values(theta, base, free, targets, config, plans, remat) - values) / sigmas
+        if idx:
+            r = jnp.concatenate([r, (theta[jnp.asarray(idx)] - pm) / ps])
+        return r
+
+    return residuals_
+
+
+@dataclasses.dataclass
+class TargetFit:
+    """The result of :func:`fit_targets`: the fitted parameter set ``params``, the
+    ``posterior`` (:class:`~clutchjax.posterior.Posterior`), the ``analysis`` dict of
+    :func:`~clutchjax.posterior.laplace`, one row per target (``rows``), the χ² history
+    (``history``: Adam steps, then Levenberg–Marquardt iterations) and the steps run."""
+
+    params: object
+    posterior: object
+    analysis: dict
+    rows: list
+    history: list
+    adam_steps: int
+    lm_iterations: int
+    targets: object
+    free: tuple
+
+    def report(self) -> dict:
+        """The fit as JSON-ready data (what ``clutchjax calibrate --targets --json`` prints,
+        less ``params_file``)."""
+        a = self.analysis
+        paths = [f.path for f in self.free]
+        from .posterior import identifiability_text
+
+        def fin(x):
+            return float(x) if math.isfinite(float(x)) else None
+
+        return {
+            "chi2": a["chi2"],
+            "dof": a["dof"],
+            "chi2_with_priors": a["chi2_with_priors"],
+            "free": {
+                f.path: {
+                    "value": float(self.posterior.mean[i]),
+                    "std": fin(a["std"][i]),
+                    "at_bound": bool(a["at_bound"][i]),
+                    "lower": f.lower,
+                    "upper": f.upper,
+                    "prior": None if f.prior_mean is None else {"mean": f.prior_mean, "sigma": f.prior_sigma},
+                    "why": f.why,
+                }
+                for i, f in enumerate(self.free)
+            },
+            "correlation": {p: {q: fin(a["correlation"][i, j]) for j, q in enumerate(paths)} for i, p in enumerate(paths)},
+            "singular_values": [float(s) for s in a["singular_values"]],
+            "combinations": [{p: float(v) for p, v in zip(paths, row)} for row in a["combinations"]],
+            "condition_number": fin(a["condition_number"]),
+            "identifiable": a["identifiable"],
+            "identifiability": identifiability_text(a, paths),
+            "residuals": self.rows,
+            "adam_steps": self.adam_steps,
+            "lm_iterations": self.lm_iterations,
+            "chi2_history": self.history,
+        }
+
+
+def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=1e-10):
+    """Projected Levenberg–Marquardt from ``theta``, in parameters scaled by their bounds'
+    width and kept a hair inside the bounds (not in the sigmoid variables, whose
+    derivative vanishes at a bound and would freeze a parameter that starts near one):
+    ``(theta, r, J, χ² history, iterations run)``, J = ∂r/∂θ at the returned point."""
+    lo = np.array([f.lower for f in free])
+    hi = np.array([f.upper for f in free])
+    width = hi - lo
+    inside_lo, inside_hi = lo + 1e-6 * width, hi - 1e-6 * width
+    theta = np.clip(np.asarray(theta, dtype=float), inside_lo, inside_hi)
+    r, jac = (np.asarray(x) for x in jac_fn(jnp.asarray(theta), values, sigmas))
+    chi2 = float(r @ r)
+    lam, history, it = 1e-3, [], 0
+    for it in range(1, iterations + 1):
+        js = jac * width[None, :]
+        a = js.T @ js
+        g = js.T @ r
+        improved = False
+        for _ in range(12):
+            step = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-12 * np.trace(a) + 1e-300), -g)
+            th_new = np.clip(theta + step * width, inside_lo, inside_hi)
+            r_new, jac_new = (np.asarray(x) for x in jac_fn(jnp.asarray(th_new), values, sigmas))
+            chi2_new = float(r_new @ r_new)
+            if math.isfinite(chi2_new) and chi2_new < chi2:
+                improved = True
+                break
+            lam *= 10
+        if not improved:
+            history.append(chi2)
+            break
+        # stop when χ² no longer moves, or when only tiny steps still lower it (a kink of a
+        # peak metric: its derivative then no longer predicts the change)
+        done = chi2 - chi2_new <= tol * max(chi2, 1.0) or lam >= 1e6
+        theta, r, jac, chi2, lam = th_new, r_new, jac_new, chi2_new, max(lam / 10, 1e-9)
+        history.append(chi2)
+        log(f"LM {it:3d}  chi2 {chi2:.6g}  lambda {lam:.1e}")
+        if done:
+            break
+    return theta, r, jac, history, it
+
+
+def fit_targets(
+    targets,
+    free,
+    base=None,
+    config: SimConfig | None = None,
+    *,
+    steps: int = 100,
+    lr: float = 0.05,
+    lm_iterations: int = 30,
+    out=None,
+    restart: bool = False,
+    checkpoint_every: int = 10,
+    patience: int = 30,
+    log=print,
+    compiled=None,
+) -> TargetFit:
+    """Fit the ``free`` parameters (:class:`~clutchjax.targets.Free`) of ``base`` (default:
+    the default set) to the measured ``targets`` (:class:`~clutchjax.targets.Targets`) by
+    weighted least squares in σ units, χ² = Σ ((model − value)/σ)² (+ the priors' terms):
+    ``steps`` Adam steps (optax, learning rate ``lr``, gradients clipped to norm 1) in the
+    box-unconstrained variables (value = lower + (upper − lower)·sigmoid(u)), then up to
+    ``lm_iterations`` Levenberg–Marquardt iterations, then the Laplace posterior at the optimum
+    (:func:`clutchjax.posterior.laplace`).
+
+    ``config`` (default: a 101 × 61 grid; driveline-only cases skip the thermal field) is
+    shared by every case. With ``out``, the Adam phase is checkpointed there every
+    ``checkpoint_every`` steps and a rerun with the same inputs resumes (``restart``: start
+    afresh). ``compiled``: the ``(chi2_and_grad, jacobian)`` pair of :func:`compile_fit`, to
+    reuse across fits of the same targets and free parameters with new values (synthetic draws).
+    """
+    from .params import default_params
+    from .posterior import Posterior, laplace
+
+    base = base or default_params()
+    config = config or FIT_CONFIG
+    free = tuple(free)
+    values = jnp.asarray([m.value for m in targets.measured])
+    sigmas = jnp.asarray([m.sigma for m in targets.measured])
+    chi2_grad, jac_fn = compiled or compile_fit(base, free, targets, config)
+    opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
+    theta0 = np.array([float(get_param(base, f.path)) for f in free])
+    u = _u_of(theta0, free)
+    fit = _Fit(u, opt.init(u), u)
+    ckpt = None
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(out)
+        ident = run_identity(
+            kind="targets",
+            free=[dataclasses.asdict(f) for f in free],
+            lr=lr,
+            base=base,
+            config=config,
+            values=np.asarray(values),
+            sigmas=np.asarray(sigmas),
+            cases=[(c.label, c.source, c.speed_rpm, c.overrides, [np.asarray(x) for x in jax.tree_util.tree_leaves(c.profile)]) for c in targets.cases],
+            metrics=[(m.case, m.metric) for m in targets.measured],
+        )
+        ckpt = Checkpoint(
+            out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)"
+        )
+        _resume(fit, ckpt, restart, log)
+    t0 = time.perf_counter()
+    since_best = 0
+    while fit.step < steps:
+        loss, grad = chi2_grad(fit.u, values, sigmas)
+        loss = float(loss)
+        if not math.isfinite(loss):
+            raise ParameterError(f"chi2 became {loss} at step {fit.step}; check the targets, the bounds and the time step")
+        fit.history.append(loss)
+        if loss < fit.best_loss * (1 - 1e-4):
+            fit.best_loss, fit.best_u, since_best = loss, fit.u, 0
+        else:
+            since_best += 1
+        updates, fit.state = opt.update(grad, fit.state, fit.u)
+        fit.u = optax.apply_updates(fit.u, updates)
+        fit.step += 1
+        log(f"step {fit.step:4d}/{steps}  chi2 {loss:.6g}  best {fit.best_loss:.6g}  ({time.perf_counter() - t0:.0f} s)")
+        stop = since_best >= patience
+        if ckpt is not None and (fit.step % checkpoint_every == 0 or fit.step == steps or stop):
+            ckpt.save(fit.state, **fit.arrays())
+        if stop:
+            log(f"no improvement in {patience} steps: Adam stops")
+            break
+    theta = np.asarray(_theta(fit.best_u, free))
+    theta, r, jac, lm_history, lm_run = _lm(theta, values, sigmas, free, jac_fn, lm_iterations, log)
+    n_data = len(targets.measured)
+    analysis = laplace(jac, r, theta, free, n_data)
+    fitted = with_free(base, free, [float(t) for t in theta])
+    model = np.asarray(values) + np.asarray(r[:n_data]) * np.asarray(sigmas)
+    names = targets.names()
+    rows = [
+        {
+            "target": names[i],
+            "case": targets.cases[m.case].label,
+            "metric": m.metric,
+            "unit": m.unit,
+            "value": m.value,
+            "model": float(model[i]),
+            "sigma": m.sigma,
+            "normalised_residual": float(r[i]),
+            "note": m.note,
+        }
+        for i, m in enumerate(targets.measured)
+    ]
+    summary = {k: analysis[k] for k in ("chi2", "dof", "condition_number", "identifiable", "singular_values")} | {
+        "targets": targets.source,
+        "n_targets": n_data,
+    }
+    posterior = Posterior(free, theta, analysis["cov"], fitted, summary)
+    return TargetFit(fitted, posterior, analysis, rows, fit.history + lm_history, fit.step, lm_run, targets, free)
+
+
+def compile_fit(base, free, targets, config=None):
+    """``(chi2_and_grad(u, values, sigmas), jacobian(theta, values, sigmas) -> (r, J))``,
+    jit-compiled for ``targets``' cases and ``free``: the first by reverse mode (with
+    rematerialisation) in the unconstrained variables, the second by forward mode in the
+    physical ones. New measured values and σ reuse them."""
+    config = config or FIT_CONFIG
+    free = tuple(free)
+    plans = case_plans(base, targets, config)
+    res = make_residuals(base, free, targets, config, plans, remat=True)
+    res_fwd = make_residuals(base, free, targets, config, plans, remat=False)
+
+    def chi2(u, values, sigmas):
+        r = res(_theta(u, free), values, sigmas)
+        return jnp.sum(r**2)
+
+    def jac(theta, values, sigmas):
+        j, r = jax.jacfwd(lambda t: (lambda rr: (rr, rr))(res_fwd(t, values, sigmas)), has_aux=True)(theta)
+        return r, j
+
+    return jax.jit(jax.value_and_grad(chi2)), jax.jit(jac)
