@@ -456,7 +456,7 @@ class TargetFit:
         less ``params_file``)."""
         a = self.analysis
         paths = [f.path for f in self.free]
-        from .posterior import identifiability_text
+        from .posterior import fit_quality_text, identifiability_text
 
         def fin(x):
             return float(x) if math.isfinite(float(x)) else None
@@ -465,6 +465,7 @@ class TargetFit:
             "chi2": a["chi2"],
             "dof": a["dof"],
             "chi2_with_priors": a["chi2_with_priors"],
+            "fit_quality": fit_quality_text(a["chi2"], a["dof"]),
             "free": {
                 f.path: {
                     "value": float(self.posterior.mean[i]),

@@ -354,14 +354,30 @@ def _add_calibrate(sub):
 
     c = sub.add_parser(
         "calibrate",
-        help="fit the parameters the paper does not state to the numbers it reports (gradient descent, resumable)",
-        description="A bounded gradient fit of the parameters the paper does not state to the numbers it reports, on the paper's cases "
+        help="fit parameters to measured targets with uncertainties (--targets), or to the numbers the paper reports (resumable)",
+        description="With --targets FILE: a weighted least-squares fit (χ² in the targets' σ units) of the --free parameters to your measurements, "
+        "with the posterior uncertainty of each parameter, what the data determine, and a posterior file for sweep --posterior (docs/CALIBRATION.md). "
+        "Without it: the bounded gradient fit of the parameters the paper does not state to the numbers it reports, on the paper's cases "
         "(3 s each, 6000 r/min: calibrate has no --t-end or --speed-rpm). A rerun with the same settings resumes from the checkpoint in --out.",
         formatter_class=_HelpFormatter,
     )
     out_help = f"output folder: checkpoint, fitted parameters, report (default ./{DEFAULT_OUT}); a rerun with the same settings resumes there"
     c.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), help=out_help)
-    c.add_argument("--steps", type=int, default=150, help="optimiser steps (default 150)")
+    c.add_argument(
+        "--targets",
+        metavar="FILE",
+        default=None,
+        help="targets file (.toml or .json): cases, measured metrics with sigma or rel_sigma, optional [[free]] bounds and priors "
+        "(default: the paper's numbers)",
+    )
+    c.add_argument(
+        "--free",
+        metavar="FIELD[,FIELD...]",
+        default=None,
+        help="with --targets: the parameters to fit, e.g. clutch.mu_static,clutch.mu_coulomb (default: the targets file's [[free]] entries)",
+    )
+    c.add_argument("--steps", type=int, default=None, help="Adam steps (default 150; 60 with --targets)")
+    c.add_argument("--lm", type=int, default=30, metavar="N", help="with --targets: Levenberg-Marquardt iterations after the Adam steps (default 30)")
     c.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space (default 0.05)")
     c.add_argument("--restart", action="store_true", help="ignore an existing checkpoint and start afresh")
     _add_run_options(
@@ -425,6 +441,17 @@ def _add_sweep(sub):
     _add_run_options(w, speed=False)
     w.add_argument("--no-thermal", action="store_true", help="skip the friction disc's temperature field (driveline only)")
     w.add_argument("--chunk", type=_count_option("--chunk"), default=16, metavar="N", help="samples per compiled call (default 16; never more than the speeds)")
+    w.add_argument(
+        "--posterior",
+        metavar="FILE",
+        default=None,
+        help="posterior.json from clutchjax calibrate --targets --out: run at its fitted parameters and add error bands "
+        "(linearised and sampled) to the table, sweep.csv and the figure; not with --params (default: no bands)",
+    )
+    w.add_argument(
+        "--samples", type=_count_option("--samples"), default=32, metavar="N", help="with --posterior: posterior draws for the sampled bands (default 32)"
+    )
+    w.add_argument("--seed", type=int, default=0, help="with --posterior: seed of the posterior draws (default 0)")
     w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects instead of a table")
     _add_out_options(w, "not written", "write sweep.csv and figures; per-chunk results there let --resume continue an interrupted run")
     return w
@@ -947,6 +974,38 @@ def _chosen_step(params, dt):
     return dt
 
 
+def _with_band(row, key):
+    """A sweep table cell: the value, and ± the sampled (or linearised) posterior std when the row has one."""
+    if row[key] is None:
+        return "n/a"
+    std = row.get(f"{key}_std_sampled", row.get(f"{key}_std_linear"))
+    return format(row[key], ".6g") + ("" if std is None else f" ± {std:.2g}")
+
+
+def _sweep_posterior(args):
+    """The posterior of ``sweep --posterior`` (checked: its own checksum and consistency), or None."""
+    from .params import ParameterError
+    from .posterior import load_posterior
+
+    if args.posterior is None:
+        for name in ("samples", "seed"):
+            if getattr(args, name) != {"samples": 32, "seed": 0}[name]:
+                raise ParameterError(f"--{name} needs --posterior FILE")
+        return None
+    if args.params:
+        raise ParameterError("--posterior carries its fitted parameter set; do not give --params with it")
+    return load_posterior(args.posterior)
+
+
+def _with_run_options(args, params):
+    """``params`` with ``--engine`` applied, validated (the posterior's set in place of --params)."""
+    from .params import validate
+
+    if getattr(args, "engine", None) is not None:
+        params = dataclasses.replace(params, engine=dataclasses.replace(params.engine, model=args.engine))
+    return validate(params)
+
+
 def _cmd_sweep(args):
     from . import plots
     from .batch import run_batch
@@ -954,7 +1013,8 @@ def _cmd_sweep(args):
     from .files import atomic_write_text
 
     speeds = _speed_range(args.speed_rpm)
-    params = _run_params(args)
+    posterior = _sweep_posterior(args)
+    params = _run_params(args) if posterior is None else _with_run_options(args, posterior.params)
     config = _run_config(args, SimConfig(snapshot_times_s=()), params)
     profile = _run_profile(args)
     label = args.profile or args.strategy or DEFAULT_STRATEGY
@@ -995,6 +1055,25 @@ def _cmd_sweep(args):
                 "run_time_s": res.run_time_s,
             }
         )
+    bands = None
+    if posterior is not None:
+        from .posterior import sweep_bands
+
+        bands = sweep_bands(
+            posterior,
+            profile,
+            config,
+            speeds,
+            n_samples=args.samples,
+            seed=args.seed,
+            chunk=args.chunk,
+            out=None if out is None else out / "posterior_chunks",
+            progress=progress,
+        )
+        for i, r in enumerate(rows):
+            for key, band in bands.items():
+                if key != "draws":
+                    r.update({f"{key}_{stat}": float(v[i]) for stat, v in band.items()})
     if out is not None:
         import csv
         import io
@@ -1004,7 +1083,8 @@ def _cmd_sweep(args):
         writer.writeheader()
         writer.writerows([{k: ("" if v is None else _json_value(v, k)) for k, v in r.items()} for r in rows])
         atomic_write_text(out / "sweep.csv", buf.getvalue())
-        plots.sweep(res, out / "sweep.png", title=f"Speed sweep, {label} loading")
+        title = f"Speed sweep, {label} loading" + ("" if bands is None else f", posterior bands ({args.samples} draws)")
+        plots.sweep(res, out / "sweep.png", title=title, bands=bands)
     if args.json:
         _print_json(rows)
     else:
@@ -1015,10 +1095,7 @@ def _cmd_sweep(args):
         keys = ["engagement_time_s", "friction_work_J", "peak_jerk_rad_s3"] + (["peak_temperature_C"] if config.thermal else [])
         print("  speed_rpm  locked  " + "  ".join(f"{k:>20}" for k in keys))
         for r in rows:
-            print(
-                f"  {r['speed_rpm']:9.0f}  {'yes' if r['locked'] else 'NO':>6}  "
-                + "  ".join(f"{'n/a' if r[k] is None else format(r[k], '.6g'):>20}" for k in keys)
-            )
+            print(f"  {r['speed_rpm']:9.0f}  {'yes' if r['locked'] else 'NO':>6}  " + "  ".join(f"{_with_band(r, k):>20}" for k in keys))
     return 0
 
 
@@ -1123,6 +1200,11 @@ def _cmd_calibrate(args):
     from . import calibration
     from .params import ParameterError
 
+    if args.targets is not None:
+        return _cmd_calibrate_targets(args)
+    if args.free is not None:
+        raise ParameterError("--free needs --targets FILE (the paper calibration fits its own 13 parameters)")
+    args.steps = 150 if args.steps is None else args.steps
     if args.steps < 1:
         raise ParameterError(f"--steps = {args.steps} must be at least 1")
     if not (0 < args.lr < 10):
@@ -1137,6 +1219,59 @@ def _cmd_calibrate(args):
         _print_json({"out": str(out), **report})
         return 0
     print(f"calibrated: median |error| {s['median_abs_error_pct']:.1f} %, worst {s['worst_abs_error_pct']:.1f} % over {s['n']} numbers")
+    return 0
+
+
+def _cmd_calibrate_targets(args):
+    """``clutchjax calibrate --targets FILE``: every input checked, then the fit, then its
+    files in ``--out`` and a summary (or ``--json``) on stdout."""
+    from . import calibration
+    from .calibration_outputs import write_fit
+    from .params import ParameterError
+    from .targets import free_parameters, load_targets
+
+    steps = 60 if args.steps is None else args.steps
+    if steps < 0:
+        raise ParameterError(f"--steps = {steps} must be at least 0")
+    if args.lm < 0:
+        raise ParameterError(f"--lm = {args.lm} must be at least 0")
+    if steps == 0 and args.lm == 0:
+        raise ParameterError("--steps 0 with --lm 0 fits nothing; give at least one step")
+    if not (0 < args.lr < 10):
+        raise ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
+    out = _out_dir(args.out)
+    base = _run_params(args)
+    targets, specs = load_targets(args.targets, base)
+    if args.free is not None:
+        names = [n.strip() for n in args.free.split(",") if n.strip()]
+        if not names:
+            raise ParameterError(f"--free = {args.free!r} names no parameter")
+    else:
+        names = [spec.get("name") for spec in specs if isinstance(spec, dict)]
+        if not names:
+            raise ParameterError(f"{targets.source} has no [[free]] entries: name the parameters to fit with --free FIELD[,FIELD...]")
+    free = free_parameters(names, base, specs, source=targets.source)
+    if len(free) > len(targets.measured) + sum(f.prior_mean is not None for f in free):
+        _progress(
+            f"clutchjax calibrate: note: {len(free)} free parameters for {len(targets.measured)} targets: "
+            "the fit cannot determine them all (see the identifiability statement)"
+        )
+    config = _run_config(args, calibration.FIT_CONFIG, base)
+    _progress(f"clutchjax calibrate: {len(targets.measured)} targets in {len(targets.cases)} case(s), {len(free)} free parameter(s); compiling...")
+    fit = calibration.fit_targets(targets, free, base, config, steps=steps, lr=args.lr, lm_iterations=args.lm, out=out, restart=args.restart, log=_progress)
+    report = write_fit(fit, out)
+    _progress(f"clutchjax calibrate: wrote {out}/calibrated.toml, posterior.json, report.md, report.json, fit.png")
+    if args.json:
+        _print_json({"out": str(out), **report})
+        return 0
+    dof = report["dof"]
+    print(f"calibrated: chi2 = {report['chi2']:.4g} over {dof} degrees of freedom" + (f" (chi2/dof = {report['chi2'] / dof:.3g})" if dof > 0 else ""))
+    for path, f in report["free"].items():
+        std = "unbounded" if f["std"] is None else f"{f['std']:.3g}"
+        print(f"  {path:36s} {f['value']:12.6g} ± {std}" + ("   AT A BOUND" if f["at_bound"] else ""))
+    print(report["fit_quality"])
+    for line in report["identifiability"]:
+        print(line)
     return 0
 
 

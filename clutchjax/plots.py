@@ -491,7 +491,7 @@ def _honest_ylim(a, values, rel=MIN_REL_SPAN) -> tuple[float, str]:
     return spread, f"y-range ≥ ±{rel * 100:.0f} % of the mean"
 
 
-def sweep(result, path, title="Speed sweep"):
+def sweep(result, path, title="Speed sweep", bands=None):
     """Metrics against the input speed (like the paper's Figures 12–13): friction work,
     peak jerk, peak temperature, axial difference, uniformity coefficients. Panels are
     named with units; each y-axis starts at zero (or, for data of both signs, spans at
@@ -513,10 +513,23 @@ def sweep(result, path, title="Speed sweep"):
             series.append(("uniformity_radial_max", np.asarray(m["uniformity_radial_max"]), "s--"))
         for k, y, style in series:
             a.plot(speed, y, style, label=SWEEP_LABELS[k][0])
+        if bands is not None and key in bands:
+            b = bands[key]
+            if "p5" in b:
+                a.fill_between(speed, np.asarray(b["p5"]) * scale, np.asarray(b["p95"]) * scale, alpha=0.25, label="5–95 % of posterior draws")
+            lin = 1.645 * np.asarray(b["std_linear"]) * scale
+            a.plot(speed, series[0][1] - lin, "k:", lw=1, label="± 1.645 σ linearised")
+            a.plot(speed, series[0][1] + lin, "k:", lw=1)
+            a.legend(fontsize=7)
+            width = (np.asarray(b["p95"]) - np.asarray(b["p5"])) / 2 if "p5" in b else 1.645 * np.asarray(b["std_linear"])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                rel = np.nanmax(np.abs(width / np.asarray(m[key])))
+            label = f"{label}; 90 % band up to ±{100 * rel:.2g} %"
         if len(series) > 1:
             a.legend(fontsize=8)
             label = "uniformity coefficients U_T, max"
-        spread, rule = _honest_ylim(a, [y for _, y, _ in series])
+        extra = [np.asarray(bands[key][q]) * scale for q in ("p5", "p95") if q in bands[key]] if bands is not None and key in bands else []
+        spread, rule = _honest_ylim(a, [y for _, y, _ in series] + extra)
         finite = np.abs(series[0][1])[np.isfinite(series[0][1])]  # a speed that never locks has NaN lock-up metrics
         if key == "peak_jerk_rad_s3" or (finite.size and finite.max() >= 1e4):
             _sci(a)

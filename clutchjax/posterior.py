@@ -42,6 +42,9 @@ __all__ = [
     "POOR_REL_STD",
     "BOUND_FRACTION",
     "POSTERIOR_KIND",
+    "MISFIT_P",
+    "chi2_p_value",
+    "fit_quality_text",
     "Posterior",
     "laplace",
     "identifiability_text",
@@ -49,11 +52,14 @@ __all__ = [
     "propagate",
     "save_posterior",
     "load_posterior",
+    "SWEEP_BAND_KEYS",
+    "sweep_bands",
 ]
 
 COND_LIMIT = 1e8
 POOR_REL_STD = 0.5
 BOUND_FRACTION = 1e-3
+MISFIT_P = 0.01
 POSTERIOR_KIND = "clutchjax-posterior"
 _FORMAT = 1
 
@@ -147,6 +153,31 @@ def laplace(jac, residuals, theta, free, n_data: int) -> dict:
         "chi2_with_priors": float(np.sum(residuals**2)),
         "dof": int(n_data - n),
     }
+
+
+def chi2_p_value(chi2: float, dof: int) -> float | None:
+    """P(χ²_dof ≥ chi2): the probability of a misfit at least this large if the model and
+    the σ were right (None when dof ≤ 0)."""
+    if dof <= 0:
+        return None
+    from scipy.stats import chi2 as dist
+
+    return float(dist.sf(chi2, dof))
+
+
+def fit_quality_text(chi2: float, dof: int) -> str:
+    """One sentence on χ²: consistent with the σ, or a misfit (then the posterior std,
+    which assume the model right and the σ complete, are too small)."""
+    p = chi2_p_value(chi2, dof)
+    if p is None:
+        return f"χ² = {chi2:.4g} with no spare degrees of freedom: the fit cannot test the model against the σ."
+    if p < MISFIT_P:
+        return (
+            f"MISFIT: χ²/dof = {chi2 / dof:.3g} (P = {p:.2g} < {MISFIT_P:g}): the model does not reproduce the targets within their σ. "
+            f"The posterior std assume the model right and the σ complete, so they are too small; scaled by sqrt(χ²/dof) = {math.sqrt(chi2 / dof):.3g} "
+            "they would cover the misfit (a Birge ratio), but look for the missing physics or the understated σ first."
+        )
+    return f"χ²/dof = {chi2 / dof:.3g} (P = {p:.2g}): consistent with the stated σ."
 
 
 def _combination_text(vec, paths, top: int = 3) -> str:
@@ -301,3 +332,66 @@ def load_posterior(path: str | os.PathLike) -> Posterior:
         if not (f.lower <= m <= f.upper) or abs(float(get_param(params, f.path)) - m) > 1e-12 * max(abs(m), 1e-300):
             raise ParameterError(f"{label}: free parameter {f.path} = {m:g} is outside its bounds or differs from the parameter set's value")
     return Posterior(free, mean, cov, params, data.get("summary", {}))
+
+
+SWEEP_BAND_KEYS = ("friction_work_J", "peak_jerk_rad_s3", "engagement_time_s", "peak_temperature_C", "max_axial_delta_C", "uniformity_axial_max")
+
+
+def sweep_bands(posterior: Posterior, profile, config, speeds_rpm, *, keys=None, n_samples: int = 32, seed: int = 0, chunk: int = 16, out=None, progress=None):
+    """Error bars of a speed sweep from ``posterior``: for each metric in ``keys`` (default:
+    those of :data:`SWEEP_BAND_KEYS` that ``config`` computes) and each speed, the linearised
+    standard deviation (forward-mode Jacobian in the free parameters, J Σ Jᵀ) and the
+    statistics of ``n_samples`` posterior draws, each simulated at every speed (one batched
+    :func:`~clutchjax.run_batch` of speeds × draws; per-chunk results in ``out`` let a rerun
+    resume). Returns ``{key: {"std_linear", "mean_sampled", "std_sampled", "p5", "p95"}}``
+    (arrays over the speeds) and ``"draws"`` (the parameter draws, rows)."""
+    import jax
+    import jax.numpy as jnp
+
+    from .batch import run_batch
+    from .calibration import with_free
+    from .params import set_param
+    from .pressure import as_profile
+    from .simulate import rollout
+    from .targets import THERMAL_METRICS
+    from .thermal import thermal_plan
+
+    speeds = np.asarray(speeds_rpm, dtype=float)
+    keys = tuple(k for k in (keys or SWEEP_BAND_KEYS) if config.thermal or k not in THERMAL_METRICS)
+    base = posterior.params
+    profile = as_profile(profile)
+    plan = thermal_plan(set_param(base, "engine.speed_rpm", float(speeds.max())), config) if config.thermal else None
+
+    def metrics_at(theta):
+        params = with_free(base, posterior.free, theta)
+
+        def one(speed):
+            r = rollout(set_param(params, "engine.speed_rpm", speed), profile, config, plan)
+            return jnp.stack([getattr(r.thermal.metrics if k in THERMAL_METRICS else r.metrics, k) for k in keys])
+
+        return jax.vmap(one)(jnp.asarray(speeds))
+
+    if progress:
+        progress(f"posterior bands: linearised, {len(posterior.free)} tangent(s) over {speeds.size} speeds...")
+    jac = np.asarray(jax.jit(jax.jacfwd(metrics_at))(jnp.asarray(posterior.mean)))  # (S, K, P)
+    cov = np.asarray(posterior.cov)
+    std_linear = np.sqrt(np.maximum(np.einsum("skp,pq,skq->sk", jac, cov, jac), 0.0))
+    out_bands = {k: {"std_linear": std_linear[:, i]} for i, k in enumerate(keys)}
+    if n_samples:
+        draws = sample(posterior, n_samples, seed)
+        samples = {"engine.speed_rpm": np.repeat(speeds, n_samples)}
+        for j, path in enumerate(posterior.paths):
+            samples[path] = np.tile(draws[:, j], speeds.size)
+        if progress:
+            progress(f"posterior bands: {n_samples} posterior draws × {speeds.size} speeds = {n_samples * speeds.size} runs...")
+        res = run_batch(base, profile, config, samples, chunk, out=out, progress=progress, plan=plan)
+        for k in keys:
+            v = np.asarray(res.metrics[k], dtype=float).reshape(speeds.size, n_samples)
+            out_bands[k].update(
+                mean_sampled=v.mean(axis=1),
+                std_sampled=v.std(axis=1, ddof=1),
+                p5=np.percentile(v, 5, axis=1),
+                p95=np.percentile(v, 95, axis=1),
+            )
+        out_bands["draws"] = draws
+    return out_bands
