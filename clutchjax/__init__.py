@@ -125,6 +125,9 @@ _EXPORTS = {
     "sample_posterior": ("posterior", "sample"),
     "save_posterior": ("posterior", "save_posterior"),
     "load_posterior": ("posterior", "load_posterior"),
+    "sweep_bands": ("posterior", "sweep_bands"),
+    "write_fit": ("calibration_outputs", "write_fit"),
+    "plot_fit": ("calibration_outputs", "fit_figure"),
     "RecordError": ("store", "RecordError"),
     "load_record": ("store", "load_record"),
     "record_identity": ("store", "identity"),
@@ -221,6 +224,8 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .calibration import calibrate as calibrate
     from .calibration import compile_fit as compile_fit
     from .calibration import fit_targets as fit_targets
+    from .calibration_outputs import fit_figure as plot_fit  # noqa: F401
+    from .calibration_outputs import write_fit as write_fit
     from .checkpoint import Checkpoint as Checkpoint
     from .checkpoint import run_identity as run_identity
     from .compile_cache import enable_compilation_cache as enable_compilation_cache
@@ -299,6 +304,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .posterior import propagate as propagate
     from .posterior import sample as sample_posterior  # noqa: F401
     from .posterior import save_posterior as save_posterior
+    from .posterior import sweep_bands as sweep_bands
     from .pressure import FAMILIES as FAMILIES
     from .pressure import STRATEGIES as STRATEGIES
     from .pressure import Bernstein as Bernstein
