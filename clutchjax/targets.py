@@ -42,8 +42,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .params import ParameterError, Params, get_param, parameter_ranges, set_param, validate
 from .batch import metric_unit
+from .params import ParameterError, Params, get_param, parameter_ranges, set_param, validate
 from .results import COUNT_FIELDS, Metrics, ThermalMetrics
 
 __all__ = [
@@ -307,9 +307,8 @@ def free_parameters(names, params: Params, specs=(), source: str = "free paramet
                 raise ParameterError(f"{what}: prior_sigma = {ps:g} is outside the valid range (0, inf)")
         why = spec.get("why", "the documented valid range" if "lower" not in spec and "upper" not in spec else "given in the targets file")
         out.append(Free(name, lo, hi, pm, ps, str(why)))
-    unused = sorted(set(by_name) - set(names))
-    if unused and names:
-        pass  # a [[free]] entry the command line did not select: bounds kept for another run
+    # a [[free]] entry that ``names`` does not select is left unused: its bounds stay in the
+    # file for another run with another choice of --free
     return tuple(out)
 
 
