@@ -479,6 +479,7 @@ class TargetFit:
                 for i, f in enumerate(self.free)
             },
             "correlation": {p: {q: fin(a["correlation"][i, j]) for j, q in enumerate(paths)} for i, p in enumerate(paths)},
+            "fisher": [[float(x) for x in row] for row in a["fisher"]],
             "singular_values": [float(s) for s in a["singular_values"]],
             "combinations": [{p: float(v) for p, v in zip(paths, row)} for row in a["combinations"]],
             "condition_number": fin(a["condition_number"]),

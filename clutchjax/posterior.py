@@ -85,6 +85,13 @@ class Posterior:
     def std(self) -> np.ndarray:
         return np.sqrt(np.diag(self.cov))
 
+    def params_at(self, theta):
+        """The fitted parameter set with the free parameters at ``theta`` (may be traced:
+        the building block of a prediction for :func:`propagate`)."""
+        from .calibration import with_free
+
+        return with_free(self.params, self.free, theta)
+
     @property
     def identifiable(self) -> bool:
         return bool(self.summary.get("identifiable", np.all(np.isfinite(self.cov))))
@@ -99,7 +106,7 @@ def laplace(jac, residuals, theta, free, n_data: int) -> dict:
     """The identifiability analysis and Laplace posterior at ``theta`` (the fitted values of
     ``free``) from the Jacobian ``jac`` [rows: residuals in σ units, priors last; columns:
     parameters in SI units] and the ``residuals`` there; ``n_data`` of the rows are data
-    (the rest priors). Returns a dict: ``cov`` (SI), ``std``, ``correlation`` (NaN where a
+    (the rest priors). Returns a dict: ``fisher`` (JᵀJ, SI), ``cov`` (SI), ``std``, ``correlation`` (NaN where a
     variance is infinite), ``singular_values`` and ``combinations`` (rows: unit vectors in
     relative parameters, strongest first), ``rel_std_combinations`` (1/sₖ), ``condition_number``
     (of the relative Fisher information), ``identifiable``, ``poorly_determined`` (indices of
@@ -139,6 +146,7 @@ def laplace(jac, residuals, theta, free, n_data: int) -> dict:
     rel_std = np.where(s > 0, 1.0 / np.where(s > 0, s, 1.0), np.inf)
     chi2 = float(np.sum(residuals[:n_data] ** 2))
     return {
+        "fisher": jac.T @ jac,
         "cov": cov,
         "std": std,
         "correlation": corr,
