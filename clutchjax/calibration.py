@@ -62,6 +62,15 @@ __all__ = [
     "summary",
     "build_report",
     "report_markdown",
+    "TARGETS_CHECKPOINT_KIND",
+    "with_free",
+    "case_plans",
+    "model_values",
+    "make_residuals",
+    "TargetFit",
+    "CompiledFit",
+    "compile_fit",
+    "fit_targets",
 ]
 
 # (subsystem, field, lower bound, upper bound, why these bounds)
@@ -571,7 +580,7 @@ def fit_targets(
     free = tuple(free)
     values = jnp.asarray([m.value for m in targets.measured])
     sigmas = jnp.asarray([m.sigma for m in targets.measured])
-    chi2_grad, jac_fn = compiled or compile_fit(base, free, targets, config)
+    chi2_grad, jac_fn = compiled or compile_fit(base, free, targets, config, log)
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
     theta0 = np.array([float(get_param(base, f.path)) for f in free])
     u = _u_of(theta0, free)
@@ -647,23 +656,85 @@ def fit_targets(
     return TargetFit(fitted, posterior, analysis, rows, fit.history + lm_history, fit.step, lm_run, targets, free)
 
 
-def compile_fit(base, free, targets, config=None):
-    """``(chi2_and_grad(u, values, sigmas), jacobian(theta, values, sigmas) -> (r, J))``,
-    jit-compiled for ``targets``' cases and ``free``: the first by reverse mode (with
-    rematerialisation) in the unconstrained variables, the second by forward mode in the
-    physical ones. New measured values and σ reuse them."""
-    config = config or FIT_CONFIG
-    free = tuple(free)
-    plans = case_plans(base, targets, config)
-    res = make_residuals(base, free, targets, config, plans, remat=True)
-    res_fwd = make_residuals(base, free, targets, config, plans, remat=False)
+class CompiledFit:
+    """The compiled χ² gradient and residual Jacobian of a fit (see :func:`compile_fit`).
 
-    def chi2(u, values, sigmas):
-        r = res(_theta(u, free), values, sigmas)
-        return jnp.sum(r**2)
+    Each call first checks that the thermal plan is still stable at the parameters it is
+    asked about: a fit that raises the conductivity (or thins the disc) would otherwise take
+    an explicit step past the stability limit of Eq. 18 and return nonsense. When it is not,
+    the plan is rebuilt at those parameters and the functions recompiled (said in ``log``).
+    Unpacks as the pair ``(chi2_and_grad, jacobian)``."""
 
-    def jac(theta, values, sigmas):
-        j, r = jax.jacfwd(lambda t: (lambda rr: (rr, rr))(res_fwd(t, values, sigmas)), has_aux=True)(theta)
-        return r, j
+    def __init__(self, base, free, targets, config, log=None):
+        self.base, self.free, self.targets, self.config, self.log = base, tuple(free), targets, config, log
+        self.replans = 0
+        self._build(case_plans(base, targets, config))
 
-    return jax.jit(jax.value_and_grad(chi2)), jax.jit(jac)
+    def _build(self, plans):
+        free = self.free
+        self.plans = plans
+        res = make_residuals(self.base, free, self.targets, self.config, plans, remat=True)
+        res_fwd = make_residuals(self.base, free, self.targets, self.config, plans, remat=False)
+
+        def chi2(u, values, sigmas):
+            r = res(_theta(u, free), values, sigmas)
+            return jnp.sum(r**2)
+
+        # Forward mode (one tangent per free parameter) where it can run; the thermal
+        # metrics read the field through a custom_vjp (metrics.faces_and_lines), which has no
+        # forward mode, so a fit with a thermal case takes the Jacobian by reverse mode (one
+        # cotangent per residual, rematerialised).
+        thermal = any(p is not None for p in plans)
+        jacobian_of, fn = (jax.jacrev, res) if thermal else (jax.jacfwd, res_fwd)
+
+        def jac(theta, values, sigmas):
+            j, r = jacobian_of(lambda t: (lambda rr: (rr, rr))(fn(t, values, sigmas)), has_aux=True)(theta)
+            return r, j
+
+        self._chi2_grad, self._jac = jax.jit(jax.value_and_grad(chi2)), jax.jit(jac)
+
+    def ensure_stable(self, theta) -> bool:
+        """Rebuild the plans when one is unstable at ``theta`` (SI values of the free
+        parameters); True when it did."""
+        from .targets import case_params
+        from .thermal import stable_step_s
+
+        if all(p is None for p in self.plans):
+            return False
+        params = with_free(self.base, self.free, [float(t) for t in np.asarray(theta)])
+        for case, plan in zip(self.targets.cases, self.plans):
+            if plan is not None and plan.dt_s > stable_step_s(case_params(params, case), self.config.n_radial, self.config.n_axial):
+                break
+        else:
+            return False
+        old = [p.dt_s for p in self.plans if p is not None]
+        self.plans = case_plans(params, self.targets, self.config)
+        self.replans += 1
+        if self.log:
+            new = [p.dt_s for p in self.plans if p is not None]
+            self.log(f"the thermal step {min(old):.3g} s is unstable at these parameters: re-planned to {min(new):.3g} s and recompiling")
+        self._build(self.plans)
+        return True
+
+    def chi2_and_grad(self, u, values, sigmas):
+        self.ensure_stable(_theta(u, self.free))
+        return self._chi2_grad(u, values, sigmas)
+
+    def jacobian(self, theta, values, sigmas):
+        self.ensure_stable(theta)
+        return self._jac(theta, values, sigmas)
+
+    def __iter__(self):
+        return iter((self.chi2_and_grad, self.jacobian))
+
+    def __getitem__(self, i):
+        return (self.chi2_and_grad, self.jacobian)[i]
+
+
+def compile_fit(base, free, targets, config=None, log=None) -> CompiledFit:
+    """The jit-compiled functions of a fit of ``free`` to ``targets``' cases, unpacking as
+    ``(chi2_and_grad(u, values, sigmas), jacobian(theta, values, sigmas) -> (r, J))``: the
+    first by reverse mode (with rematerialisation) in the unconstrained variables, the second
+    in the physical ones by forward mode (by reverse mode when a case solves the thermal field). New measured values and σ reuse them. The thermal
+    plans follow the parameters (:class:`CompiledFit`)."""
+    return CompiledFit(base, free, targets, config or FIT_CONFIG, log)

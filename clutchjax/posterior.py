@@ -49,6 +49,7 @@ __all__ = [
     "laplace",
     "identifiability_text",
     "sample",
+    "jacobian",
     "propagate",
     "save_posterior",
     "load_posterior",
@@ -239,10 +240,26 @@ def sample(posterior: Posterior, n: int, seed: int = 0) -> np.ndarray:
     raise ParameterError(f"could not draw {n} posterior samples inside the bounds (the posterior lies mostly outside them)")
 
 
+def jacobian(fn):
+    """``x -> ∂fn/∂x``: forward mode (one tangent per input), or reverse mode where ``fn``
+    has no forward mode (the thermal metrics read the field through a ``custom_vjp``)."""
+    import jax
+
+    def jac(x):
+        try:
+            return jax.jacfwd(fn)(x)
+        except TypeError as e:
+            if "custom_vjp" not in str(e):
+                raise
+            return jax.jacrev(fn)(x)
+
+    return jac
+
+
 def propagate(fn, posterior: Posterior, n_samples: int = 100, seed: int = 0, batch_size: int = 8) -> dict:
     """A prediction with error bars: ``fn(theta) -> array`` (theta: the free parameters'
     values in ``posterior.paths`` order; jax-traceable) evaluated at the posterior mean, its
-    linearised standard deviation sqrt(diag(J Σ Jᵀ)) (J = ∂fn/∂θ by forward mode), and the
+    linearised standard deviation sqrt(diag(J Σ Jᵀ)) (J = ∂fn/∂θ, :func:`jacobian`), and the
     same statistics over ``n_samples`` posterior draws (each a full simulation; ``lax.map``
     in batches of ``batch_size``): ``value``, ``std_linear``, ``mean_sampled``,
     ``std_sampled``, ``p5``, ``p95``, ``samples`` (the predictions of the draws)."""
@@ -250,7 +267,7 @@ def propagate(fn, posterior: Posterior, n_samples: int = 100, seed: int = 0, bat
     import jax.numpy as jnp
 
     theta = jnp.asarray(posterior.mean)
-    value, jac = jax.jit(lambda t: (fn(t), jax.jacfwd(fn)(t)))(theta)
+    value, jac = jax.jit(lambda t: (fn(t), jacobian(fn)(t)))(theta)
     value, jac = np.asarray(value), np.asarray(jac)
     shape = value.shape
     jac = jac.reshape(value.size, -1)
@@ -374,14 +391,14 @@ def sweep_bands(posterior: Posterior, profile, config, speeds_rpm, *, keys=None,
         params = with_free(base, posterior.free, theta)
 
         def one(speed):
-            r = rollout(set_param(params, "engine.speed_rpm", speed), profile, config, plan)
+            r = rollout(set_param(params, "engine.speed_rpm", speed), profile, config, plan, remat=True)
             return jnp.stack([getattr(r.thermal.metrics if k in THERMAL_METRICS else r.metrics, k) for k in keys])
 
         return jax.vmap(one)(jnp.asarray(speeds))
 
     if progress:
         progress(f"posterior bands: linearised, {len(posterior.free)} tangent(s) over {speeds.size} speeds...")
-    jac = np.asarray(jax.jit(jax.jacfwd(metrics_at))(jnp.asarray(posterior.mean)))  # (S, K, P)
+    jac = np.asarray(jax.jit(jacobian(metrics_at))(jnp.asarray(posterior.mean)))  # (S, K, P)
     cov = np.asarray(posterior.cov)
     std_linear = np.sqrt(np.maximum(np.einsum("skp,pq,skq->sk", jac, cov, jac), 0.0))
     out_bands = {k: {"std_linear": std_linear[:, i]} for i, k in enumerate(keys)}
