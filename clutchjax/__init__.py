@@ -126,6 +126,8 @@ _EXPORTS = {
     "save_posterior": ("posterior", "save_posterior"),
     "load_posterior": ("posterior", "load_posterior"),
     "sweep_bands": ("posterior", "sweep_bands"),
+    "identifiability_text": ("posterior", "identifiability_text"),
+    "fit_quality_text": ("posterior", "fit_quality_text"),
     "write_fit": ("calibration_outputs", "write_fit"),
     "plot_fit": ("calibration_outputs", "fit_figure"),
     "RecordError": ("store", "RecordError"),
@@ -299,6 +301,8 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .params import set_param as set_param
     from .params import validate as validate
     from .posterior import Posterior as Posterior
+    from .posterior import fit_quality_text as fit_quality_text
+    from .posterior import identifiability_text as identifiability_text
     from .posterior import laplace as laplace
     from .posterior import load_posterior as load_posterior
     from .posterior import propagate as propagate

@@ -116,6 +116,7 @@ def write_fit(fit, out, *, figure: bool = True) -> dict:
     """Write a :class:`~clutchjax.calibration.TargetFit` into the folder ``out`` (see the
     module docstring); returns the report with ``params_file`` and ``posterior_file``."""
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     report = {"targets": fit.targets.source, **fit.report()}
     params_file = save_params(fit.params, out / "calibrated.toml")
     posterior_file = save_posterior(fit.posterior, out / "posterior.json")

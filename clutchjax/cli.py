@@ -994,7 +994,10 @@ def _sweep_posterior(args):
         return None
     if args.params:
         raise ParameterError("--posterior carries its fitted parameter set; do not give --params with it")
-    return load_posterior(args.posterior)
+    posterior = load_posterior(args.posterior)
+    if not posterior.identifiable:
+        raise ParameterError(f"--posterior {args.posterior}: the fit was not identifiable, so it has no bands to give; see its report.md")
+    return posterior
 
 
 def _with_run_options(args, params):
@@ -1073,7 +1076,7 @@ def _cmd_sweep(args):
         for i, r in enumerate(rows):
             for key, band in bands.items():
                 if key != "draws":
-                    r.update({f"{key}_{stat}": float(v[i]) for stat, v in band.items()})
+                    r.update({f"{key}_{stat}": float(v[i]) for stat, v in band.items() if stat != "value"})
     if out is not None:
         import csv
         import io

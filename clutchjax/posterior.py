@@ -12,9 +12,12 @@ At the optimum θ̂ of χ²(θ) = Σ rᵢ(θ)², with r the residuals in σ unit
   not see at all.
 
 The problem is called *not identifiable* when the relative Fisher information's condition
-number exceeds :data:`COND_LIMIT` (or a singular value is zero): the posterior then has
-combinations it cannot bound, whose variance we report as infinite (None in JSON) instead
-of a finite-looking number from a pseudo-inverse. A combination with a relative standard
+number exceeds :data:`COND_LIMIT`, or a singular value is zero (below :data:`ZERO_SV` of the
+largest, the Jacobian's own accuracy). Along a zero direction the variance is infinite (None
+in JSON) for every parameter with a visible part in it, instead of a finite-looking number
+from a pseudo-inverse; along a weak but nonzero one it is the large 1/s² it is, so that a
+well-determined parameter is not made infinite by a weak direction it hardly touches.
+A combination with a relative standard
 deviation above :data:`POOR_REL_STD` is called *poorly determined*. Parameters within
 :data:`BOUND_FRACTION` of their bounds' width of a bound are flagged ``at_bound``: there the
 Laplace approximation (a Gaussian about an interior optimum) does not hold.
@@ -39,6 +42,7 @@ from .params import ParameterError
 
 __all__ = [
     "COND_LIMIT",
+    "ZERO_SV",
     "POOR_REL_STD",
     "BOUND_FRACTION",
     "POSTERIOR_KIND",
@@ -58,6 +62,7 @@ __all__ = [
 ]
 
 COND_LIMIT = 1e8
+ZERO_SV = 1e-10
 POOR_REL_STD = 0.5
 BOUND_FRACTION = 1e-3
 MISFIT_P = 0.01
@@ -125,14 +130,15 @@ def laplace(jac, residuals, theta, free, n_data: int) -> dict:
         s = np.concatenate([s, np.zeros(n - s.size)])
         vt = np.linalg.svd(np.vstack([js, np.zeros((n - js.shape[0], n))]))[2]
     cond = math.inf if s[-1] <= 0 else float((s[0] / s[-1]) ** 2)
-    seen = s**2 > s[0] ** 2 / COND_LIMIT if s[0] > 0 else np.zeros_like(s, bool)
-    inv = np.where(seen, 1.0 / np.where(seen, s, 1.0) ** 2, np.inf)
-    # Σ_rel = V diag(1/s²) Vᵀ; an unseen direction makes every parameter it touches infinite.
+    # A singular value below ZERO_SV·s_max is zero to the Jacobian's own accuracy: the data do
+    # not see that direction at all, and every parameter with a visible part in it has an
+    # unbounded variance. Weak but nonzero directions keep their (large) 1/s² variance.
+    unseen = s <= s[0] * ZERO_SV if s[0] > 0 else np.ones_like(s, bool)
     v = vt.T
-    with np.errstate(invalid="ignore"):
-        cov_rel = np.einsum("ik,k,jk->ij", v, np.where(seen, inv, 0.0), v)
-        touched = np.abs(v[:, ~seen]) > 1e-9
-        infinite = touched.any(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.where(unseen, 0.0, 1.0 / np.where(unseen, 1.0, s) ** 2)
+        cov_rel = np.einsum("ik,k,jk->ij", v, inv, v)
+        infinite = (np.abs(v[:, unseen]) > 1e-6).any(axis=1)
         cov_rel[infinite, :] = np.inf
         cov_rel[:, infinite] = np.inf
         cov = cov_rel * d[:, None] * d[None, :]
@@ -155,7 +161,7 @@ def laplace(jac, residuals, theta, free, n_data: int) -> dict:
         "combinations": vt,
         "rel_std_combinations": rel_std,
         "condition_number": cond,
-        "identifiable": bool(np.all(seen) and cond <= COND_LIMIT),
+        "identifiable": bool(not unseen.any() and cond <= COND_LIMIT),
         "poorly_determined": [int(k) for k in np.nonzero(rel_std > POOR_REL_STD)[0]],
         "at_bound": at_bound,
         "chi2": chi2,
@@ -208,7 +214,8 @@ def identifiability_text(analysis: dict, paths) -> list[str]:
     else:
         lines = [
             f"NOT IDENTIFIABLE: condition number of the relative Fisher information {cond_text} > {COND_LIMIT:.0e}; "
-            "the data do not determine every combination below, and the standard deviations along them are infinite"
+            "the data do not determine every combination below: a parameter's std is infinite where it has a part in a zero direction, "
+            "and very large where it has one in a weak direction"
         ]
     for k, (s, vec, rs) in enumerate(zip(analysis["singular_values"], analysis["combinations"], analysis["rel_std_combinations"])):
         flag = "  (poorly determined)" if k in analysis["poorly_determined"] else ""
@@ -222,10 +229,12 @@ def identifiability_text(analysis: dict, paths) -> list[str]:
 def sample(posterior: Posterior, n: int, seed: int = 0) -> np.ndarray:
     """``n`` draws (rows) of the free parameters from the Laplace posterior, each inside the
     bounds (draws outside are redrawn, at most 100 rounds: a truncated normal). Refused for
-    a posterior with infinite variances (not identifiable)."""
+    a posterior that is not identifiable."""
     cov = np.asarray(posterior.cov, dtype=float)
-    if not np.all(np.isfinite(cov)):
-        raise ParameterError("the posterior is not identifiable (infinite variances): it cannot be sampled; fix or add priors to the free parameters")
+    if not np.all(np.isfinite(cov)) or not posterior.identifiable:
+        raise ParameterError(
+            "the posterior is not identifiable and cannot be sampled: its draws would show the bounds, not the data; fix free parameters or give priors"
+        )
     rng = np.random.default_rng(seed)
     lower = np.array([f.lower for f in posterior.free])
     upper = np.array([f.upper for f in posterior.free])
@@ -324,6 +333,20 @@ def save_posterior(posterior: Posterior, path: str | os.PathLike) -> Path:
     return atomic_write_text(path, json.dumps(posterior_dict(posterior), indent=1, allow_nan=False) + "\n")
 
 
+def _is_covariance(cov) -> bool:
+    """Symmetric and positive semi-definite, compared in correlation units (the entries of
+    a covariance in SI units span many orders of magnitude); infinite rows (unbounded
+    directions) are left out."""
+    finite = np.all(np.isfinite(cov), axis=1) & np.all(np.isfinite(cov), axis=0)
+    c = cov[np.ix_(finite, finite)]
+    if c.size == 0:
+        return True
+    d = np.sqrt(np.abs(np.diag(c)))
+    d = np.where(d > 0, d, 1.0)
+    r = c / d[:, None] / d[None, :]
+    return bool(np.all(np.abs(r - r.T) <= 1e-9) and np.min(np.linalg.eigvalsh(0.5 * (r + r.T))) >= -1e-9)
+
+
 def load_posterior(path: str | os.PathLike) -> Posterior:
     """Read a posterior file written by :func:`save_posterior`. A file of another kind, a
     checksum that does not match, or contents that do not fit together (free parameters
@@ -351,8 +374,8 @@ def load_posterior(path: str | os.PathLike) -> Posterior:
     except (KeyError, TypeError, ValueError) as e:
         raise ParameterError(f"{label}: malformed ({e})") from None
     n = len(free)
-    if mean.shape != (n,) or cov.shape != (n, n) or not np.allclose(np.nan_to_num(cov, posinf=0), np.nan_to_num(cov.T, posinf=0)):
-        raise ParameterError(f"{label}: the mean and covariance do not match its {n} free parameters")
+    if mean.shape != (n,) or cov.shape != (n, n) or not _is_covariance(cov):
+        raise ParameterError(f"{label}: the mean and covariance do not match its {n} free parameters, or is no covariance (symmetric, positive semi-definite)")
     for f, m in zip(free, mean):
         if not (f.lower <= m <= f.upper) or abs(float(get_param(params, f.path)) - m) > 1e-12 * max(abs(m), 1e-300):
             raise ParameterError(f"{label}: free parameter {f.path} = {m:g} is outside its bounds or differs from the parameter set's value")
@@ -368,7 +391,8 @@ def sweep_bands(posterior: Posterior, profile, config, speeds_rpm, *, keys=None,
     standard deviation (forward-mode Jacobian in the free parameters, J Σ Jᵀ) and the
     statistics of ``n_samples`` posterior draws, each simulated at every speed (one batched
     :func:`~clutchjax.run_batch` of speeds × draws; per-chunk results in ``out`` let a rerun
-    resume). Returns ``{key: {"std_linear", "mean_sampled", "std_sampled", "p5", "p95"}}``
+    resume). Returns ``{key: {"value" (at the fitted parameters), "std_linear", "mean_sampled",
+    "std_sampled", "p5", "p95"}}``
     (arrays over the speeds) and ``"draws"`` (the parameter draws, rows)."""
     import jax
     import jax.numpy as jnp
@@ -398,10 +422,11 @@ def sweep_bands(posterior: Posterior, profile, config, speeds_rpm, *, keys=None,
 
     if progress:
         progress(f"posterior bands: linearised, {len(posterior.free)} tangent(s) over {speeds.size} speeds...")
-    jac = np.asarray(jax.jit(jacobian(metrics_at))(jnp.asarray(posterior.mean)))  # (S, K, P)
+    value, jac = jax.jit(lambda t: (metrics_at(t), jacobian(metrics_at)(t)))(jnp.asarray(posterior.mean))
+    value, jac = np.asarray(value), np.asarray(jac)  # (S, K), (S, K, P)
     cov = np.asarray(posterior.cov)
     std_linear = np.sqrt(np.maximum(np.einsum("skp,pq,skq->sk", jac, cov, jac), 0.0))
-    out_bands = {k: {"std_linear": std_linear[:, i]} for i, k in enumerate(keys)}
+    out_bands = {k: {"value": value[:, i], "std_linear": std_linear[:, i]} for i, k in enumerate(keys)}
     if n_samples:
         draws = sample(posterior, n_samples, seed)
         samples = {"engine.speed_rpm": np.repeat(speeds, n_samples)}
