@@ -15,8 +15,8 @@ import pytest
 NOTEBOOKS = sorted((pathlib.Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 
 
-def test_there_are_four_notebooks():
-    assert [p.name[:2] for p in NOTEBOOKS] == ["01", "02", "03", "04"], NOTEBOOKS
+def test_the_notebooks_are_numbered():
+    assert [p.name[:2] for p in NOTEBOOKS] == ["01", "02", "03", "04", "06"], NOTEBOOKS
 
 
 def test_notebooks_are_stored_without_outputs():
