@@ -574,10 +574,12 @@ def fit_targets(
     """
     from .params import default_params
     from .posterior import Posterior, laplace
+    from .targets import check_free
 
     base = base or default_params()
     config = config or FIT_CONFIG
     free = tuple(free)
+    check_free(targets, free)
     values = jnp.asarray([m.value for m in targets.measured])
     sigmas = jnp.asarray([m.sigma for m in targets.measured])
     chi2_grad, jac_fn = compiled or compile_fit(base, free, targets, config, log)

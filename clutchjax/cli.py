@@ -1231,7 +1231,7 @@ def _cmd_calibrate_targets(args):
     from . import calibration
     from .calibration_outputs import write_fit
     from .params import ParameterError
-    from .targets import free_parameters, load_targets
+    from .targets import check_free, free_parameters, load_targets
 
     steps = 60 if args.steps is None else args.steps
     if steps < 0:
@@ -1254,6 +1254,7 @@ def _cmd_calibrate_targets(args):
         if not names:
             raise ParameterError(f"{targets.source} has no [[free]] entries: name the parameters to fit with --free FIELD[,FIELD...]")
     free = free_parameters(names, base, specs, source=targets.source)
+    check_free(targets, free)
     if len(free) > len(targets.measured) + sum(f.prior_mean is not None for f in free):
         _progress(
             f"clutchjax calibrate: note: {len(free)} free parameters for {len(targets.measured)} targets: "

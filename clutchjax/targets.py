@@ -58,6 +58,7 @@ __all__ = [
     "targets_from_dict",
     "free_parameters",
     "case_params",
+    "check_free",
 ]
 
 _FLAGS = frozenset({"locked", "finite", "params_valid"})
@@ -276,6 +277,8 @@ def free_parameters(names, params: Params, specs=(), source: str = "free paramet
         if not isinstance(spec, dict) or not isinstance(spec.get("name"), str):
             raise ParameterError(f'{source}: every [[free]] entry needs a name = "subsystem.field" (got {spec!r})')
         _check_keys(spec, {"name", "lower", "upper", "prior_mean", "prior_sigma", "why"}, f"{source}: free {spec['name']}")
+        if spec["name"] in by_name:
+            raise ParameterError(f"{source}: free {spec['name']}: two [[free]] entries; keep one")
         by_name[spec["name"]] = spec
     names = list(names)
     if not names:
@@ -310,6 +313,20 @@ def free_parameters(names, params: Params, specs=(), source: str = "free paramet
     # a [[free]] entry that ``names`` does not select is left unused: its bounds stay in the
     # file for another run with another choice of --free
     return tuple(out)
+
+
+def check_free(targets: Targets, free) -> None:
+    """Refuse a free parameter that a case overrides (``[case.params]``, or ``speed_rpm`` for
+    ``engine.speed_rpm``): the override would win in that case, and the fit could not move it
+    there. A :class:`ParameterError` naming the case and the parameter."""
+    paths = {f.path for f in free}
+    for case in targets.cases:
+        fixed = {p for p, _ in case.overrides} | ({"engine.speed_rpm"} if case.speed_rpm is not None else set())
+        both = sorted(paths & fixed)
+        if both:
+            raise ParameterError(
+                f"{targets.source}: case {case.label!r} sets {both[0]}, which is also free: the fit could not move it in that case; free it or set it, not both"
+            )
 
 
 def targets_from_dict(data: dict, base: Params, base_dir: str | os.PathLike = ".", source: str = "targets") -> tuple[Targets, list]:

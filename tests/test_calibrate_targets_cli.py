@@ -81,6 +81,8 @@ def test_bad_free_parameters_exit_2(capsys, tmp_path, free, match):
         ('[[free]]\nname = "clutch.mu_coulomb"\nprior_mean = 0.3\n', "give both prior_mean and prior_sigma"),
         ('[[free]]\nname = "clutch.mu_coulomb"\nprior_mean = 0.3\nprior_sigma = 0\n', "prior_sigma = 0 is outside the valid range (0, inf)"),
         ('[[free]]\nname = "clutch.mu_coulomb"\nmean = 0.3\n', "free clutch.mu_coulomb: unknown key 'mean'"),
+        ('[[free]]\nname = "clutch.mu_coulomb"\n[[free]]\nname = "clutch.mu_coulomb"\nupper = 0.5\n', "free clutch.mu_coulomb: two [[free]] entries"),
+        ('[[free]]\nname = "engine.speed_rpm"\n', "case 'sigmoid @ 5000 r/min' sets engine.speed_rpm, which is also free"),
     ],
 )
 def test_bad_bounds_and_priors_exit_2(capsys, tmp_path, free_table, match):

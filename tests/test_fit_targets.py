@@ -1,0 +1,285 @@
+"""Calibration to measured targets with standard uncertainties (clutchjax.calibration's
+``fit_targets`` and its pieces): the free values and the cases' settings reach the model;
+the compiled Jacobian and χ² gradient against central finite differences of the model;
+noise-free targets recovered exactly; the synthetic-recovery coverage test (targets from a
+known parameter set plus noise of known σ: the known values lie inside the reported 2σ
+bounds in the large majority of draws, and χ² is about its degrees of freedom); and the
+checkpoint of the Adam phase (resumed by the same fit, refused by another).
+
+Everything that simulates is marked slow (run with ``pytest -m slow``). The slow tests share
+one set of driveline-only cases (three loadings at three speeds; a driveline case skips the
+thermal field) and three free parameters, compiled once per module."""
+
+import dataclasses
+import time
+import types
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import clutchjax as cj
+from clutchjax.calibration import case_plans, compile_fit, fit_targets, model_values, with_free
+from clutchjax.config import SimConfig
+from clutchjax.targets import case_params, free_parameters, targets_from_dict
+
+FREE = ["clutch.mu_coulomb", "clutch.inertia_driven_kg_m2", "fan.load_scale_Nm"]
+TRUE = np.array([0.30, 0.10, 110.0])  # defaults: 0.2449, 0.0216, 92.1
+# smooth metrics only: a peak metric is kinked, its derivative does not predict finite changes
+SMOOTH = ("friction_work_J", "engagement_time_s", "load_work_J")
+# (strategy, speed, whether it starts with a torque): a linear or exponential ramp starts
+# from zero pressure, so its initial torque is 0 and cannot carry a relative σ
+CASES = (("sigmoid", 6000, True), ("linear", 4500, False), ("exponential", 5000, False))
+REL_SIGMA = 0.01
+
+
+def targets_dict(values=None):
+    """The targets file's contents for CASES (values: one per target, in order; placeholders
+    of 1 otherwise), each with a 1 % σ."""
+    values = iter(values) if values is not None else None
+    cases = []
+    for strategy, speed, torque in CASES:
+        names = SMOOTH + (("initial_torque_Nm",) if torque else ())
+        cases.append(
+            {"strategy": strategy, "speed_rpm": speed, "targets": {n: {"value": float(next(values)) if values else 1.0, "rel_sigma": REL_SIGMA} for n in names}}
+        )
+    return {"case": cases}
+
+
+# ------------------------------------------------------------------ fast: no simulation
+
+
+def test_with_free_sets_only_the_free_values(params):
+    free = free_parameters(FREE, params)
+    moved = with_free(params, free, [0.3, 0.1, 110.0])
+    assert float(moved.clutch.mu_coulomb) == 0.3 and float(moved.clutch.inertia_driven_kg_m2) == 0.1 and float(moved.fan.load_scale_Nm) == 110.0
+    back = with_free(moved, free, [float(cj.get_param(params, p)) for p in FREE])
+    assert back == params  # nothing else moved
+    assert dataclasses.replace(moved.clutch, mu_coulomb=params.clutch.mu_coulomb, inertia_driven_kg_m2=params.clutch.inertia_driven_kg_m2) == params.clutch
+    assert moved.engine == params.engine and moved.thermal == params.thermal
+
+
+def test_case_params_apply_the_speed_and_overrides(params):
+    data = targets_dict()
+    data["case"][0]["params"] = {"clutch.pressure_max_Pa": 1.2e6, "engine.model": "ideal"}
+    t, _ = targets_from_dict(data, params)
+    free = free_parameters(FREE, params)
+    p = case_params(with_free(params, free, TRUE), t.cases[0])
+    assert float(p.engine.speed_rpm) == 6000.0 and float(p.clutch.pressure_max_Pa) == 1.2e6 and p.engine.model == "ideal"
+    assert float(p.clutch.mu_coulomb) == 0.3  # the free values survive the case's settings
+    q = case_params(params, t.cases[1])
+    assert float(q.engine.speed_rpm) == 4500.0 and q.clutch == params.clutch and q.engine.model == params.engine.model
+
+
+def test_synthetic_values_keep_the_targets_sigma(params):
+    t, _ = targets_from_dict(targets_dict(np.arange(1.0, 11.0)), params)
+    assert len(t.measured) == 10
+    assert [m.sigma for m in t.measured] == pytest.approx(list(REL_SIGMA * np.arange(1.0, 11.0)), rel=1e-15)
+    s = t.with_values(np.arange(1.0, 11.0) * 2)
+    assert [m.value for m in s.measured] == list(np.arange(1.0, 11.0) * 2)
+    assert [m.sigma for m in s.measured] == [m.sigma for m in t.measured]  # σ stays: only the data change
+    assert s.cases == t.cases and s.names() == t.names()
+
+
+# ------------------------------------------------------------------ slow: the model
+
+
+@pytest.fixture(scope="module")
+def setup():
+    """The true model values of CASES at TRUE, targets built on them, the free parameters
+    (default bounds) and the compiled fit, shared by the module's slow tests."""
+    base = cj.default_params()
+    cfg = SimConfig(snapshot_times_s=())
+    template, _ = targets_from_dict(targets_dict(), base)
+    free = free_parameters(FREE, base)
+    plans = case_plans(base, template, cfg)
+    assert plans == (None, None, None)  # driveline-only: no thermal field
+    model = jax.jit(lambda th: model_values(th, base, free, template, cfg, plans))
+    v_true = np.asarray(model(jnp.asarray(TRUE)))
+    assert np.all(np.abs(v_true) > 0) and np.all(np.isfinite(v_true))
+    targets, _ = targets_from_dict(targets_dict(v_true), base)
+    sigmas = np.array([m.sigma for m in targets.measured])
+    compiled = compile_fit(base, free, targets, cfg)
+    return types.SimpleNamespace(base=base, cfg=cfg, free=free, targets=targets, model=model, v_true=v_true, sigmas=sigmas, compiled=compiled)
+
+
+def quiet(_):
+    pass
+
+
+# The model advances in steps of dt = 1e-4 s: when a parameter moves the lock across a step,
+# a metric can jump (seen: ~1e-5 of its value near TRUE) and its slope changes by ~1e-4 of
+# itself, far below any σ and invisible to the derivative of the smooth pieces, which is what
+# the fit uses. A difference quotient across a jump is off by jump/(2h): tens of % at
+# h = 1e-5·θ at TRUE; at h = 1e-3·θ it steps over many kinks but the curvature costs a few %.
+# So: h = 1e-6·θ, centred at θ and at θ ± 3h (three disjoint intervals: a jump lies in one at
+# most), the median of the three quotients entry by entry, and a tolerance of 2e-4 of each
+# column's scale for the slope changes. A wrong derivative (a missing term, a sign, σ
+# misapplied) is off by O(1).
+FD_REL_STEP = 1e-6
+
+
+def central_differences(f, x, rel=FD_REL_STEP):
+    """∂f/∂x (rows: outputs, columns: x) by central differences robust to a jump (above)."""
+    x = np.asarray(x, float)
+    f0 = np.atleast_1d(np.asarray(f(x)))
+    out = np.empty((3, f0.size, x.size))
+    for j in range(x.size):
+        h = rel * abs(x[j])
+        for k, shift in enumerate((-3.0, 0.0, 3.0)):
+            e = np.zeros_like(x)
+            e[j] = h
+            c = x + shift * e
+            out[k, :, j] = (np.atleast_1d(np.asarray(f(c + e))) - np.atleast_1d(np.asarray(f(c - e)))) / (2 * h)
+    return np.median(out, axis=0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("theta", [TRUE, np.array([0.28, 0.08, 100.0])], ids=["true", "off"])
+def test_jacobian_matches_central_differences(setup, theta):
+    """r and J = ∂r/∂θ from the compiled forward-mode Jacobian against the residuals and the
+    central differences of the model, computed here (see FD_STEPS)."""
+    s = setup
+    values = s.v_true * (1 + 0.02 * np.cos(np.arange(s.v_true.size)))  # data the model does not reproduce
+    r, jac = (np.asarray(x) for x in s.compiled[1](jnp.asarray(theta), jnp.asarray(values), jnp.asarray(s.sigmas)))
+    m = np.asarray(s.model(jnp.asarray(theta)))
+    np.testing.assert_allclose(r, (m - values) / s.sigmas, rtol=1e-10, atol=1e-10)
+    fd = central_differences(lambda t: (np.asarray(s.model(jnp.asarray(t))) - values) / s.sigmas, theta)
+    assert jac.shape == (10, 3)
+    # each column against its own scale (the columns' units differ)
+    scale = np.abs(fd).max(axis=0)
+    assert np.all(scale > 0)
+    np.testing.assert_allclose(jac / scale, fd / scale, rtol=0, atol=2e-4)
+    # the initial torque is μ_C times the first step's pressure force (at full slip, the
+    # Stribeck term is e^(−24) of it): linear in μ_C, blind to the inertia and the fan load;
+    # with σ = 1 % of its value at TRUE, ∂r/∂μ_C = 1/(0.01·μ_C,true) whatever θ
+    np.testing.assert_allclose(jac[3], [1 / (REL_SIGMA * TRUE[0]), 0.0, 0.0], rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_chi2_gradient_matches_central_differences(setup):
+    """χ²(u) and its reverse-mode gradient in the unconstrained variables u
+    (θ = lower + (upper − lower)·sigmoid(u)) against χ² computed here from the model and
+    its central differences in u."""
+    s = setup
+    lo = np.array([f.lower for f in s.free])
+    hi = np.array([f.upper for f in s.free])
+    theta = np.array([0.27, 0.06, 95.0])
+    u = np.log((theta - lo) / (hi - theta))  # logit of the fraction of the box
+
+    def chi2(uu):
+        th = lo + (hi - lo) / (1 + np.exp(-uu))
+        return float(np.sum(((np.asarray(s.model(jnp.asarray(th))) - s.v_true) / s.sigmas) ** 2))
+
+    loss, grad = s.compiled[0](jnp.asarray(u), jnp.asarray(s.v_true), jnp.asarray(s.sigmas))
+    assert float(loss) == pytest.approx(chi2(u), rel=1e-9)
+    assert float(loss) > 10  # far from the optimum: a gradient worth checking
+    fd = central_differences(chi2, u)[0]
+    np.testing.assert_allclose(np.asarray(grad), fd, rtol=1e-4, atol=1e-6 * np.abs(fd).max())
+
+
+@pytest.mark.slow
+def test_noise_free_targets_are_recovered(setup):
+    s = setup
+    fit = fit_targets(s.targets, s.free, s.base, s.cfg, steps=5, lm_iterations=30, log=quiet, compiled=s.compiled)
+    np.testing.assert_allclose(fit.posterior.mean, TRUE, rtol=1e-4)
+    assert fit.analysis["chi2"] < 1e-6  # the model reproduces its own numbers
+    assert fit.analysis["identifiable"] and fit.analysis["dof"] == 10 - 3
+    for i, path in enumerate(FREE):
+        assert float(cj.get_param(fit.params, path)) == pytest.approx(TRUE[i], rel=1e-4)
+    rep = fit.report()
+    assert set(rep["free"]) == set(FREE) and all(abs(row["normalised_residual"]) < 1e-3 for row in rep["residuals"])
+    # the reported σ are those of the Fisher information J^T J at the optimum (J here: our own central differences)
+    fd = central_differences(lambda t: np.asarray(s.model(jnp.asarray(t))) / s.sigmas, TRUE)
+    std = np.sqrt(np.diag(np.linalg.inv(fd.T @ fd)))
+    np.testing.assert_allclose([rep["free"][p]["std"] for p in FREE], std, rtol=1e-3)
+
+
+@pytest.mark.slow
+def test_synthetic_recovery_coverage(setup):
+    """The issue's acceptance test: targets generated from a known, non-default parameter set
+    (TRUE) with Gaussian noise of known σ (1 %), calibrated from the defaults; the known
+    values must fall within their reported 2σ bounds in the large majority of draws.
+
+    For Gaussian noise and a model linear in θ over the posterior's width (about 1–5 % of
+    each value here), the least-squares estimate is Gaussian about TRUE with exactly the
+    Laplace covariance, so each parameter is inside ±2σ with probability 95.4 %. 20 draws ×
+    3 parameters = 60 pairs; the binomial standard error of the fraction is about 3 %, and
+    the three parameters of one draw are correlated (fewer independent pairs), so we ask for
+    ≥ 85 %: a reported σ too small by a factor ~1.6 (coverage ~79 %) fails it. And χ² at
+    the optimum is χ²-distributed with dof = 10 − 3 = 7 degrees of freedom: its mean over 20
+    draws is 7 ± 0.84 (√(2·7/20)), so a band of [4, 10.5] is ±3.5 standard errors; an
+    optimiser stuck short of the optimum (χ² too large) or σ misused by a factor of 2
+    (χ² ×4 or ÷4) fails it."""
+    s = setup
+    rng = np.random.default_rng(20240611)
+    n_draws = 20
+    t0 = time.perf_counter()
+    # the linear model's estimate, from our own Jacobian at TRUE: θ_lin = θ + (JᵀJ)⁻¹Jᵀε
+    jac = central_differences(lambda t: np.asarray(s.model(jnp.asarray(t))) / s.sigmas, TRUE)
+    gain = np.linalg.solve(jac.T @ jac, jac.T)
+    inside, chi2, rel_err, off_linear = [], [], [], []
+    for _ in range(n_draws):
+        eps = rng.standard_normal(s.v_true.size)
+        fit = fit_targets(s.targets.with_values(s.v_true + s.sigmas * eps), s.free, s.base, s.cfg, steps=3, lm_iterations=30, log=quiet, compiled=s.compiled)
+        est, std = np.asarray(fit.posterior.mean), np.asarray(fit.analysis["std"])
+        assert np.all(np.isfinite(std)) and fit.analysis["identifiable"] and not fit.analysis["at_bound"].any()
+        inside.append(np.abs(est - TRUE) <= 2 * std)
+        chi2.append(fit.analysis["chi2"])
+        rel_err.append((est - TRUE) / std)
+        off_linear.append((est - (TRUE + gain @ eps)) / std)
+    elapsed = time.perf_counter() - t0
+    coverage = float(np.mean(inside))
+    z = np.array(rel_err)
+    print(f"\ncoverage {coverage:.3f} of {z.size} (draw, parameter) pairs within 2σ; mean chi2 {np.mean(chi2):.2f} (dof 7); {elapsed:.0f} s for {n_draws} fits")
+    print(f"normalised errors (θ̂ − θ)/σ: mean {z.mean(axis=0)}, std {z.std(axis=0, ddof=1)}; largest |θ̂ − θ_lin|/σ {np.abs(off_linear).max():.3f}")
+    assert coverage >= 0.85, (coverage, z)
+    assert 4.0 <= float(np.mean(chi2)) <= 10.5, chi2
+    # the normalised errors have unit spread (σ neither under- nor over-reported by a large
+    # factor): the sample std of 20 standard normals is 1 ± 0.16, so (0.5, 1.6) is > 3 standard
+    # errors either side (these draws give 0.64 for μ_C; so does the linear estimate below for
+    # the same noise: it is the draws, not the fit)
+    assert np.all((0.5 < z.std(axis=0, ddof=1)) & (z.std(axis=0, ddof=1) < 1.6)), z
+    # each fit found the least-squares optimum: it is the linear model's estimate up to the
+    # model's curvature over the posterior's width (1–5 % of each value: a few % of σ; seen
+    # 0.023 σ), where a fit stopped short would be off by a sizeable fraction of σ
+    assert np.abs(off_linear).max() < 0.1, off_linear
+
+
+@pytest.mark.slow
+def test_checkpoint_resume_and_refusal(setup, tmp_path):
+    s = setup
+    kw = dict(lm_iterations=0, checkpoint_every=3, compiled=s.compiled)  # lm 0: the Adam phase alone decides the result
+    logs = []
+    first = fit_targets(s.targets, s.free, s.base, s.cfg, steps=6, out=tmp_path, log=logs.append, **kw)
+    assert (tmp_path / "checkpoint.npz").is_file() and first.adam_steps == 6
+    assert not any("resuming" in line for line in logs)
+    # the same fit again: resumes from the finished checkpoint (step 6) and runs no step
+    logs = []
+    again = fit_targets(s.targets, s.free, s.base, s.cfg, steps=6, out=tmp_path, log=logs.append, **kw)
+    assert any("resuming" in line and "at step 6" in line for line in logs), logs
+    assert not any(line.startswith("step ") for line in logs)
+    np.testing.assert_array_equal(again.posterior.mean, first.posterior.mean)
+    assert again.history == first.history
+    # interrupted at step 3, then continued to 6: the same iterates as the uninterrupted run
+    part = tmp_path / "part"
+    fit_targets(s.targets, s.free, s.base, s.cfg, steps=3, out=part, log=quiet, **kw)
+    logs = []
+    resumed = fit_targets(s.targets, s.free, s.base, s.cfg, steps=6, out=part, log=logs.append, **kw)
+    assert any("resuming" in line and "at step 3" in line for line in logs), logs
+    assert sum(line.startswith("step ") for line in logs) == 3
+    np.testing.assert_allclose(resumed.posterior.mean, first.posterior.mean, rtol=1e-12)
+    np.testing.assert_allclose(resumed.history, first.history, rtol=1e-12)
+    # other measured values: the checkpoint belongs to another calibration, so the fit starts afresh
+    other = s.targets.with_values(s.v_true * 1.01)
+    logs = []
+    fresh = fit_targets(other, s.free, s.base, s.cfg, steps=6, out=tmp_path, log=logs.append, **kw)
+    assert any("belongs to another calibration" in line and "starting afresh" in line for line in logs), logs
+    assert not any("resuming" in line for line in logs)
+    assert sum(line.startswith("step ") for line in logs) == 6 and fresh.adam_steps == 6
+    assert fresh.history[0] != first.history[0]  # χ² of other data at the same start
+    # restart: ignores a checkpoint of this very fit
+    logs = []
+    fit_targets(other, s.free, s.base, s.cfg, steps=6, out=tmp_path, restart=True, log=logs.append, **kw)
+    assert not any("resuming" in line for line in logs) and sum(line.startswith("step ") for line in logs) == 6
