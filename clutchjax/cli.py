@@ -377,7 +377,9 @@ def _add_calibrate(sub):
         help="with --targets: the parameters to fit, e.g. clutch.mu_static,clutch.mu_coulomb (default: the targets file's [[free]] entries)",
     )
     c.add_argument("--steps", type=int, default=None, help="Adam steps (default 150; 60 with --targets)")
-    c.add_argument("--lm", type=int, default=30, metavar="N", help="with --targets: Levenberg-Marquardt iterations after the Adam steps (default 30)")
+    c.add_argument(
+        "--lm", type=_count_option("--lm", lo=0), default=30, metavar="N", help="with --targets: Levenberg-Marquardt iterations after Adam (default 30)"
+    )
     c.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space (default 0.05)")
     c.add_argument("--restart", action="store_true", help="ignore an existing checkpoint and start afresh")
     _add_run_options(
@@ -449,9 +451,9 @@ def _add_sweep(sub):
         "(linearised and sampled) to the table, sweep.csv and the figure; not with --params (default: no bands)",
     )
     w.add_argument(
-        "--samples", type=_count_option("--samples"), default=32, metavar="N", help="with --posterior: posterior draws for the sampled bands (default 32)"
+        "--samples", type=_count_option("--samples", lo=2), default=32, metavar="N", help="with --posterior: posterior draws for the sampled bands (default 32)"
     )
-    w.add_argument("--seed", type=int, default=0, help="with --posterior: seed of the posterior draws (default 0)")
+    w.add_argument("--seed", type=_count_option("--seed", lo=0), default=0, help="with --posterior: seed of the posterior draws (default 0)")
     w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects instead of a table")
     _add_out_options(w, "not written", "write sweep.csv and figures; per-chunk results there let --resume continue an interrupted run")
     return w
@@ -1236,8 +1238,6 @@ def _cmd_calibrate_targets(args):
     steps = 60 if args.steps is None else args.steps
     if steps < 0:
         raise ParameterError(f"--steps = {steps} must be at least 0")
-    if args.lm < 0:
-        raise ParameterError(f"--lm = {args.lm} must be at least 0")
     if steps == 0 and args.lm == 0:
         raise ParameterError("--steps 0 with --lm 0 fits nothing; give at least one step")
     if not (0 < args.lr < 10):

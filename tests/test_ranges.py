@@ -619,6 +619,20 @@ CLI = [
     Range("--spread", 0.0, 0.5, True, False, _option("sensitivity", "--spread"), shows="(0, 0.5]", error=cli.UsageError, strict=False),
     Range("--samples", 8, math.inf, False, False, _option("sensitivity", "--samples"), whole=True, error=cli.UsageError, strict=False),
     Range(
+        "--samples",
+        2,
+        math.inf,
+        False,
+        False,
+        _option("sweep", "--samples", "--speed-rpm", "1:2:1"),
+        whole=True,
+        error=cli.UsageError,
+        strict=False,
+        context="sweep",
+    ),
+    Range("--seed", 0, math.inf, False, False, _option("sweep", "--seed", "--speed-rpm", "1000:2000:500"), whole=True, error=cli.UsageError, strict=False),
+    Range("--lm", 0, math.inf, False, False, _option("calibrate", "--lm"), whole=True, error=cli.UsageError, strict=False),
+    Range(
         "--steps", 1, math.inf, False, False, _calibrate("--steps"), whole=True, error=(cli.UsageError, cj.ParameterError), strict=False, context="calibrate"
     ),
     Range(
