@@ -204,6 +204,8 @@ def test_simulation_call_and_compile_agree_with_simulate():
     assert run(_sigmoid(0.1)).metrics_dict() == cj.simulate(params, _sigmoid(0.1), config).metrics_dict()
 
 
+# slow (18 s on 2 cores): keeps the default suite under its 10 minutes
+@pytest.mark.slow
 def test_gradients_through_a_simulation_match_finite_differences():
     """Driveline only: the coupled gradients are checked in test_thermal and test_profiles."""
     params = cj.default_params()

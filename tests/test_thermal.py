@@ -289,6 +289,8 @@ def test_two_way_coupling(params):
     assert float(faded.thermal.metrics.peak_temperature_C) < float(one.thermal.metrics.peak_temperature_C)
 
 
+# slow (21 s on 2 cores): keeps the default suite under its 10 minutes
+@pytest.mark.slow
 def test_sub_cycling_when_the_thermal_step_is_the_smaller(params):
     # 1001 radial nodes make the radial spacing, not the axial one, set the stable step
     # (6.5e-5 s < dt = 1e-4 s); 5 axial nodes keep the run cheap
