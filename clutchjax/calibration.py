@@ -63,12 +63,14 @@ __all__ = [
     "build_report",
     "report_markdown",
     "TARGETS_CHECKPOINT_KIND",
+    "TARGETS_OUT",
     "with_free",
     "case_plans",
     "model_values",
     "make_residuals",
     "TargetFit",
     "CompiledFit",
+    "check_cases",
     "compile_fit",
     "fit_targets",
 ]
@@ -98,6 +100,7 @@ FIT_CONFIG = SimConfig(n_radial=101, n_axial=61, snapshot_times_s=())
 # rerunning it reproduces the committed result (optimize/results/calibration).
 START = Path(__file__).resolve().parent / "data" / "calibration_start.toml"
 DEFAULT_OUT = "clutchjax-calibrate"
+TARGETS_OUT = "clutchjax-calibrate-targets"
 CHECKPOINT_KIND = "calibrate-checkpoint"
 
 
@@ -501,11 +504,13 @@ class TargetFit:
         }
 
 
-def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=1e-10):
+def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=1e-10, replans=lambda: 0):
     """Projected Levenberg–Marquardt from ``theta``, in parameters scaled by their bounds'
     width and kept a hair inside the bounds (not in the sigmoid variables, whose
     derivative vanishes at a bound and would freeze a parameter that starts near one):
-    ``(theta, r, J, χ² history, iterations run)``, J = ∂r/∂θ at the returned point."""
+    ``(theta, r, J, χ² history, iterations run)``, J = ∂r/∂θ at the returned point.
+    ``replans()`` counts the thermal re-plans: after one, the current point is evaluated again
+    on the new plan, so that a step is never accepted for a change of discretisation."""
     lo = np.array([f.lower for f in free])
     hi = np.array([f.upper for f in free])
     width = hi - lo
@@ -522,14 +527,18 @@ def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=1e-10):
         for _ in range(12):
             step = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-12 * np.trace(a) + 1e-300), -g)
             th_new = np.clip(theta + step * width, inside_lo, inside_hi)
+            before = replans()
             r_new, jac_new = (np.asarray(x) for x in jac_fn(jnp.asarray(th_new), values, sigmas))
             chi2_new = float(r_new @ r_new)
+            if replans() != before:  # the trial re-planned: compare on one discretisation
+                r, jac = (np.asarray(x) for x in jac_fn(jnp.asarray(theta), values, sigmas))
+                chi2 = float(r @ r)
             if math.isfinite(chi2_new) and chi2_new < chi2:
                 improved = True
                 break
             lam *= 10
         if not improved:
-            history.append(chi2)
+            it -= 1
             break
         # stop when χ² no longer moves, or when only tiny steps still lower it (a kink of a
         # peak metric: its derivative then no longer predicts the change)
@@ -582,12 +591,13 @@ def fit_targets(
     check_free(targets, free)
     values = jnp.asarray([m.value for m in targets.measured])
     sigmas = jnp.asarray([m.sigma for m in targets.measured])
-    chi2_grad, jac_fn = compiled or compile_fit(base, free, targets, config, log)
+    compiled = compiled or compile_fit(base, free, targets, config, log)
+    chi2_grad, jac_fn = compiled
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
     theta0 = np.array([float(get_param(base, f.path)) for f in free])
     u = _u_of(theta0, free)
     fit = _Fit(u, opt.init(u), u)
-    ckpt = None
+    ckpt, since_best = None, 0
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -606,10 +616,15 @@ def fit_targets(
         ckpt = Checkpoint(
             out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)"
         )
-        _resume(fit, ckpt, restart, log)
+        found = ckpt.resume(fit.state, {"u": fit.u}, log, restart)
+        if found is not None:
+            fit.state, data = found
+            fit.u, fit.best_u = jnp.asarray(data["u"]), jnp.asarray(data["best_u"])
+            fit.step, fit.best_loss, fit.history = int(data["step"]), float(data["best_loss"]), [float(x) for x in data["history"]]
+            since_best = int(data["since_best"])
+            log(f"resuming from {ckpt.path} at step {fit.step} (best chi2 {fit.best_loss:.6g})")
     t0 = time.perf_counter()
-    since_best = 0
-    while fit.step < steps:
+    while fit.step < steps and since_best < patience:  # a resumed run that had stopped early stays stopped
         loss, grad = chi2_grad(fit.u, values, sigmas)
         loss = float(loss)
         if not math.isfinite(loss):
@@ -625,12 +640,12 @@ def fit_targets(
         log(f"step {fit.step:4d}/{steps}  chi2 {loss:.6g}  best {fit.best_loss:.6g}  ({time.perf_counter() - t0:.0f} s)")
         stop = since_best >= patience
         if ckpt is not None and (fit.step % checkpoint_every == 0 or fit.step == steps or stop):
-            ckpt.save(fit.state, **fit.arrays())
+            ckpt.save(fit.state, **fit.arrays(), since_best=np.asarray(since_best))
         if stop:
             log(f"no improvement in {patience} steps: Adam stops")
             break
     theta = np.asarray(_theta(fit.best_u, free))
-    theta, r, jac, lm_history, lm_run = _lm(theta, values, sigmas, free, jac_fn, lm_iterations, log)
+    theta, r, jac, lm_history, lm_run = _lm(theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0))
     n_data = len(targets.measured)
     analysis = laplace(jac, r, theta, free, n_data)
     fitted = with_free(base, free, [float(t) for t in theta])
@@ -658,6 +673,19 @@ def fit_targets(
     return TargetFit(fitted, posterior, analysis, rows, fit.history + lm_history, fit.step, lm_run, targets, free)
 
 
+def check_cases(base, targets, config) -> None:
+    """Every case of ``targets`` (``base`` with its speed and overrides) runs at the step of
+    ``config``: a :class:`ParameterError` naming the case otherwise (before any compilation)."""
+    from .driveline import check_step
+    from .targets import case_params
+
+    for case in targets.cases:
+        try:
+            check_step(case_params(base, case), config)
+        except ParameterError as e:
+            raise ParameterError(f"{targets.source}: case {case.label!r} cannot run at this step: {e}") from None
+
+
 class CompiledFit:
     """The compiled χ² gradient and residual Jacobian of a fit (see :func:`compile_fit`).
 
@@ -670,6 +698,7 @@ class CompiledFit:
     def __init__(self, base, free, targets, config, log=None):
         self.base, self.free, self.targets, self.config, self.log = base, tuple(free), targets, config, log
         self.replans = 0
+        check_cases(base, targets, config)
         self._build(case_plans(base, targets, config))
 
     def _build(self, plans):
@@ -698,12 +727,27 @@ class CompiledFit:
     def ensure_stable(self, theta) -> bool:
         """Rebuild the plans when one is unstable at ``theta`` (SI values of the free
         parameters); True when it did."""
+        import warnings
+
+        from .driveline import StepWarning, check_step
         from .targets import case_params
         from .thermal import stable_step_s
 
+        params = with_free(self.base, self.free, [float(t) for t in np.asarray(theta)])
+        # The driveline step, chosen for the starting set, must still resolve the shaft
+        # periods where the fit goes (a stiffer shaft, a lighter disc): refused, not run.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", StepWarning)
+            for case in self.targets.cases:
+                try:
+                    check_step(case_params(params, case), self.config)
+                except ParameterError as e:
+                    moved = ", ".join(f"{f.path} = {float(t):.6g}" for f, t in zip(self.free, np.asarray(theta)))
+                    raise ParameterError(
+                        f"the fit reached {moved}, where case {case.label!r} cannot run at this step ({e}); give a smaller --dt or tighter bounds"
+                    ) from None
         if all(p is None for p in self.plans):
             return False
-        params = with_free(self.base, self.free, [float(t) for t in np.asarray(theta)])
         for case, plan in zip(self.targets.cases, self.plans):
             if plan is not None and plan.dt_s > stable_step_s(case_params(params, case), self.config.n_radial, self.config.n_axial):
                 break

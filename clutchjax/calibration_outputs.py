@@ -41,7 +41,7 @@ def report_markdown(report: dict) -> str:
     lines = [
         "# Calibration to measured targets",
         "",
-        f"Targets: {report.get('targets', '')}. χ² = {report['chi2']:.4g} over {report['dof']} degrees of freedom"
+        f"Targets: {report.get('targets', '')}. χ² = {report['chi2']:.4g} with {report['dof']} degrees of freedom"
         + fit_text
         + f"; {report['adam_steps']} Adam steps, {report['lm_iterations']} Levenberg–Marquardt iterations.",
         "",

@@ -350,7 +350,7 @@ def _add_reproduce(sub):
 
 
 def _add_calibrate(sub):
-    from .calibration import DEFAULT_OUT
+    from .calibration import DEFAULT_OUT, TARGETS_OUT
 
     c = sub.add_parser(
         "calibrate",
@@ -361,8 +361,11 @@ def _add_calibrate(sub):
         "(3 s each, 6000 r/min: calibrate has no --t-end or --speed-rpm). A rerun with the same settings resumes from the checkpoint in --out.",
         formatter_class=_HelpFormatter,
     )
-    out_help = f"output folder: checkpoint, fitted parameters, report (default ./{DEFAULT_OUT}); a rerun with the same settings resumes there"
-    c.add_argument("--out", type=Path, default=Path(DEFAULT_OUT), help=out_help)
+    out_help = (
+        f"output folder: checkpoint, fitted parameters, report (default ./{DEFAULT_OUT}; with --targets ./{TARGETS_OUT}); "
+        "a rerun with the same settings resumes there"
+    )
+    c.add_argument("--out", type=Path, default=None, help=out_help)
     c.add_argument(
         "--targets",
         metavar="FILE",
@@ -997,6 +1000,8 @@ def _sweep_posterior(args):
     if args.params:
         raise ParameterError("--posterior carries its fitted parameter set; do not give --params with it")
     posterior = load_posterior(args.posterior)
+    if "engine.speed_rpm" in posterior.paths:
+        raise ParameterError(f"--posterior {args.posterior}: engine.speed_rpm is one of its free parameters, which a speed sweep sets")
     if not posterior.identifiable:
         raise ParameterError(f"--posterior {args.posterior}: the fit was not identifiable, so it has no bands to give; see its report.md")
     return posterior
@@ -1074,6 +1079,7 @@ def _cmd_sweep(args):
             chunk=args.chunk,
             out=None if out is None else out / "posterior_chunks",
             progress=progress,
+            params=params,
         )
         for i, r in enumerate(rows):
             for key, band in bands.items():
@@ -1214,7 +1220,7 @@ def _cmd_calibrate(args):
         raise ParameterError(f"--steps = {args.steps} must be at least 1")
     if not (0 < args.lr < 10):
         raise ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
-    out = _out_dir(args.out)
+    out = _out_dir(Path(calibration.DEFAULT_OUT) if args.out is None else args.out)
     base = _run_params(args, base=calibration.START)
     config = _run_config(args, calibration.FIT_CONFIG, base)
     _progress("clutchjax calibrate: compiling the model and its gradient...")
@@ -1242,7 +1248,7 @@ def _cmd_calibrate_targets(args):
         raise ParameterError("--steps 0 with --lm 0 fits nothing; give at least one step")
     if not (0 < args.lr < 10):
         raise ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
-    out = _out_dir(args.out)
+    out = _out_dir(Path(calibration.TARGETS_OUT) if args.out is None else args.out)
     base = _run_params(args)
     targets, specs = load_targets(args.targets, base)
     if args.free is not None:
@@ -1255,12 +1261,16 @@ def _cmd_calibrate_targets(args):
             raise ParameterError(f"{targets.source} has no [[free]] entries: name the parameters to fit with --free FIELD[,FIELD...]")
     free = free_parameters(names, base, specs, source=targets.source)
     check_free(targets, free)
+    unused = [spec["name"] for spec in specs if spec["name"] not in names]
+    if unused:
+        _progress(f"clutchjax calibrate: note: [[free]] entries not selected by --free, so not fitted: {', '.join(unused)}")
     if len(free) > len(targets.measured) + sum(f.prior_mean is not None for f in free):
         _progress(
             f"clutchjax calibrate: note: {len(free)} free parameters for {len(targets.measured)} targets: "
             "the fit cannot determine them all (see the identifiability statement)"
         )
     config = _run_config(args, calibration.FIT_CONFIG, base)
+    calibration.check_cases(base, targets, config)
     _progress(f"clutchjax calibrate: {len(targets.measured)} targets in {len(targets.cases)} case(s), {len(free)} free parameter(s); compiling...")
     fit = calibration.fit_targets(targets, free, base, config, steps=steps, lr=args.lr, lm_iterations=args.lm, out=out, restart=args.restart, log=_progress)
     report = write_fit(fit, out)
@@ -1269,7 +1279,10 @@ def _cmd_calibrate_targets(args):
         _print_json({"out": str(out), **report})
         return 0
     dof = report["dof"]
-    print(f"calibrated: chi2 = {report['chi2']:.4g} over {dof} degrees of freedom" + (f" (chi2/dof = {report['chi2'] / dof:.3g})" if dof > 0 else ""))
+    dof_text = f"with {dof} spare degrees of freedom (no test of the fit)"
+    if dof > 0:
+        dof_text = f"over {dof} degrees of freedom (chi2/dof = {report['chi2'] / dof:.3g})"
+    print(f"calibrated: chi2 = {report['chi2']:.4g} {dof_text}")
     for path, f in report["free"].items():
         std = "unbounded" if f["std"] is None else f"{f['std']:.3g}"
         print(f"  {path:36s} {f['value']:12.6g} ± {std}" + ("   AT A BOUND" if f["at_bound"] else ""))

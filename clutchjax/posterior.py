@@ -103,9 +103,14 @@ class Posterior:
         return bool(self.summary.get("identifiable", np.all(np.isfinite(self.cov))))
 
 
+SCALE_FLOOR = 1e-3
+
+
 def _scale(theta, free):
-    """Each parameter's scale for the relative analysis: |θ̂ⱼ|, or its bounds' width at 0."""
-    return np.array([abs(t) if t != 0 else (f.upper - f.lower) for t, f in zip(theta, free)])
+    """Each parameter's scale for the relative analysis: |θ̂ⱼ|, but at least
+    :data:`SCALE_FLOOR` of its bounds' width (a value near 0, such as a load offset or a
+    temperature in °C, would otherwise make a well-measured parameter look unidentifiable)."""
+    return np.array([max(abs(t), SCALE_FLOOR * (f.upper - f.lower)) for t, f in zip(theta, free)])
 
 
 def laplace(jac, residuals, theta, free, n_data: int) -> dict:
@@ -150,7 +155,7 @@ def laplace(jac, residuals, theta, free, n_data: int) -> dict:
     lower = np.array([f.lower for f in free])
     upper = np.array([f.upper for f in free])
     at_bound = (theta - lower < BOUND_FRACTION * width) | (upper - theta < BOUND_FRACTION * width)
-    rel_std = np.where(s > 0, 1.0 / np.where(s > 0, s, 1.0), np.inf)
+    rel_std = np.where(unseen, np.inf, 1.0 / np.where(unseen, 1.0, s))
     chi2 = float(np.sum(residuals[:n_data] ** 2))
     return {
         "fisher": jac.T @ jac,
@@ -192,6 +197,8 @@ def fit_quality_text(chi2: float, dof: int) -> str:
             f"The posterior std assume the model right and the σ complete, so they are too small; scaled by sqrt(χ²/dof) = {math.sqrt(chi2 / dof):.3g} "
             "they would cover the misfit (a Birge ratio), but look for the missing physics or the understated σ first."
         )
+    if p > 1 - MISFIT_P:
+        return f"χ²/dof = {chi2 / dof:.3g} (P = {p:.2g}): a fit this good is improbable; the σ are probably overstated, so the posterior std are conservative."
     return f"χ²/dof = {chi2 / dof:.3g} (P = {p:.2g}): consistent with the stated σ."
 
 
@@ -238,7 +245,9 @@ def sample(posterior: Posterior, n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     lower = np.array([f.lower for f in posterior.free])
     upper = np.array([f.upper for f in posterior.free])
-    chol = np.linalg.cholesky(cov + 1e-300 * np.eye(cov.shape[0]))
+    # a symmetric square root (a semi-definite covariance has no Cholesky factor)
+    w, v = np.linalg.eigh(0.5 * (cov + cov.T))
+    chol = v * np.sqrt(np.maximum(w, 0.0))[None, :]
     out = np.empty((0, cov.shape[0]))
     for _ in range(100):
         draw = posterior.mean + rng.standard_normal((n, cov.shape[0])) @ chol.T
@@ -337,6 +346,8 @@ def _is_covariance(cov) -> bool:
     """Symmetric and positive semi-definite, compared in correlation units (the entries of
     a covariance in SI units span many orders of magnitude); infinite rows (unbounded
     directions) are left out."""
+    if np.isnan(cov).any() or (cov == -np.inf).any():
+        return False
     finite = np.all(np.isfinite(cov), axis=1) & np.all(np.isfinite(cov), axis=0)
     c = cov[np.ix_(finite, finite)]
     if c.size == 0:
@@ -385,7 +396,9 @@ def load_posterior(path: str | os.PathLike) -> Posterior:
 SWEEP_BAND_KEYS = ("friction_work_J", "peak_jerk_rad_s3", "engagement_time_s", "peak_temperature_C", "max_axial_delta_C", "uniformity_axial_max")
 
 
-def sweep_bands(posterior: Posterior, profile, config, speeds_rpm, *, keys=None, n_samples: int = 32, seed: int = 0, chunk: int = 16, out=None, progress=None):
+def sweep_bands(
+    posterior: Posterior, profile, config, speeds_rpm, *, keys=None, n_samples: int = 32, seed: int = 0, chunk: int = 16, out=None, progress=None, params=None
+):
     """Error bars of a speed sweep from ``posterior``: for each metric in ``keys`` (default:
     those of :data:`SWEEP_BAND_KEYS` that ``config`` computes) and each speed, the linearised
     standard deviation (forward-mode Jacobian in the free parameters, J Σ Jᵀ) and the
@@ -393,13 +406,16 @@ def sweep_bands(posterior: Posterior, profile, config, speeds_rpm, *, keys=None,
     :func:`~clutchjax.run_batch` of speeds × draws; per-chunk results in ``out`` let a rerun
     resume). Returns ``{key: {"value" (at the fitted parameters), "std_linear", "mean_sampled",
     "std_sampled", "p5", "p95"}}``
-    (arrays over the speeds) and ``"draws"`` (the parameter draws, rows)."""
+    (arrays over the speeds) and ``"draws"`` (the parameter draws, rows). ``params``: the
+    set to run (default: the posterior's; e.g. with another engine model), whose free
+    parameters must be the posterior's mean. The sampled runs are planned over the draws
+    (:func:`~clutchjax.run_batch` takes the most restrictive thermal step among them)."""
     import jax
     import jax.numpy as jnp
 
     from .batch import run_batch
     from .calibration import with_free
-    from .params import set_param
+    from .params import get_param, set_param
     from .pressure import as_profile
     from .simulate import rollout
     from .targets import THERMAL_METRICS
@@ -407,7 +423,12 @@ def sweep_bands(posterior: Posterior, profile, config, speeds_rpm, *, keys=None,
 
     speeds = np.asarray(speeds_rpm, dtype=float)
     keys = tuple(k for k in (keys or SWEEP_BAND_KEYS) if config.thermal or k not in THERMAL_METRICS)
-    base = posterior.params
+    if "engine.speed_rpm" in posterior.paths:
+        raise ParameterError("the posterior's free parameters include engine.speed_rpm, which a speed sweep sets: it has no bands over speed")
+    base = posterior.params if params is None else params
+    for path, m in zip(posterior.paths, posterior.mean):
+        if float(get_param(base, path)) != float(m):
+            raise ParameterError(f"params: {path} = {float(get_param(base, path)):g} is not the posterior's fitted {float(m):g}")
     profile = as_profile(profile)
     plan = thermal_plan(set_param(base, "engine.speed_rpm", float(speeds.max())), config) if config.thermal else None
 
@@ -434,7 +455,7 @@ def sweep_bands(posterior: Posterior, profile, config, speeds_rpm, *, keys=None,
             samples[path] = np.tile(draws[:, j], speeds.size)
         if progress:
             progress(f"posterior bands: {n_samples} posterior draws × {speeds.size} speeds = {n_samples * speeds.size} runs...")
-        res = run_batch(base, profile, config, samples, chunk, out=out, progress=progress, plan=plan)
+        res = run_batch(base, profile, config, samples, chunk, out=out, progress=progress)
         for k in keys:
             v = np.asarray(res.metrics[k], dtype=float).reshape(speeds.size, n_samples)
             out_bands[k].update(

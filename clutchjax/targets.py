@@ -226,7 +226,7 @@ def _profile(spec: dict, base_dir: Path, where: str):
         raise ParameterError(f"{where}: give exactly one of strategy (one of {', '.join(STRATEGIES)}) and profile (a profile file)")
     if "strategy" in spec:
         name = spec["strategy"]
-        if name not in STRATEGIES:
+        if not isinstance(name, str) or name not in STRATEGIES:
             raise ParameterError(f"{where}: strategy = {name!r} is not one of {', '.join(STRATEGIES)}")
         return strategy(name), name
     path = spec["profile"]
@@ -259,9 +259,11 @@ def _case(spec, index: int, base: Params, base_dir: Path, source: str) -> tuple[
     measured = [_target(name, t, index, where) for name, t in targets.items()]
     case = Case(label, profile, src, speed, overrides, any(m.metric in THERMAL_METRICS for m in measured))
     try:
-        validate(case_params(base, case))
+        params = validate(case_params(base, case))
     except ParameterError as e:
         raise ParameterError(f"{where}: this case cannot run: {e}") from None
+    if params.thermal.coupling == "two-way":  # the field feeds back on the friction: driveline metrics need it too
+        case = dataclasses.replace(case, thermal=True)
     return case, measured
 
 
@@ -279,6 +281,8 @@ def free_parameters(names, params: Params, specs=(), source: str = "free paramet
         _check_keys(spec, {"name", "lower", "upper", "prior_mean", "prior_sigma", "why"}, f"{source}: free {spec['name']}")
         if spec["name"] in by_name:
             raise ParameterError(f"{source}: free {spec['name']}: two [[free]] entries; keep one")
+        if spec["name"] not in ranges:
+            raise ParameterError(f"{source}: free {spec['name']}: unknown parameter; valid: {', '.join(k for k, r in ranges.items() if r['kind'] == 'scalar')}")
         by_name[spec["name"]] = spec
     names = list(names)
     if not names:
@@ -308,6 +312,8 @@ def free_parameters(names, params: Params, specs=(), source: str = "free paramet
             pm, ps = _number(pm, f"{what}: prior_mean"), _number(ps, f"{what}: prior_sigma")
             if not ps > 0:
                 raise ParameterError(f"{what}: prior_sigma = {ps:g} is outside the valid range (0, inf)")
+            if not lo <= pm <= hi:
+                raise ParameterError(f"{what}: prior_mean = {pm:g} is outside the bounds [{lo:g}, {hi:g}]")
         why = spec.get("why", "the documented valid range" if "lower" not in spec and "upper" not in spec else "given in the targets file")
         out.append(Free(name, lo, hi, pm, ps, str(why)))
     # a [[free]] entry that ``names`` does not select is left unused: its bounds stay in the

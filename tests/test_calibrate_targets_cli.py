@@ -32,6 +32,12 @@ BAD_TARGETS = [
     (GOOD_CASE.replace('strategy = "sigmoid"', 'profile = "missing.json"'), "case 1: profile file"),
     (GOOD_CASE.replace("speed_rpm = 5000", "speed_rpm = 50000"), "this case cannot run: engine.speed_rpm = 50000 is outside the valid range"),
     (GOOD_CASE.replace("[case.targets]", '[case.params]\n"clutch.mu_statc" = 0.3\n[case.targets]'), "params: unknown parameter 'clutch.mu_statc'"),
+    (GOOD_CASE.replace('strategy = "sigmoid"', 'strategy = ["sigmoid"]'), "case 1: strategy = ['sigmoid'] is not one of"),
+    # a stiffer shaft than the step resolves: refused before anything is compiled
+    (
+        GOOD_CASE.replace("[case.targets]", '[case.params]\n"shafts.input_stiffness_Nm_rad" = 1e9\n[case.targets]'),
+        "cannot run at this step: dt_s = 0.0001 s does not resolve the shortest shaft period",
+    ),
     ("[[case]]\nstrategy = 'sigmoid'\n", "case 1 (sigmoid @ 6000 r/min): no targets"),
     ("title = 'x'\n", "unknown key 'title'"),
     ("", "is empty"),
@@ -83,6 +89,8 @@ def test_bad_free_parameters_exit_2(capsys, tmp_path, free, match):
         ('[[free]]\nname = "clutch.mu_coulomb"\nmean = 0.3\n', "free clutch.mu_coulomb: unknown key 'mean'"),
         ('[[free]]\nname = "clutch.mu_coulomb"\n[[free]]\nname = "clutch.mu_coulomb"\nupper = 0.5\n', "free clutch.mu_coulomb: two [[free]] entries"),
         ('[[free]]\nname = "engine.speed_rpm"\n', "case 'sigmoid @ 5000 r/min' sets engine.speed_rpm, which is also free"),
+        ('[[free]]\nname = "clutch.mu_coulomb"\n[[free]]\nname = "clutch.mu_statc"\n', "free clutch.mu_statc: unknown parameter"),
+        ('[[free]]\nname = "clutch.mu_coulomb"\nprior_mean = 0.9\nprior_sigma = 0.1\nupper = 0.6\n', "prior_mean = 0.9 is outside the bounds [0.05, 0.6]"),
     ],
 )
 def test_bad_bounds_and_priors_exit_2(capsys, tmp_path, free_table, match):

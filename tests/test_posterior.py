@@ -73,11 +73,13 @@ def test_the_covariance_is_the_spread_of_least_squares_estimates():
 
 
 def test_a_parameter_at_zero_is_scaled_by_its_bounds_width():
+    """|θ| is the scale, floored at 1e-3 of the bounds' width (a value at 0 would otherwise
+    have no scale, and one near 0 would look unidentifiable)."""
     theta = np.array([0.0, -2.5, 4.0])
     free = (Free("p0", -1.0, 3.0), *FREE3[1:])
     jac, r = linear_problem(theta=theta)
     out = laplace(jac, r, theta, free, 5)
-    s = np.linalg.svd((A / SIGMA[:, None]) * np.array([4.0, 2.5, 4.0])[None, :], compute_uv=False)
+    s = np.linalg.svd((A / SIGMA[:, None]) * np.array([1e-3 * 4.0, 2.5, 4.0])[None, :], compute_uv=False)
     np.testing.assert_allclose(out["singular_values"], s, rtol=1e-10)
     np.testing.assert_allclose(out["cov"], np.linalg.inv(jac.T @ jac), rtol=1e-10)  # the covariance does not depend on the scaling
 
@@ -350,3 +352,23 @@ def test_a_small_asymmetric_covariance_is_refused(tmp_path):
     rehash(path, data)
     with pytest.raises(cj.ParameterError, match="do not match its 2 free parameters"):
         load_posterior(path)
+
+
+def test_a_value_near_zero_does_not_make_a_measured_parameter_unidentifiable():
+    """Two independently measured parameters (J = I), one fitted at 1e-5 of a ±10 range: the
+    covariance is I and the verdict must say identifiable (a scale of |θ| alone gave 1e10)."""
+    free = (Free("a", -10.0, 10.0), Free("b", -10.0, 10.0))
+    out = laplace(np.eye(2), np.zeros(2), np.array([1.0, 1e-5]), free, 2)
+    np.testing.assert_allclose(out["cov"], np.eye(2), rtol=1e-12)
+    assert out["identifiable"] and out["condition_number"] < 1e4
+
+
+def test_a_singular_but_bounded_posterior_samples_on_its_subspace():
+    """A finite positive semi-definite covariance of rank 1 (a file may hold one) has no
+    Cholesky factor: the draws come from its symmetric square root, all on the line it allows."""
+    free = (Free("a", -10.0, 10.0), Free("b", -10.0, 10.0))
+    cov = np.array([[1.0, 1.0], [1.0, 1.0]]) * 1e-2
+    post = cj.Posterior(free, np.array([1.0, 2.0]), cov, cj.default_params(), {"identifiable": True})
+    draws = cj.sample_posterior(post, 2000, seed=1)
+    np.testing.assert_allclose(draws[:, 0] - draws[:, 1], -1.0, atol=1e-12)
+    assert abs(np.std(draws[:, 0]) - 0.1) < 0.01

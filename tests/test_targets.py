@@ -62,8 +62,8 @@ def test_a_valid_file_and_its_numbers(params):
     assert time_.sigma == pytest.approx(0.02 * 1.05, rel=1e-15) and time_.note == "5 repeats" and time_.unit == "s"
     assert (torque.case, torque.sigma) == (1, pytest.approx(0.05 * 400.0, rel=1e-15))
     assert t.names() == ["rig run 3: friction_work_J", "rig run 3: engagement_time_s", "linear @ 6000 r/min: initial_torque_Nm"]
-    # driveline-only cases skip the thermal field
-    assert not t.cases[0].thermal and not t.cases[1].thermal
+    # driveline-only targets skip the thermal field, unless two-way coupling feeds it back on the friction
+    assert t.cases[0].thermal and not t.cases[1].thermal
     p = case_params(params, t.cases[0])
     assert float(p.engine.speed_rpm) == 5000.0 and float(p.clutch.pressure_max_Pa) == 1.2e6 and p.thermal.coupling == "two-way"
     assert case_params(params, t.cases[1]) == params
