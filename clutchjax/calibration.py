@@ -200,25 +200,29 @@ def _checkpoint(out, base, lr, config, free, targets, cases):
     return Checkpoint(Path(out) / CHECKPOINT_FILE, CHECKPOINT_KIND, ident, foreign="belongs to another configuration")
 
 
-def _resume(fit, ckpt, restart, log):
+def _resume(fit, ckpt, restart, log, what="loss", spec=".4g"):
+    """Restore ``fit`` from ``ckpt`` when it holds this run (and ``restart`` is false);
+    returns the stored arrays, or None when the run starts afresh."""
     found = ckpt.resume(fit.state, {"u": fit.u}, log, restart)
-    if found is not None:
-        fit.state, data = found
-        fit.u, fit.best_u = jnp.asarray(data["u"]), jnp.asarray(data["best_u"])
-        fit.step, fit.best_loss, fit.history = int(data["step"]), float(data["best_loss"]), [float(x) for x in data["history"]]
-        log(f"resuming from {ckpt.path} at step {fit.step} (best loss {fit.best_loss:.4g})")
+    if found is None:
+        return None
+    fit.state, data = found
+    fit.u, fit.best_u = jnp.asarray(data["u"]), jnp.asarray(data["best_u"])
+    fit.step, fit.best_loss, fit.history = int(data["step"]), float(data["best_loss"]), [float(x) for x in data["history"]]
+    log(f"resuming from {ckpt.path} at step {fit.step} (best {what} {fit.best_loss:{spec}})")
+    return data
 
 
-def _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every, patience, ckpt, log):
-    """Adam steps until ``steps`` or ``patience`` steps without a relative improvement of
-    1e-4, checkpointing every ``checkpoint_every`` steps and at the end."""
+def _adam(fit, step, opt, steps, checkpoint_every, patience, save, log, *, name="loss", spec=".5f", since_best=0):
+    """Adam steps on ``fit`` until ``steps``, or ``patience`` steps without a relative
+    improvement of 1e-4 (counted from ``since_best``). ``step(u) -> (loss, grad, detail)``
+    (it refuses a non-finite loss; ``detail``: text for the progress line);
+    ``save(since_best)`` checkpoints every ``checkpoint_every`` steps, at the last and at an
+    early stop (None: no checkpoint). The one Adam loop of the paper fit and of
+    :func:`fit_targets`."""
     t0 = time.perf_counter()
-    since_best = 0
-    while fit.step < steps:
-        (loss, res), grad = value_and_grad(fit.u)
-        loss = float(loss)
-        if not math.isfinite(loss):
-            raise ParameterError(f"the calibration loss became {loss} at step {fit.step}; check the parameters and the time step")
+    while fit.step < steps and since_best < patience:  # a resumed run that had stopped early stays stopped
+        loss, grad, detail = step(fit.u)
         fit.history.append(loss)
         if loss < fit.best_loss * (1 - 1e-4):
             fit.best_loss, fit.best_u, since_best = loss, fit.u, 0
@@ -227,18 +231,28 @@ def _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every
         updates, fit.state = opt.update(grad, fit.state, fit.u)
         fit.u = optax.apply_updates(fit.u, updates)
         fit.step += 1
+        log(f"step {fit.step:4d}/{steps}  {name} {loss:{spec}}  best {fit.best_loss:{spec}}{detail}  ({time.perf_counter() - t0:.0f} s)")
+        stop = since_best >= patience
+        if save is not None and (fit.step % checkpoint_every == 0 or fit.step == steps or stop):
+            save(since_best)
+        if stop:
+            log(f"no improvement in {patience} steps: stopping early")
+
+
+def _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every, patience, ckpt, log):
+    """The paper fit's Adam steps (:func:`_adam`), each progress line naming the worst
+    fitted target."""
+
+    def step(u):
+        (loss, res), grad = value_and_grad(u)
+        loss = float(loss)
+        if not math.isfinite(loss):
+            raise ParameterError(f"the calibration loss became {loss} at step {fit.step}; check the parameters and the time step")
         worst = int(np.argmax(np.abs(np.asarray(res)) * (weights > 0)))
         t = targets[worst]
-        log(
-            f"step {fit.step:4d}/{steps}  loss {loss:.5f}  best {fit.best_loss:.5f}  worst fitted: {t.case} {t.key} "
-            f"{float(res[worst]) * 100:+.1f} %  ({time.perf_counter() - t0:.0f} s)"
-        )
-        if fit.step % checkpoint_every == 0 or fit.step == steps:
-            ckpt.save(fit.state, **fit.arrays())
-        if since_best >= patience:
-            log(f"no improvement in {patience} steps: stopping early")
-            ckpt.save(fit.state, **fit.arrays())
-            break
+        return loss, grad, f"  worst fitted: {t.case} {t.key} {float(res[worst]) * 100:+.1f} %"
+
+    _adam(fit, step, opt, steps, checkpoint_every, patience, lambda _: ckpt.save(fit.state, **fit.arrays()), log)
 
 
 def calibrate(
@@ -616,34 +630,19 @@ def fit_targets(
         ckpt = Checkpoint(
             out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)"
         )
-        found = ckpt.resume(fit.state, {"u": fit.u}, log, restart)
-        if found is not None:
-            fit.state, data = found
-            fit.u, fit.best_u = jnp.asarray(data["u"]), jnp.asarray(data["best_u"])
-            fit.step, fit.best_loss, fit.history = int(data["step"]), float(data["best_loss"]), [float(x) for x in data["history"]]
+        data = _resume(fit, ckpt, restart, log, "chi2", ".6g")
+        if data is not None:
             since_best = int(data["since_best"])
-            log(f"resuming from {ckpt.path} at step {fit.step} (best chi2 {fit.best_loss:.6g})")
-    t0 = time.perf_counter()
-    while fit.step < steps and since_best < patience:  # a resumed run that had stopped early stays stopped
-        loss, grad = chi2_grad(fit.u, values, sigmas)
+
+    def step(u):
+        loss, grad = chi2_grad(u, values, sigmas)
         loss = float(loss)
         if not math.isfinite(loss):
             raise ParameterError(f"chi2 became {loss} at step {fit.step}; check the targets, the bounds and the time step")
-        fit.history.append(loss)
-        if loss < fit.best_loss * (1 - 1e-4):
-            fit.best_loss, fit.best_u, since_best = loss, fit.u, 0
-        else:
-            since_best += 1
-        updates, fit.state = opt.update(grad, fit.state, fit.u)
-        fit.u = optax.apply_updates(fit.u, updates)
-        fit.step += 1
-        log(f"step {fit.step:4d}/{steps}  chi2 {loss:.6g}  best {fit.best_loss:.6g}  ({time.perf_counter() - t0:.0f} s)")
-        stop = since_best >= patience
-        if ckpt is not None and (fit.step % checkpoint_every == 0 or fit.step == steps or stop):
-            ckpt.save(fit.state, **fit.arrays(), since_best=np.asarray(since_best))
-        if stop:
-            log(f"no improvement in {patience} steps: Adam stops")
-            break
+        return loss, grad, ""
+
+    save = None if ckpt is None else (lambda since_best: ckpt.save(fit.state, **fit.arrays(), since_best=np.asarray(since_best)))
+    _adam(fit, step, opt, steps, checkpoint_every, patience, save, log, name="chi2", spec=".6g", since_best=since_best)
     theta = np.asarray(_theta(fit.best_u, free))
     theta, r, jac, lm_history, lm_run = _lm(theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0))
     n_data = len(targets.measured)
