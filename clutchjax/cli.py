@@ -244,8 +244,9 @@ def _add_no_cache(command_parser):
     command_parser.add_argument("--no-cache", action="store_true", default=argparse.SUPPRESS, help=_NO_CACHE_HELP)
 
 
-def _add_profile_options(p):
-    """``--strategy NAME | --profile FILE`` (one of them; neither: the sigmoid strategy)."""
+def _add_profile_options(p, controller=False):
+    """``--strategy NAME | --profile FILE`` (one of them; neither: the sigmoid strategy),
+    and ``--controller FILE`` as a third choice where ``controller``."""
     from .pressure import STRATEGIES
 
     g = p.add_mutually_exclusive_group()
@@ -256,6 +257,13 @@ def _add_profile_options(p):
         help=f"pressure loading strategy of paper Eq. 20: {', '.join(STRATEGIES)} (default {DEFAULT_STRATEGY})",
     )
     g.add_argument("--profile", metavar="FILE", help="pressure profile file (JSON, e.g. from clutchjax optimize) instead of --strategy (default: none)")
+    if controller:
+        g.add_argument(
+            "--controller",
+            metavar="FILE",
+            help="controller file (JSON, from clutchjax optimize --controller): its actuator and feedback drive the plates "
+            "instead of --strategy (default: none)",
+        )
 
 
 def _add_run_options(p, *, speed=True, t_end="3", grid="401 x 61", grid_note="", params_help=None):
@@ -294,7 +302,7 @@ def _add_out_options(p, prefix, what):
 
 def _add_simulate(sub):
     s = sub.add_parser("simulate", help="simulate one engagement and print its metrics", formatter_class=_HelpFormatter)
-    _add_profile_options(s)
+    _add_profile_options(s, controller=True)
     _add_run_options(s)
     s.add_argument("--no-thermal", action="store_true", help="skip the friction disc's temperature field (driveline only)")
     s.add_argument(
@@ -417,26 +425,86 @@ def _add_optimize(sub):
         formatter_class=_HelpFormatter,
     )
     o.add_argument("--family", default=d.family, help=f"profile family: bernstein or monotone (default {d.family})")
-    o.add_argument("--knots", type=int, default=d.knots, help=f"profile parameters K (default {d.knots})")
-    o.add_argument("--steps", type=int, default=d.steps, help=f"optimiser steps (default {d.steps})")
+    o.add_argument("--knots", type=int, default=None, help=f"profile parameters K (default {d.knots}; with --controller 8)")
+    o.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps}; with --controller 60)")
     o.add_argument("--optimizer", default=d.optimizer, help=f"optimiser: adam or lbfgs (default {d.optimizer})")
-    o.add_argument("--lr", type=_float, default=d.lr, help=f"adam learning rate (default {d.lr})")
+    o.add_argument("--lr", type=_float, default=None, help=f"adam learning rate (default {d.lr}; with --controller 0.1)")
     o.add_argument("--temperature-limit", type=_float, default=d.temperature_limit_C, help=f"peak temperature limit [°C] (default {d.temperature_limit_C:g})")
     o.add_argument("--torque-cap", type=_float, default=d.torque_cap_Nm, help="peak friction torque cap [N·m] (default: none)")
     o.add_argument("--rate-limit", type=_float, default=d.rate_limit_Pa_s, help="actuator limit on dP/dt [Pa/s] (default: none)")
-    o.add_argument("--patience", type=int, default=d.patience, help=f"stop after this many steps without improvement (default {d.patience})")
+    o.add_argument("--patience", type=int, default=None, help=f"stop after this many steps without improvement (default {d.patience}; with --controller 20)")
     o.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help=f"steps between checkpoints (default {d.checkpoint_every})")
     _add_run_options(o, speed=False, t_end=None, grid=None)
     o.add_argument(
         "--out",
         type=Path,
-        default=Path(DEFAULT_OUT),
-        help=f"output folder (default ./{DEFAULT_OUT}); a rerun with the same settings resumes from its verified checkpoint, other settings start afresh",
+        default=None,
+        help=f"output folder (default ./{DEFAULT_OUT}; with --controller ./clutchjax-control); "
+        "a rerun with the same settings resumes from its verified checkpoint, other settings start afresh",
     )
     o.add_argument("--restart", action="store_true", help="ignore an existing checkpoint and start afresh")
     o.add_argument("--no-plots", action="store_true", help="skip the figures")
-    o.add_argument("--json", action="store_true", help="print one JSON object (the profile that dominates the most strategies)")
+    o.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (the profile that dominates the most strategies; with --controller: the designs and the Monte Carlo)",
+    )
+    _add_control_options(o)
     return o
+
+
+def _add_control_options(o):
+    """``optimize --controller NAME [--robust ...]``: engagement control designed through the
+    actuator, robustly over an uncertainty (:mod:`clutchjax.robust`)."""
+    from .control import ACTUATOR_RATE_LIMIT_PA_S, ACTUATOR_TIME_CONSTANT_S, CONTROLLERS
+    from .robust import STATISTICS, RobustSettings
+
+    r = RobustSettings()
+    g = o.add_argument_group(
+        "engagement control (--controller)",
+        "With --controller, optimize designs a controller through the actuator instead of the four profiles: --steps, --lr, --knots and --patience then "
+        f"default to {r.steps}, {r.lr}, {r.knots} and {r.patience}, the training grid is 21 x 61 over 2 s "
+        "and the evaluation grid 21 x 61 over 3 s (--full-grid: 401 x 61).",
+    )
+    g.add_argument("--controller", choices=tuple(CONTROLLERS), default=None, help="design this controller instead of the four profiles (default: none)")
+    g.add_argument("--robust", action="store_true", help="design over --samples clutches drawn from --uncertainty and compare on held-out ones")
+    g.add_argument("--uncertainty", metavar="FILE", default=None, help="uncertainty file (TOML or JSON) for --robust (default: the built-in one)")
+    g.add_argument(
+        "--samples", type=_count_option("--samples"), default=r.samples, metavar="K", help=f"training clutches per batch with --robust (default {r.samples})"
+    )
+    g.add_argument(
+        "--mc-samples",
+        type=_count_option("--mc-samples", 2),
+        default=r.mc_samples,
+        metavar="N",
+        help=f"held-out clutches of the Monte Carlo (default {r.mc_samples})",
+    )
+    g.add_argument("--seed", type=_count_option("--seed", 0), default=r.seed, help=f"random seed of the training and held-out draws (default {r.seed})")
+    g.add_argument("--statistic", choices=STATISTICS, default=r.statistic, help=f"statistic of W_f and jerk over the batch (default {r.statistic})")
+    g.add_argument("--kappa", type=_float, default=r.kappa, help=f"kappa of mean-std, in [0, 10] (default {r.kappa:g})")
+    g.add_argument("--cvar-level", type=_float, default=r.cvar_level, help=f"level alpha of cvar, in (0, 1) (default {r.cvar_level:g})")
+    g.add_argument(
+        "--quantile",
+        type=_float,
+        default=r.quantile,
+        help=f"quantile at which the deadline and the temperature limit hold, in [0.5, 1] (default {r.quantile:g})",
+    )
+    g.add_argument("--deadline", type=_float, default=r.deadline_s, metavar="SECONDS", help=f"lock-up deadline [s], in (0.3, 10] (default {r.deadline_s:g})")
+    g.add_argument(
+        "--actuator-tau",
+        type=_float,
+        default=ACTUATOR_TIME_CONSTANT_S,
+        metavar="SECONDS",
+        help=f"actuator time constant [s], in [0, 1] (default {ACTUATOR_TIME_CONSTANT_S:g}, an engineering estimate)",
+    )
+    g.add_argument(
+        "--actuator-rate",
+        type=_float,
+        default=ACTUATOR_RATE_LIMIT_PA_S,
+        metavar="PA_S",
+        help=f"actuator rate limit [Pa/s], in [1000, inf] (default {ACTUATOR_RATE_LIMIT_PA_S:g}, an engineering estimate; inf: none)",
+    )
+    g.add_argument("--full-grid", action="store_true", help="evaluate on the default 401 x 61 grid (slower) instead of 21 x 61")
 
 
 def _add_sweep(sub):
@@ -592,10 +660,16 @@ def _run_profile(args):
     from .files import load_profile
     from .pressure import strategy
 
+    if getattr(args, "controller", None):
+        from .control import load_controller
+
+        return load_controller(args.controller)
     return load_profile(args.profile) if args.profile else strategy(args.strategy or DEFAULT_STRATEGY)
 
 
 def _profile_label(args) -> str:
+    if getattr(args, "controller", None):
+        return f"controller {args.controller}"
     return f"profile {args.profile}" if args.profile else f"strategy {args.strategy or DEFAULT_STRATEGY}"
 
 
@@ -763,8 +837,9 @@ def _cmd_simulate(args):
             metadata={"command": _command_line(args)},
         )
     out = {
-        "strategy": None if args.profile else (args.strategy or DEFAULT_STRATEGY),
+        "strategy": None if args.profile or args.controller else (args.strategy or DEFAULT_STRATEGY),
         "profile_file": args.profile,
+        "controller_file": args.controller,
         "initial_state_file": args.initial_state,
         "final_state_file": args.save_state,
         "speed_rpm": float(params.engine.speed_rpm),
@@ -1297,10 +1372,17 @@ def _cmd_optimize(args):
     from . import profile_optimization as po
     from .limits import with_step
 
+    if args.controller is not None:
+        return _cmd_control(args)
+    _refuse_control_options(args)
+    d = po.Settings()
+    for k in ("knots", "steps", "lr", "patience"):
+        if getattr(args, k) is None:
+            setattr(args, k, getattr(d, k))
     options = ("family", "knots", "steps", "optimizer", "lr", "temperature_limit", "torque_cap", "rate_limit")
     settings = po.validate_settings(po.Settings(*(getattr(args, k) for k in options), po.Settings.span_factor, args.patience, args.checkpoint_every))
     params = _run_params(args)
-    out = _out_dir(args.out)
+    out = _out_dir(args.out if args.out is not None else Path(po.DEFAULT_OUT))
     dt = _chosen_step(params, args.dt)
     opt_config, final_config = with_step(po.OPT_CONFIG, dt), with_step(po.FINAL_CONFIG, dt)
     check_step(params, final_config)
@@ -1313,6 +1395,77 @@ def _cmd_optimize(args):
     else:
         print(po.summary_markdown(summary))
         print(f"wrote {out}/ (profile_*.json, summary.json, summary.md" + ("" if args.no_plots else ", profiles.png, progress.png") + ")")
+    return 0
+
+
+_CONTROL_ONLY = ("robust", "uncertainty", "statistic", "full_grid")
+_ROBUST_ONLY = ("uncertainty", "samples", "mc_samples", "statistic", "kappa", "cvar_level", "quantile")
+
+
+def _given(args, dest) -> bool:
+    """Whether option ``dest`` differs from its parser default (was given)."""
+    return getattr(args, dest) != _build_parser().parse_args(["optimize"]).__dict__[dest]
+
+
+def _refuse_control_options(args):
+    from .params import ParameterError
+
+    for dest in _CONTROL_ONLY + ("samples", "mc_samples", "seed", "kappa", "cvar_level", "quantile", "deadline", "actuator_tau", "actuator_rate"):
+        if _given(args, dest):
+            raise ParameterError(f"--{dest.replace('_', '-')} needs --controller NAME")
+
+
+def _cmd_control(args):
+    """``optimize --controller NAME [--robust ...]`` (:func:`clutchjax.robust.study`)."""
+    from . import robust as rb
+    from .params import ParameterError
+    from .uncertainty import default_uncertainty, load_uncertainty
+
+    if not args.robust:
+        for dest in _ROBUST_ONLY:
+            if _given(args, dest):
+                raise ParameterError(f"--{dest.replace('_', '-')} needs --robust")
+    if args.optimizer != "adam" or args.family != "bernstein" or _given(args, "torque_cap") or _given(args, "rate_limit"):
+        raise ParameterError(
+            "--controller designs Bernstein profiles with adam through the actuator; "
+            "use --actuator-rate, not --optimizer, --family, --torque-cap or --rate-limit"
+        )
+    r = rb.RobustSettings()
+    settings = rb.validate_robust_settings(
+        rb.RobustSettings(
+            samples=args.samples,
+            mc_samples=args.mc_samples,
+            seed=args.seed,
+            statistic=args.statistic,
+            kappa=args.kappa,
+            cvar_level=args.cvar_level,
+            quantile=args.quantile,
+            deadline_s=args.deadline,
+            temperature_limit_C=args.temperature_limit,
+            steps=r.steps if args.steps is None else args.steps,
+            lr=r.lr if args.lr is None else args.lr,
+            knots=r.knots if args.knots is None else args.knots,
+            actuator_time_constant_s=args.actuator_tau,
+            actuator_rate_limit_Pa_s=args.actuator_rate,
+            patience=r.patience if args.patience is None else args.patience,
+            checkpoint_every=args.checkpoint_every,
+        )
+    )
+    uncertainty = load_uncertainty(args.uncertainty) if args.uncertainty else default_uncertainty()
+    params = _run_params(args)
+    if args.dt is not None:
+        raise ParameterError("--dt: --controller designs on its own grids at the default step; leave --dt out")
+    out = _out_dir(args.out if args.out is not None else Path("clutchjax-control"))
+    what = "; ".join(uncertainty.describe(params)) if args.robust else "the nominal clutch"
+    _progress(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")
+    summary = rb.study(
+        params, uncertainty, settings, args.controller, args.robust, out, args.restart, plots=not args.no_plots, full_grid=args.full_grid, log=_progress
+    )
+    if args.json:
+        _print_json({k: v for k, v in summary.items() if k != "markdown"} | {"out": str(out)})
+    else:
+        print(rb._summary_markdown(summary))
+        print(f"wrote {out}/ (controller_*.json, summary.json, summary.md" + (", monte_carlo.json, monte_carlo.md" if args.robust else "") + ")")
     return 0
 
 

@@ -599,7 +599,7 @@ def as_profile(profile):
     """
     if isinstance(profile, str):
         return strategy(profile)
-    if hasattr(profile, "unclipped_Pa"):
+    if hasattr(profile, "unclipped_Pa") or hasattr(profile, "feedforward_Pa"):  # a profile, or a controller (clutchjax.control)
         return profile
     if hasattr(profile, "raw"):
         raise ParameterError(f"profile {type(profile).__name__} defines raw(t, p_max, xp); the method is now called unclipped_Pa (same arguments)")

@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import control as ctl
 from . import driveline as dl
 from . import thermal
 from ._pytree import pytree_dataclass
@@ -84,6 +85,12 @@ class Model:
     start_mean_C: Any = None
 
     @property
+    def controlled(self) -> bool:
+        """Whether ``profile`` is a controller (:mod:`clutchjax.control`) rather than a
+        bare pressure profile."""
+        return ctl.is_controller(self.profile)
+
+    @property
     def thermal_on(self) -> bool:
         return self.config.thermal
 
@@ -116,17 +123,23 @@ class Carry:
 
 def _driveline_step(model: Model, inner, n, mu_scale):
     """One driveline step number ``n`` (from t = n·dt) inside a macro step; ``inner`` is
-    (state, tally, recent, friction energy of the macro step so far [J])."""
+    (driveline state, control state or None, tally, recent, friction energy of the macro
+    step so far [J])."""
     p, config = model.params, model.config
-    y, tally, _, energy = inner
+    y, cs, tally, _, energy = inner
     dt = config.dt_s
     t = n * dt
-    pressure = pressure_Pa(model.profile, t + 0.5 * dt, p.clutch.pressure_max_Pa)
+    if cs is None:
+        pressure = pressure_Pa(model.profile, t + 0.5 * dt, p.clutch.pressure_max_Pa)
+    else:
+        pressure, cs = ctl.command(model.profile, cs, p, t, dt)
     y, out = dl.step(p, config, y, pressure, mu_scale)
+    if cs is not None:
+        cs = ctl.sense(cs, y, dt, config.jerk_filter_s)
     w_resp = config.response_speed_fraction * rpm_to_rad_s(p.engine.speed_rpm)
     tally = update_driveline_tally(tally, out, t, dt, p.clutch.lock_tolerance_rad_s, w_resp, config.jerk_sharpness_s3_rad)
     recent = Recent(pressure, out.friction_torque_Nm, out.engine_torque_Nm, out.jerk_rad_s3)
-    return (y, tally, recent, energy + dt * out.friction_power_W), None
+    return (y, cs, tally, recent, energy + dt * out.friction_power_W), None
 
 
 def _fade(model: Model, field_C):
@@ -141,9 +154,9 @@ def _fade(model: Model, field_C):
 
 def _driveline_steps(model: Model, carry: Carry, n0, mu_scale):
     """``model.every`` driveline steps from step number ``n0``: the new driveline state,
-    tally and recent values, and the friction energy of those steps [J]."""
+    control state, tally and recent values, and the friction energy of those steps [J]."""
     every = model.every
-    inner = (carry.state.driveline, carry.driveline, carry.recent, jnp.zeros((), n0.dtype))
+    inner = (carry.state.driveline, carry.state.control, carry.driveline, carry.recent, jnp.zeros((), n0.dtype))
     if every <= _INLINE_STEPS:
         # A few steps are traced inline: a loop of two iterations cost more in its
         # bookkeeping than its steps, and much more in reverse mode.
@@ -173,11 +186,11 @@ def macro_step(model: Model, carry: Carry, n0) -> Carry:
     power and the running thermal metrics at its end."""
     every, dt = model.every, model.config.dt_s
     mu_scale = _fade(model, carry.state.field_C)
-    y, tally, recent, energy = _driveline_steps(model, carry, n0, mu_scale)
+    y, cs, tally, recent, energy = _driveline_steps(model, carry, n0, mu_scale)
     field, ttally = carry.state.field_C, carry.thermal
     if model.thermal_on:
         field, ttally = _thermal_update(model, field, ttally, energy / (every * dt), _disc_speed(model, y), (n0 + every) * dt)
-    return Carry(State(y, field, carry.state.wear_depth_m), tally, ttally, recent)
+    return Carry(State(y, field, carry.state.wear_depth_m, cs), tally, ttally, recent)
 
 
 def observe(model: Model, carry: Carry, time_s):
@@ -228,7 +241,7 @@ def _driveline_metrics(model: Model, start: State, carry: Carry, history: Histor
     c, y0, y, tally = p.clutch, start.driveline, carry.state.driveline, carry.driveline
     d_ke = dl.kinetic_energy_J(p, y) - dl.kinetic_energy_J(p, y0)
     d_pe = dl.spring_energy_J(p, y) - dl.spring_energy_J(p, y0)
-    p0 = pressure_Pa(model.profile, 0.0 * config.dt_s, c.pressure_max_Pa)
+    p0 = _pressure0(model, start)
     losses = d_ke + d_pe + tally.damping_loss_J + tally.load_work_J + tally.friction_work_J
     return Metrics(
         engagement_time_s=tally.engagement_time_s,
@@ -443,8 +456,8 @@ def _driveline_macro(model: Model, carry: Carry, n0):
     output what the field's update needs, the mean friction power [W] and the disc speed
     [rad/s] of the macro step."""
     every, dt = model.every, model.config.dt_s
-    y, tally, recent, energy = _driveline_steps(model, carry, n0, 1.0)
-    carry = Carry(State(y, None, carry.state.wear_depth_m), tally, None, recent)
+    y, cs, tally, recent, energy = _driveline_steps(model, carry, n0, 1.0)
+    carry = Carry(State(y, None, carry.state.wear_depth_m, cs), tally, None, recent)
     return carry, jnp.stack([energy / (every * dt), _disc_speed(model, y)])
 
 
@@ -488,7 +501,7 @@ def _one_way_scans(model: Model, carry0: Carry, snaps0, xs, n_blocks, n_tail, sc
     field scan reaches it, so its transpose is skipped), and each loop is the simpler one.
     Returns the final carry and the saved rows, as the coupled scan does."""
     b, slots = xs
-    dcarry0 = Carry(State(carry0.state.driveline, None, carry0.state.wear_depth_m), carry0.driveline, None, carry0.recent)
+    dcarry0 = Carry(dataclasses.replace(carry0.state, field_C=None), carry0.driveline, None, carry0.recent)
     dcarry, (rows, drive) = scan(functools.partial(_driveline_block, model), dcarry0, b)
     dtype = b.dtype
     tail_starts = n_blocks * model.config.save_every + model.every * jnp.arange(n_tail, dtype=dtype)
@@ -498,20 +511,35 @@ def _one_way_scans(model: Model, carry0: Carry, snaps0, xs, n_blocks, n_tail, sc
     (field, ttally), snaps = tcarry
     if n_tail:
         (field, ttally), _ = jax.lax.scan(functools.partial(_thermal_macro, model), (field, ttally), (tail_starts, drive_tail))
-    carry = Carry(State(dcarry.state.driveline, field, dcarry.state.wear_depth_m), dcarry.driveline, ttally, dcarry.recent)
+    carry = Carry(dataclasses.replace(dcarry.state, field_C=field), dcarry.driveline, ttally, dcarry.recent)
     return carry, snaps, rows, lines
 
 
 def _start(model: Model, start: State | None, dtype) -> State:
-    """The initial state in the run's dtype (default: the steady pre-engagement state)."""
+    """The initial state in the run's dtype (default: the steady pre-engagement state).
+    A controlled run without a control state starts its controller at rest
+    (:func:`~clutchjax.control.initial_control`); a run of a bare profile drops one."""
     if start is None:
-        return initial_state(model.params, model.config, dtype)
-    return jax.tree_util.tree_map(lambda x: jnp.asarray(x).astype(dtype), start)
+        start = initial_state(model.params, model.config, dtype)
+    else:
+        start = jax.tree_util.tree_map(lambda x: jnp.asarray(x).astype(dtype), start)
+    if not model.controlled:
+        return dataclasses.replace(start, control=None) if start.control is not None else start
+    if start.control is None:
+        start = dataclasses.replace(start, control=ctl.initial_control(model.profile, model.params, start.driveline, dtype))
+    return start
+
+
+def _pressure0(model: Model, start: State):
+    """The plate pressure at t = 0 [Pa]."""
+    if model.controlled:
+        return start.control.pressure_Pa
+    return pressure_Pa(model.profile, 0.0 * model.config.dt_s, model.params.clutch.pressure_max_Pa)
 
 
 def _initial_carry(model: Model, start: State) -> Carry:
     dtype = start.driveline.speed_engine_rad_s.dtype
-    p0 = pressure_Pa(model.profile, 0.0 * model.config.dt_s, model.params.clutch.pressure_max_Pa)
+    p0 = _pressure0(model, start)
     zero = jnp.zeros((), dtype)
     thermal_tally0 = thermal_tally(start.field_C) if model.thermal_on else None
     return Carry(start, driveline_tally(dtype), thermal_tally0, Recent(jnp.asarray(p0, dtype), zero, zero, zero))

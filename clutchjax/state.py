@@ -76,11 +76,15 @@ class State:
         wear_depth_m: (n_radial,) depth worn on each friction face at the radial nodes [m]
             (:mod:`clutchjax.wear`), or None when wear is not tracked. A run adds the wear of
             its friction work to it.
+        control: the controller's and the actuator's state
+            (:class:`~clutchjax.control.ControlState`: plate pressure, slip sensor, PI
+            integral) of a run driven by a controller, else None.
     """
 
     driveline: DrivelineState
     field_C: Any = None
     wear_depth_m: Any = None
+    control: Any = None
 
 
 def initial_state(params, config=None, dtype=None, *, wear: bool = False) -> State:
@@ -135,6 +139,22 @@ def check_state(state, config, name: str = "initial_state") -> None:
             raise ParameterError(f"{name}.driveline.{f.name} = {float(value)!r} must be a finite number")
     _check_field(state.field_C, config, name)
     _check_wear(state.wear_depth_m, config, name)
+    _check_control(state.control, name)
+
+
+def _check_control(cs, name):
+    if cs is None:
+        return
+    from .control import ControlState
+
+    if not isinstance(cs, ControlState):
+        raise ParameterError(f"{name}.control must be a clutchjax ControlState (from Result.final_state) or None, got {type(cs).__name__}")
+    for f in dataclasses.fields(ControlState):
+        value = _concrete(getattr(cs, f.name))
+        if value is None:
+            return
+        if value.shape != () or not np.isfinite(value):
+            raise ParameterError(f"{name}.control.{f.name} = {value!r} must be a finite scalar")
 
 
 def _check_wear(wear, config, name):
@@ -191,6 +211,8 @@ def save_state(state: State, path: str | os.PathLike) -> Path:
         arrays["field_C"] = np.asarray(state.field_C)
     if state.wear_depth_m is not None:
         arrays["wear_depth_m"] = np.asarray(state.wear_depth_m)
+    if state.control is not None:
+        arrays.update({f"control.{f.name}": np.asarray(getattr(state.control, f.name)) for f in dataclasses.fields(state.control)})
     return save_record(path, "state", STATE_FORMAT, **arrays)
 
 
@@ -214,4 +236,13 @@ def load_state(path: str | os.PathLike) -> State:
         raise ParameterError(f"state file {path}: no driveline.{missing[0]}")
     driveline = DrivelineState(*(jnp.asarray(arrays[f"driveline.{n}"]) for n in names))
     field, wear = arrays.get("field_C"), arrays.get("wear_depth_m")
-    return State(driveline, None if field is None else jnp.asarray(field), None if wear is None else jnp.asarray(wear))
+    control = None
+    if any(k.startswith("control.") for k in arrays):
+        from .control import ControlState
+
+        cnames = [f.name for f in dataclasses.fields(ControlState)]
+        missing = [n for n in cnames if f"control.{n}" not in arrays]
+        if missing:
+            raise ParameterError(f"state file {path}: no control.{missing[0]}")
+        control = ControlState(*(jnp.asarray(arrays[f"control.{n}"]) for n in cnames))
+    return State(driveline, None if field is None else jnp.asarray(field), None if wear is None else jnp.asarray(wear), control)

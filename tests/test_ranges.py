@@ -41,7 +41,7 @@ import pytest
 
 import clutchjax as cj
 import clutchjax.profile_optimization as po
-from clutchjax import cli, limits, pressure
+from clutchjax import cli, limits, pressure, robust
 from clutchjax.params import SUBSYSTEMS
 
 REL = 1e-9
@@ -591,6 +591,10 @@ def _settings(field):
     return lambda value, end: po.validate_settings(dataclasses.replace(po.Settings(), **{field: value}))
 
 
+def _robust(field):
+    return lambda value, end: robust.validate_robust_settings(dataclasses.replace(robust.RobustSettings(), **{field: value}))
+
+
 _MAX_RPM = _SPEED["hi"]
 CLI = [
     Range(
@@ -657,6 +661,21 @@ CLI = [
     Range("--span-factor", 0.5, 3.0, True, False, _settings("span_factor"), shows="(0.5, 3]"),
     Range("--torque-cap", 0.0, math.inf, True, False, _settings("torque_cap_Nm"), shows="must be a number > 0"),  # inf: no cap
     Range("--rate-limit", 0.0, math.inf, True, False, _settings("rate_limit_Pa_s"), shows="must be a number > 0"),  # inf: no limit
+    # optimize --controller: robust.validate_robust_settings, which _cmd_control calls before any work
+    Range("--samples", 1, 4096, False, False, _robust("samples"), whole=True, shows="[1, 4096]", context="optimize"),
+    Range("--mc-samples", 2, 100000, False, False, _robust("mc_samples"), whole=True, shows="[2, 100000]"),
+    Range("--seed", 0, 2**32 - 1, False, False, _robust("seed"), whole=True, shows="[0, 4294967295]", context="optimize"),
+    Range("--steps", 0, 100000, False, False, _robust("steps"), whole=True, shows="[0, 100000]", context="optimize --controller"),
+    Range("--knots", 2, 64, False, False, _robust("knots"), whole=True, shows="[2, 64]", context="optimize --controller"),
+    Range("--patience", 1, 100000, False, False, _robust("patience"), whole=True, shows="[1, 100000]", context="optimize --controller"),
+    Range("--kappa", 0.0, 10.0, False, False, _robust("kappa"), shows="[0, 10]"),
+    Range("--cvar-level", 0.0, 1.0, True, True, _robust("cvar_level"), shows="(0, 1)"),
+    Range("--quantile", 0.5, 1.0, False, False, _robust("quantile"), shows="[0.5, 1]"),
+    Range("--deadline", 0.3, 10.0, True, False, _robust("deadline_s"), shows="(0.3, 10]"),
+    Range("--lr", 0.0, 10.0, True, True, _robust("lr"), shows="(0, 10)", context="optimize --controller"),
+    Range("--temperature-limit", 30.0, 2000.0, True, False, _robust("temperature_limit_C"), shows="(30, 2000]", context="optimize --controller"),
+    Range("--actuator-tau", 0.0, 1.0, False, False, _robust("actuator_time_constant_s"), shows="[0, 1]"),
+    Range("--actuator-rate", 1e3, math.inf, False, False, _robust("actuator_rate_limit_Pa_s"), shows="[1000, inf]"),
 ]
 
 # the numeric options whose range is a library range tested above (the option's value goes there)
