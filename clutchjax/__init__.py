@@ -175,6 +175,32 @@ _EXPORTS = {
     "set_param": ("params", "set_param"),
     "get_param": ("params", "get_param"),
     "engagements_to_limit": ("wear", "engagements_to_limit"),
+    "Actuator": ("control", "Actuator"),
+    "ControlState": ("control", "ControlState"),
+    "OpenLoop": ("control", "OpenLoop"),
+    "SlipPI": ("control", "SlipPI"),
+    "CONTROLLERS": ("control", "CONTROLLERS"),
+    "slip_reference_rad_s": ("control", "slip_reference_rad_s"),
+    "save_controller": ("control", "save_controller"),
+    "load_controller": ("control", "load_controller"),
+    "check_controller": ("control", "check_controller"),
+    "Uncertainty": ("uncertainty", "Uncertainty"),
+    "Spread": ("uncertainty", "Spread"),
+    "default_uncertainty": ("uncertainty", "default_uncertainty"),
+    "load_uncertainty": ("uncertainty", "load_uncertainty"),
+    "uncertainty_from_dict": ("uncertainty", "uncertainty_from_dict"),
+    "sample_params": ("uncertainty", "sample_params"),
+    "sample_member": ("uncertainty", "member"),
+    "check_disjoint": ("uncertainty", "check_disjoint"),
+    "RobustSettings": ("robust", "RobustSettings"),
+    "robust_loss": ("robust", "robust_loss"),
+    "design_all": ("robust", "design_all"),
+    "monte_carlo": ("robust", "monte_carlo"),
+    "control_study": ("robust", "study"),
+    "monte_carlo_table": ("control_outputs", "monte_carlo_table"),
+    "monte_carlo_markdown": ("control_outputs", "monte_carlo_markdown"),
+    "plot_mc_distributions": ("control_outputs", "distributions_figure"),
+    "plot_mc_histories": ("control_outputs", "histories_figure"),
 }
 
 __all__ = sorted(_EXPORTS)
@@ -232,6 +258,19 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .checkpoint import run_identity as run_identity
     from .compile_cache import enable_compilation_cache as enable_compilation_cache
     from .config import SimConfig as SimConfig
+    from .control import CONTROLLERS as CONTROLLERS
+    from .control import Actuator as Actuator
+    from .control import ControlState as ControlState
+    from .control import OpenLoop as OpenLoop
+    from .control import SlipPI as SlipPI
+    from .control import check_controller as check_controller
+    from .control import load_controller as load_controller
+    from .control import save_controller as save_controller
+    from .control import slip_reference_rad_s as slip_reference_rad_s
+    from .control_outputs import distributions_figure as plot_mc_distributions  # noqa: F401
+    from .control_outputs import histories_figure as plot_mc_histories  # noqa: F401
+    from .control_outputs import monte_carlo_markdown as monte_carlo_markdown
+    from .control_outputs import monte_carlo_table as monte_carlo_table
     from .cycle import Cycle as Cycle
     from .cycle import CycleConfig as CycleConfig
     from .cycle import CycleEnergy as CycleEnergy
@@ -331,6 +370,11 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .results import ThermalHistory as ThermalHistory
     from .results import ThermalMetrics as ThermalMetrics
     from .results import ThermalResult as ThermalResult
+    from .robust import RobustSettings as RobustSettings
+    from .robust import design_all as design_all
+    from .robust import monte_carlo as monte_carlo
+    from .robust import robust_loss as robust_loss
+    from .robust import study as control_study  # noqa: F401
     from .run_plots import plot_variables as plot_variables
     from .schedule import Phase as Phase
     from .schedule import Schedule as Schedule
@@ -371,6 +415,14 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .targets import targets_from_dict as targets_from_dict
     from .thermal import ThermalPlan as ThermalPlan
     from .thermal import thermal_plan as thermal_plan
+    from .uncertainty import Spread as Spread
+    from .uncertainty import Uncertainty as Uncertainty
+    from .uncertainty import check_disjoint as check_disjoint
+    from .uncertainty import default_uncertainty as default_uncertainty
+    from .uncertainty import load_uncertainty as load_uncertainty
+    from .uncertainty import member as sample_member  # noqa: F401
+    from .uncertainty import sample_params as sample_params
+    from .uncertainty import uncertainty_from_dict as uncertainty_from_dict
     from .validity import PrecisionWarning as PrecisionWarning
     from .validity import params_in_range as params_in_range
     from .validity import params_in_range_by_field as params_in_range_by_field

@@ -157,10 +157,15 @@ class SlipPI:
         gain_Pa_s_rad: k_p [Pa per rad/s of slip error], in [0, 1e6].
         integral_gain_Pa_rad: k_i [Pa per rad of integrated slip error], in [0, 1e8].
         reference: interior control values r_1 … r_{m−1} of the slip reference, fractions
-            of the input speed in [0, 1] (clipped): s_ref(t) = ω_in·Σ_k r_k·b_k,m(t/t_lock)
-            with r_0 = 1 and r_m = 0, and s_ref = 0 after t_lock.
+            of the input speed in [0, 1] (clipped): s_ref(t) = ω_in·Σ_k r_k·b_k,m(σ) with
+            r_0 = 1 and r_m = 0, σ = (t/t_lock − f)/(1 − f) clipped to [0, 1]: the reference
+            holds the input speed until f·t_lock, falls to 0 at t_lock and stays there.
         lockup_time_s: t_lock, the reference's lock-up time [s], in [0.01, 3600].
         actuator: :class:`Actuator`.
+        reference_start: f, the fraction of t_lock the reference holds the input speed, in
+            [0, 0.95] (default 0: it falls from t = 0). A late start lets the fan stay slow
+            while the clutch fills and then accelerate it quickly, which costs less friction
+            work than a slow, even acceleration.
     """
 
     feedforward: Any
@@ -169,6 +174,7 @@ class SlipPI:
     reference: Any
     lockup_time_s: Any
     actuator: Any = Actuator()
+    reference_start: Any = 0.0
 
     name = "slip-pi"
 
@@ -189,7 +195,8 @@ def slip_reference_rad_s(controller: SlipPI, params, t_s):
     r = jnp.clip(jnp.asarray(controller.reference), 0.0, 1.0)
     dtype = jnp.result_type(r, jnp.asarray(t_s))
     controls = jnp.concatenate([jnp.ones((1,), dtype), r.astype(dtype), jnp.zeros((1,), dtype)])
-    s = jnp.clip(jnp.asarray(t_s) / controller.lockup_time_s, 0.0, 1.0)[..., None]
+    f = jnp.clip(controller.reference_start, 0.0, 0.95)
+    s = jnp.clip((jnp.asarray(t_s) / controller.lockup_time_s - f) / (1.0 - f), 0.0, 1.0)[..., None]
     return rpm_to_rad_s(params.engine.speed_rpm) * jnp.sum(_bernstein_basis(s, controls.shape[-1] - 1, jnp) * controls, axis=-1)
 
 
@@ -274,6 +281,7 @@ def check_controller(controller, name: str = "controller") -> None:
         _check(f"{name}.gain_Pa_s_rad", controller.gain_Pa_s_rad, *GAIN_RANGE_PA_S_RAD, "Pa·s/rad")
         _check(f"{name}.integral_gain_Pa_rad", controller.integral_gain_Pa_rad, *INTEGRAL_GAIN_RANGE_PA_RAD, "Pa/rad")
         _check(f"{name}.lockup_time_s", controller.lockup_time_s, *LOCKUP_TIME_RANGE_S, "s")
+        _check(f"{name}.reference_start", controller.reference_start, 0.0, 0.95, "")
         r = _concrete(controller.reference)
         if r is not None:
             if r.ndim != 1 or not 1 <= r.shape[0] <= 64:
@@ -300,6 +308,7 @@ def controller_to_dict(controller, pressure_max_Pa=None, note: str = "", **extra
         out["integral_gain_Pa_rad"] = float(controller.integral_gain_Pa_rad)
         out["reference"] = [float(x) for x in np.ravel(controller.reference)]
         out["lockup_time_s"] = float(controller.lockup_time_s)
+        out["reference_start"] = float(controller.reference_start)
     if note:
         out["note"] = note
     out.update(extra)
@@ -343,6 +352,7 @@ def controller_from_dict(data: dict, source: str = "controller"):
             np.asarray(ref, dtype=float),
             _number(data, "lockup_time_s", source),
             actuator,
+            _number(data, "reference_start", source) if "reference_start" in data else 0.0,
         )
     check_controller(controller, source)
     return controller

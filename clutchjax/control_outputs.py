@@ -58,13 +58,20 @@ MC_FILES = ("monte_carlo.json", "monte_carlo.md")
 _STATS = ("mean", "std", "p5", "p95")
 
 
+class _Figures:
+    """``subplots`` on a bare :class:`matplotlib.figure.Figure`: no pyplot, so drawing these
+    files never selects a backend (a notebook keeps its inline figures)."""
+
+    @staticmethod
+    def subplots(nrows=1, ncols=1, figsize=None, **kw):
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        return fig, fig.subplots(nrows, ncols, **kw)
+
+
 def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return _Figures
 
 
 def _a(x) -> np.ndarray:

@@ -84,6 +84,7 @@ CHECKPOINT_KIND = "robust-checkpoint"
 
 # Boxes of the slip-PI decision variables, in normalised units (see Layout).
 GAIN_BOX = (0.0, 20.0)
+REFERENCE_START_MAX = 0.9
 LOCKUP_BOX_S = (0.3, None)  # upper end: the deadline
 
 
@@ -191,7 +192,8 @@ class Layout:
     """How θ (a flat vector) maps to a controller, and its box.
 
     ``kind`` is ``"open-loop"`` (θ = the Bernstein coefficients) or ``"slip-pi"`` (θ =
-    coefficients, k̂_p, k̂_i, reference values, t_lock [s]); the gains are normalised,
+    coefficients, k̂_p, k̂_i, reference values, the reference's start fraction, t_lock [s]);
+    the gains are normalised,
     k_p = k̂_p·P_max/ω_in [Pa·s/rad] and k_i = k̂_i·P_max/(ω_in·0.1 s) [Pa/rad], so that a
     slip error of 1 % of the input speed moves the command by k̂_p % of P_max, or by k̂_i %
     per 0.1 s."""
@@ -207,7 +209,7 @@ class Layout:
 
     @property
     def size(self) -> int:
-        return self.knots if self.kind == "open-loop" else self.knots + 3 + self.reference_knots
+        return self.knots if self.kind == "open-loop" else self.knots + 4 + self.reference_knots
 
     def box(self):
         lo = np.zeros(self.size)
@@ -215,6 +217,7 @@ class Layout:
         if self.kind == "slip-pi":
             k = self.knots
             lo[k : k + 2], hi[k : k + 2] = GAIN_BOX
+            hi[-2] = REFERENCE_START_MAX
             lo[-1], hi[-1] = LOCKUP_BOX_S[0], self.deadline_s
         return lo, hi
 
@@ -223,7 +226,7 @@ class Layout:
         if self.kind == "open-loop":
             return OpenLoop(ff, self.actuator)
         k, scale = self.knots, self.pressure_max_Pa / self.input_speed_rad_s
-        return SlipPI(ff, theta[k] * scale, theta[k + 1] * scale / 0.1, theta[k + 2 : k + 2 + self.reference_knots], theta[-1], self.actuator)
+        return SlipPI(ff, theta[k] * scale, theta[k + 1] * scale / 0.1, theta[k + 2 : k + 2 + self.reference_knots], theta[-1], self.actuator, theta[-2])
 
 
 def statistic(x, settings: RobustSettings):
@@ -408,20 +411,26 @@ def _check_samples(batched, config, what):
 
 
 def _slip_reference0(layout: Layout, result, t_lock):
-    """The slip reference's interior values fitted to a run's slip over [0, t_lock] (least
-    squares, ends fixed at the input speed and at zero, then clipped to [0, 1]), as
-    fractions of the input speed."""
+    """The slip reference fitted to a run's slip over [0, t_lock]: the start fraction f (on a
+    grid of 0, 0.05, …, 0.85) and the interior values (least squares for each f, ends fixed
+    at the input speed and at zero, clipped to [0, 1]) with the smallest residual; the values
+    are fractions of the input speed. Returns (values, f)."""
     from .pressure import _bernstein_basis
 
     h = result.history
     t = np.asarray(h.time_s)
     slip = (np.asarray(h.speed_driving_rad_s) - np.asarray(h.speed_driven_rad_s)) / layout.input_speed_rad_s
     inside = t <= t_lock
-    s = t[inside] / t_lock
-    basis = _bernstein_basis(s[:, None], layout.reference_knots + 1, np)
-    rhs = slip[inside] - basis[:, 0]
-    coef, *_ = np.linalg.lstsq(basis[:, 1:-1], rhs, rcond=None)
-    return np.clip(coef, 0.0, 1.0)
+    best = None
+    for f in np.arange(0.0, 0.86, 0.05):
+        s = np.clip((t[inside] / t_lock - f) / (1.0 - f), 0.0, 1.0)
+        basis = _bernstein_basis(s[:, None], layout.reference_knots + 1, np)
+        coef, *_ = np.linalg.lstsq(basis[:, 1:-1], slip[inside] - basis[:, 0], rcond=None)
+        coef = np.clip(coef, 0.0, 1.0)
+        err = float(np.sum((basis[:, 1:-1] @ coef + basis[:, 0] - slip[inside]) ** 2))
+        if best is None or err < best[0]:
+            best = (err, coef, float(f))
+    return best[1], best[2]
 
 
 def design_all(
@@ -479,7 +488,8 @@ def design_all(
         # the reference starts as the open loop's slip on the nominal clutch, to its lock-up
         t_run = float(run.metrics.engagement_time_s) if bool(run.metrics.locked) else settings.deadline_s
         t_lock = float(np.clip(t_run, LOCKUP_BOX_S[0] + 0.01, settings.deadline_s - 0.01))
-        theta_pi = np.concatenate([ff, [2.0, 2.0], _slip_reference0(pi_layout, run, t_lock), [t_lock]])
+        values, start = _slip_reference0(pi_layout, run, t_lock)
+        theta_pi = np.concatenate([ff, [2.0, 2.0], values, [start, t_lock]])
         name = "closed_loop_robust" if robust else "closed_loop_nominal"
         designs[name] = optimise_design(name, pi_layout, theta_pi, batched, **kw)
     return designs, draws
@@ -488,7 +498,7 @@ def design_all(
 def monte_carlo(
     params: Params, uncertainty, designs: dict, settings: RobustSettings, train_draws=None, full_grid: bool = False, chunk: int = 32, keep: int = 4, log=print
 ):
-    """Each design on ``settings.mc_samples`` held-out clutches (the "test" stream, checked
+    """Each design (a :class:`Design` or a bare controller) on ``settings.mc_samples`` held-out clutches (the "test" stream, checked
     disjoint from ``train_draws``): per design a dict metric → (n,) array
     (``lockup_time_s``, ∞ when it never locks; ``friction_work_J``; ``peak_jerk_rad_s3``;
     ``peak_temperature_C``), the first ``keep`` samples' histories (time, plate pressure,
@@ -511,7 +521,7 @@ def monte_carlo(
         rows = []
         for lo in range(0, n, chunk):
             part = _chunk(batched, uncertainty.paths, lo, lo + chunk)
-            rows.append(jax.tree_util.tree_map(np.asarray, run(design.controller, part)))
+            rows.append(jax.tree_util.tree_map(np.asarray, run(getattr(design, "controller", design), part)))
         cat = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
         samples[name] = {k: cat[k] for k in ("lockup_time_s", "friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")}
         histories[name] = {"time_s": cat["time_s"][0], "pressure_Pa": cat["pressure_Pa"][:keep], "slip_rad_s": cat["slip_rad_s"][:keep]}

@@ -16,7 +16,7 @@ NOTEBOOKS = sorted((pathlib.Path(__file__).resolve().parents[1] / "notebooks").g
 
 
 def test_the_notebooks_are_numbered():
-    assert [p.name[:2] for p in NOTEBOOKS] == ["01", "02", "03", "04", "06"], NOTEBOOKS
+    assert [p.name[:2] for p in NOTEBOOKS] == ["01", "02", "03", "04", "05", "06"], NOTEBOOKS
 
 
 def test_notebooks_are_stored_without_outputs():
