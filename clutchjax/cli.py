@@ -414,8 +414,9 @@ def _float(text):
 
 def _add_optimize(sub):
     from .profile_optimization import DEFAULT_OUT, Settings
+    from .robust import RobustSettings
 
-    d = Settings()
+    d, r = Settings(), RobustSettings()
     o = sub.add_parser(
         "optimize",
         help="optimise the pressure profile against each of the paper's four strategies",
@@ -425,14 +426,19 @@ def _add_optimize(sub):
         formatter_class=_HelpFormatter,
     )
     o.add_argument("--family", default=d.family, help=f"profile family: bernstein or monotone (default {d.family})")
-    o.add_argument("--knots", type=int, default=None, help=f"profile parameters K (default {d.knots}; with --controller 8)")
-    o.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps}; with --controller 60)")
+    o.add_argument("--knots", type=int, default=None, help=f"profile parameters K (default {d.knots}; with --controller {r.knots})")
+    o.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps}; with --controller {r.steps})")
     o.add_argument("--optimizer", default=d.optimizer, help=f"optimiser: adam or lbfgs (default {d.optimizer})")
-    o.add_argument("--lr", type=_float, default=None, help=f"adam learning rate (default {d.lr}; with --controller 0.1)")
+    o.add_argument("--lr", type=_float, default=None, help=f"adam learning rate (default {d.lr}; with --controller {r.lr})")
     o.add_argument("--temperature-limit", type=_float, default=d.temperature_limit_C, help=f"peak temperature limit [°C] (default {d.temperature_limit_C:g})")
     o.add_argument("--torque-cap", type=_float, default=d.torque_cap_Nm, help="peak friction torque cap [N·m] (default: none)")
     o.add_argument("--rate-limit", type=_float, default=d.rate_limit_Pa_s, help="actuator limit on dP/dt [Pa/s] (default: none)")
-    o.add_argument("--patience", type=int, default=None, help=f"stop after this many steps without improvement (default {d.patience}; with --controller 20)")
+    o.add_argument(
+        "--patience",
+        type=int,
+        default=None,
+        help=f"stop after this many steps without improvement (default {d.patience}; with --controller {r.patience})",
+    )
     o.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help=f"steps between checkpoints (default {d.checkpoint_every})")
     _add_run_options(o, speed=False, t_end=None, grid=None)
     o.add_argument(

@@ -5,27 +5,27 @@ A *design* is a controller (:mod:`clutchjax.control`) whose decision variables �
 optimised for a batch of K training clutches drawn from an uncertainty
 (:mod:`clutchjax.uncertainty`). The loss of θ over the batch is
 
-    L = w_W·S(W_f)/W_ref + w_J·S(J)/J_ref + w_t·std(t_lock)/(0.01·deadline)
+    L = w_W·S(W_f)/W_ref + w_J·S(J)/J_ref + w_T·S(T_peak)/T_ref + w_t·std(t_lock)/(0.01·deadline)
         + c·max(0, Q_q(t_lock) − deadline)²/(10 ms)² + c·max(0, Q_q(T_peak) − T_limit)²/(1 K)²
 
 with S the chosen statistic over the batch (mean, mean + κ·std, or CVaR at a level α: the
 mean of the worst (1 − α) fraction), Q_q the q-quantile over the batch (the deadline and the
-temperature limit held at a stated quantile, default 95 %), W_ref and J_ref the nominal
-clutch's values at the start, and c = :data:`CONSTRAINT_WEIGHT`. The batch is one ``vmap``-ped
+temperature limit held at a stated quantile, default 95 %), W_ref, J_ref and T_ref [°C] the
+nominal clutch's values at the start, and c = :data:`CONSTRAINT_WEIGHT`. The batch is one ``vmap``-ped
 run per sample (the training grid :data:`TRAIN_CONFIG`: 21 × 61 nodes, 2 s, the μ(T) fade as
 the uncertainty says), differentiated in one reverse pass. θ lives in its box through a
-logistic map (θ = lo + (hi − lo)·σ(u)), so adam (optax) steps on u without projection, with
-checkpoints and resume (:mod:`clutchjax.checkpoint`).
+logistic map (θ = lo + (hi − lo)·σ(u)), so adam (optax, its rate on a cosine decay over the
+steps) steps on u without projection, with checkpoints and resume (:mod:`clutchjax.checkpoint`).
 
-:func:`design_all` builds the three designs of a comparison, in order, each starting from the
-previous one:
+:func:`design_all` builds the three designs of a comparison, in order:
 
 - ``open_loop_nominal``: an open-loop Bernstein profile (through the actuator) for the
   nominal clutch alone (K = 1), started from the paper's sigmoid strategy;
 - ``open_loop_robust``: the same family for the K training clutches;
-- ``closed_loop_robust``: :class:`~clutchjax.control.SlipPI` with the robust open-loop
-  profile as feedforward, the slip reference started from that profile's slip on the nominal
-  clutch, gains, reference and its lock-up time all optimised for the K training clutches.
+- ``closed_loop_robust``: :class:`~clutchjax.control.SlipPI` started with the nominal
+  optimum's profile as feedforward and its slip on the nominal clutch as the reference (the
+  nominal clutch then needs no correction), then feedforward, gains, reference and its
+  lock-up time all optimised for the K training clutches.
 
 :func:`monte_carlo` runs each design on fresh held-out samples (the "test" stream of the
 same seed, checked disjoint from the training draws) on :data:`MC_CONFIG` (21 × 61, 3 s; the
@@ -107,7 +107,8 @@ class RobustSettings:
         knots: Bernstein coefficients of the (feedforward) profile.
         reference_knots: interior control values of the slip reference.
         span_s: the profile's time span [s] (held at its last value after).
-        work_weight, jerk_weight, spread_weight: w_W, w_J, w_t of the loss.
+        work_weight, jerk_weight, temperature_weight, spread_weight: w_W, w_J, w_T, w_t of
+            the loss (w_T is used only with the field: the training grid has it).
         actuator_time_constant_s, actuator_rate_limit_Pa_s: the actuator of every design
             (:class:`~clutchjax.control.Actuator`; defaults the engineering estimates).
         patience: stop a design after this many steps without improvement.
@@ -124,16 +125,17 @@ class RobustSettings:
     deadline_s: float = 1.25
     temperature_limit_C: float = 250.0
     steps: int = 60
-    lr: float = 0.1
+    lr: float = 0.05
     knots: int = 8
     reference_knots: int = 6
     span_s: float = 1.3
     work_weight: float = 10.0
     jerk_weight: float = 0.2
+    temperature_weight: float = 10.0
     spread_weight: float = 1.0
     actuator_time_constant_s: float = ACTUATOR_TIME_CONSTANT_S
     actuator_rate_limit_Pa_s: float = ACTUATOR_RATE_LIMIT_PA_S
-    patience: int = 20
+    patience: int = 30
     checkpoint_every: int = 10
 
     def actuator(self) -> Actuator:
@@ -168,6 +170,7 @@ def validate_robust_settings(s: RobustSettings) -> RobustSettings:
         ("--work-weight", s.work_weight, 0.0, 100.0, False),
         ("--jerk-weight", s.jerk_weight, 0.0, 100.0, False),
         ("--spread-weight", s.spread_weight, 0.0, 100.0, False),
+        ("--temperature-weight", s.temperature_weight, 0.0, 100.0, False),
     ]
     for name, v, lo, hi, open_hi in ranges:
         ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and lo <= v and (v < hi if open_hi else v <= hi)
@@ -256,11 +259,17 @@ def _axes(batched, paths):
     return jax.tree_util.tree_map_with_path(axis, batched)
 
 
-def robust_loss(layout: Layout, sim, settings: RobustSettings, config, refs, paths):
+def robust_loss(layout: Layout, sim, settings: RobustSettings, config, refs, paths, against=None):
     """``loss(theta, batched_params) -> (L, stats)`` (module docstring): the batch (its
     uncertain ``paths`` batched) runs as one ``vmap``; ``stats`` holds the per-sample
-    objectives. ``refs`` = (W_ref [J], J_ref [rad/s³])."""
-    w_ref, j_ref = refs
+    objectives. ``refs`` = (W_ref [J], J_ref [rad/s³], T_ref [°C]). With ``against`` (the
+    statistics S of W_f, J and T_peak of a design to beat, on the same batch), the first
+    three terms are replaced by the dominance loss against them
+    (:func:`~clutchjax.optim.dominance_loss`: near zero exactly when every statistic is at
+    least 0.05 % better)."""
+    from .optim import dominance_loss
+
+    w_ref, j_ref, t_ref = refs
 
     def per_sample(theta, q):
         ctrl = layout.controller(theta)
@@ -272,12 +281,17 @@ def robust_loss(layout: Layout, sim, settings: RobustSettings, config, refs, pat
         spread = jnp.std(t, ddof=1) if t.shape[0] > 1 else 0.0 * t[0]
         late = jnp.maximum(_quantile(t, settings.quantile) - settings.deadline_s, 0.0) / 0.01
         hot = jnp.maximum(_quantile(temp, settings.quantile) - settings.temperature_limit_C, 0.0) if config.thermal else 0.0
-        value = (
-            settings.work_weight * statistic(w, settings) / w_ref
-            + settings.jerk_weight * statistic(j, settings) / j_ref
-            + settings.spread_weight * spread / (0.01 * settings.deadline_s)
-            + CONSTRAINT_WEIGHT * (late**2 + hot**2)
-        )
+        if against is None:
+            main = (
+                settings.work_weight * statistic(w, settings) / w_ref
+                + settings.jerk_weight * statistic(j, settings) / j_ref
+                + (settings.temperature_weight * statistic(temp, settings) / t_ref if config.thermal else 0.0)
+            )
+        else:
+            n = 3 if config.thermal else 2
+            stats = jnp.stack([statistic(w, settings), statistic(j, settings), statistic(temp, settings)][:n])
+            main = dominance_loss(stats, jnp.asarray(against)[:n])
+        value = main + settings.spread_weight * spread / (0.01 * settings.deadline_s) + CONSTRAINT_WEIGHT * (late**2 + hot**2)
         return value, obj
 
     return loss
@@ -327,19 +341,31 @@ def _to_theta(u, lo, hi):
 
 
 def optimise_design(
-    name, layout: Layout, theta0, batched, sim, settings: RobustSettings, config, refs, paths, out=None, restart=False, log=print, identity: dict | None = None
+    name,
+    layout: Layout,
+    theta0,
+    batched,
+    sim,
+    settings: RobustSettings,
+    config,
+    refs,
+    paths,
+    out=None,
+    restart=False,
+    log=print,
+    identity: dict | None = None,
+    against=None,
 ) -> Design:
     """Adam on θ (through u, module docstring) for the training ``batched`` parameters,
     checkpointed to ``out/checkpoint_<name>.npz`` (resumed when it holds this run)."""
-    import optax
-
     from .calibration import _adam, _resume
+    from .optim import cosine_adam
 
     lo, hi = layout.box()
-    loss = robust_loss(layout, sim, settings, config, refs, paths)
+    loss = robust_loss(layout, sim, settings, config, refs, paths, against)
     lo_j, hi_j = jnp.asarray(lo), jnp.asarray(hi)
     value_and_grad = jax.jit(jax.value_and_grad(lambda u, b: loss(_to_theta(u, lo_j, hi_j), b), has_aux=True))
-    opt = optax.adam(settings.lr)
+    opt = cosine_adam(settings.lr, max(settings.steps, 1))
     u0 = jnp.asarray(_to_u(theta0, lo, hi))
     search = _Search(u0, opt.init(u0), u0)
     ckpt = None
@@ -351,6 +377,7 @@ def optimise_design(
             theta0=np.asarray(theta0, float),
             settings=_identity_settings(settings),
             config=config,
+            against=None if against is None else np.asarray(against, float),
             **(identity or {}),
         )
         ckpt = Checkpoint(Path(out) / f"checkpoint_{name}.npz", CHECKPOINT_KIND, ident)
@@ -471,27 +498,33 @@ def design_all(
     open_layout = Layout("open-loop", **base)
     theta0 = np.asarray(Bernstein.from_profile("sigmoid", base["pressure_max_Pa"], settings.knots, settings.span_s).coefficients, float)
     start = sim(open_layout.controller(jnp.asarray(theta0)))
-    refs = (float(start.metrics.friction_work_J), float(start.metrics.peak_jerk_smooth_rad_s3))
+    peak = float(start.thermal.metrics.peak_temperature_smooth_C) if start.thermal is not None else math.nan
+    refs = (float(start.metrics.friction_work_J), float(start.metrics.peak_jerk_smooth_rad_s3), peak)
     identity = dict(params=nominal, uncertainty=uncertainty.to_dict(), refs=refs)
     designs = {}
     kw = dict(sim=sim, settings=settings, config=config, refs=refs, paths=paths, out=out, restart=restart, log=log, identity=identity)
     designs["open_loop_nominal"] = optimise_design("open_loop_nominal", open_layout, theta0, one, **kw)
     if not robust:
-        batched, last = one, "open_loop_nominal"
-    else:
-        designs["open_loop_robust"] = optimise_design("open_loop_robust", open_layout, designs["open_loop_nominal"].theta, batched, **kw)
-        last = "open_loop_robust"
+        batched = one
+    # the robust designs must beat the nominal optimum on the training batch (dominance)
+    nominal_obj = robust_loss(open_layout, sim, settings, config, refs, paths)(jnp.asarray(designs["open_loop_nominal"].theta), batched)[1]
+    against = np.array([float(statistic(getattr(nominal_obj, k), settings)) for k in ("friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")])
+    if robust:
+        designs["open_loop_robust"] = optimise_design("open_loop_robust", open_layout, designs["open_loop_nominal"].theta, batched, **kw, against=against)
     if controller == "slip-pi":
+        # the feedback starts around the nominal optimum: its profile as the feedforward and
+        # its slip on the nominal clutch as the reference, so that it starts where the nominal
+        # clutch needs no correction and the gains correct the others
         pi_layout = Layout("slip-pi", **base)
-        ff = designs[last].theta
-        run = sim(designs[last].controller)
+        ff = designs["open_loop_nominal"].theta
+        run = sim(designs["open_loop_nominal"].controller)
         # the reference starts as the open loop's slip on the nominal clutch, to its lock-up
         t_run = float(run.metrics.engagement_time_s) if bool(run.metrics.locked) else settings.deadline_s
         t_lock = float(np.clip(t_run, LOCKUP_BOX_S[0] + 0.01, settings.deadline_s - 0.01))
         values, start = _slip_reference0(pi_layout, run, t_lock)
         theta_pi = np.concatenate([ff, [2.0, 2.0], values, [start, t_lock]])
         name = "closed_loop_robust" if robust else "closed_loop_nominal"
-        designs[name] = optimise_design(name, pi_layout, theta_pi, batched, **kw)
+        designs[name] = optimise_design(name, pi_layout, theta_pi, batched, **kw, against=against)
     return designs, draws
 
 

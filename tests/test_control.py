@@ -136,7 +136,7 @@ def test_vmapped_robust_objective_equals_a_loop_over_the_samples():
     sim = cj.Simulation(nominal, DRIVELINE)
     layout = robust.Layout("slip-pi", 6, 3, 1.3, s.deadline_s, 1e6, float(cj.rpm_to_rad_s(6000.0)), ctl.Actuator())
     theta = jnp.asarray([*PROFILE.coefficients, 2.0, 2.0, *REFERENCE, 1.15])
-    refs = (1.4e5, 2.4e5)
+    refs = (1.4e5, 2.4e5, 130.0)
     value, obj = robust.robust_loss(layout, sim, s, DRIVELINE, refs, unc.paths)(theta, batched)
     rows = [objectives(sim(layout.controller(theta), member(batched, i)), member(batched, i), None, DRIVELINE) for i in range(3)]
     w = np.array([float(r.friction_work_J) for r in rows])
@@ -242,3 +242,25 @@ def test_control_options_are_checked_before_any_work(tmp_path, capsys, argv, mat
     rc, out, err = run(capsys, "optimize", *argv, "--out", tmp_path / "never")
     assert_one_line_error(rc, out, err, match)
     assert not (tmp_path / "never").exists()
+
+
+@pytest.mark.slow
+def test_a_design_checkpoints_and_resumes(tmp_path):
+    p, unc = cj.default_params(), default_uncertainty()
+    s = robust.RobustSettings(samples=2, steps=3, checkpoint_every=1, patience=10)
+    batched, _ = sample_params(unc, p, 2, 0, "train")
+    nominal = dataclasses.replace(p, thermal=dataclasses.replace(p.thermal, coupling="two-way"))
+    sim = cj.Simulation(nominal, DRIVELINE)
+    layout = robust.Layout("open-loop", 6, 3, 1.3, s.deadline_s, 1e6, float(cj.rpm_to_rad_s(6000.0)), ctl.Actuator())
+    kw = dict(sim=sim, settings=s, config=DRIVELINE, refs=(1.4e5, 2.4e5, 130.0), paths=unc.paths, out=tmp_path)
+    first = robust.optimise_design("d", layout, np.asarray(PROFILE.coefficients), batched, **kw, log=lambda m: None)
+    assert first.steps == 3 and (tmp_path / "checkpoint_d.npz").exists()
+    said = []
+    again = robust.optimise_design("d", layout, np.asarray(PROFILE.coefficients), batched, **kw, log=said.append)
+    assert any("resuming" in m for m in said) and not any(m.startswith("step ") for m in said), said
+    np.testing.assert_array_equal(again.theta, first.theta)
+    # other settings do not resume: they start afresh
+    other = robust.optimise_design(
+        "d", layout, np.asarray(PROFILE.coefficients), batched, **{**kw, "settings": dataclasses.replace(s, lr=0.05)}, log=said.append
+    )
+    assert other.steps == 3 and any("starting afresh" in m for m in said)
