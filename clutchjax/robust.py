@@ -132,7 +132,7 @@ class RobustSettings:
     work_weight: float = 10.0
     jerk_weight: float = 0.2
     temperature_weight: float = 10.0
-    spread_weight: float = 1.0
+    spread_weight: float = 0.1
     actuator_time_constant_s: float = ACTUATOR_TIME_CONSTANT_S
     actuator_rate_limit_Pa_s: float = ACTUATOR_RATE_LIMIT_PA_S
     patience: int = 30

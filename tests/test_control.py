@@ -151,6 +151,14 @@ def test_vmapped_robust_objective_equals_a_loop_over_the_samples():
         + robust.CONSTRAINT_WEIGHT * late**2
     )
     assert float(value) == pytest.approx(expected, rel=1e-10)
+    # against a design to beat: the dominance loss of the statistics (W_f and jerk: no field here)
+    against = np.array([1.41e5, 2.3e5, 130.0])
+    value2, _ = robust.robust_loss(layout, sim, s, DRIVELINE, refs, unc.paths, against)(theta, batched)
+    stats = np.array([w.mean() + s.kappa * w.std(ddof=1), j.mean() + s.kappa * j.std(ddof=1)])
+    d = 100.0 * (stats / against[:2] - 1.0)
+    dominance = 10.0 * np.sum(np.maximum(d + 0.05, 0.0) ** 2) + 0.01 * np.sum(d)
+    rest = s.spread_weight * t.std(ddof=1) / (0.01 * s.deadline_s) + robust.CONSTRAINT_WEIGHT * late**2
+    assert float(value2) == pytest.approx(dominance + rest, rel=1e-10)
 
 
 @pytest.mark.parametrize("kind, expected", [("mean", lambda x: x.mean()), ("cvar", lambda x: np.sort(x)[-2:].mean())])
