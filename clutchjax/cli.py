@@ -1405,7 +1405,7 @@ def _cmd_optimize(args):
 
 
 _CONTROL_ONLY = ("robust", "uncertainty", "statistic", "full_grid")
-_ROBUST_ONLY = ("uncertainty", "samples", "mc_samples", "statistic", "kappa", "cvar_level", "quantile")
+_ROBUST_ONLY = ("uncertainty", "samples", "mc_samples", "seed", "statistic", "kappa", "cvar_level", "quantile")
 
 
 def _given(args, dest) -> bool:

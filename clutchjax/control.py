@@ -11,7 +11,8 @@ the plate pressure, the slip sensor's two lags, the PI integral) is ``State.cont
 - :class:`SlipPI`: u = feedforward profile + k_p·e + ∫k_i·e dt with e = s_meas − s_ref(t),
   the measured slip less a slip reference that falls from the input speed to zero at the
   target lock-up time (a Bernstein curve in normalised time); the integral is clamped so
-  that u stays in [0, P_max] (anti-windup by clamping).
+  that u stays in [0, P_max]; while u saturates the integral may only move back towards
+  that range (anti-windup by conditional integration).
 
 The measured slip is the slip ω_c1 − ω_c2 through the speed sensor the jerk is read with,
 H(s) = 1/(τs + 1)² with τ = ``config.jerk_filter_s``.
@@ -209,8 +210,11 @@ def _command(controller, cs: ControlState, params, t_s, dt_s):
     error = cs.slip_lag_2_rad_s - slip_reference_rad_s(controller, params, t_s)
     proportional = ff + controller.gain_Pa_s_rad * error
     u = jnp.clip(proportional + cs.integral_Pa, 0.0, p_max)
-    # clamping anti-windup: the integral never leaves the range in which u is unsaturated
-    integral = jnp.clip(cs.integral_Pa + dt_s * controller.integral_gain_Pa_rad * error, -proportional, p_max - proportional)
+    # clamping anti-windup (conditional integration): the integral may move towards the range
+    # in which u is unsaturated, [-proportional, p_max - proportional], never away from it;
+    # it is never pushed (a saturating P term leaves it where it was)
+    i = cs.integral_Pa
+    integral = jnp.clip(i + dt_s * controller.integral_gain_Pa_rad * error, jnp.minimum(i, -proportional), jnp.maximum(i, p_max - proportional))
     return u, integral
 
 

@@ -661,6 +661,8 @@ class Simulation:
             raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
         if initial_state is not None:
             check_state(initial_state, self.config)
+        if ctl.is_controller(profile):
+            ctl.check_controller(profile)  # concrete values only: a traced controller passes
         return params, as_profile(profile), initial_state
 
     def __call__(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None) -> Result:

@@ -100,6 +100,28 @@ def test_actuator_lag_in_a_run_delays_the_plate_pressure():
     assert abs(float(slow.metrics.energy_residual_J)) < 1e-6 * float(slow.metrics.engine_work_J)
 
 
+def test_anti_windup_never_pushes_the_integral():
+    """A saturating P term leaves the integral alone (pure P control stays P control), and
+    while the command saturates the integral only moves back towards the unsaturated range."""
+    p = cj.default_params()
+    flat = cj.Bernstein(np.full(3, 0.5), 1.0)
+    big_error = ctl.ControlState(jnp.zeros(()), jnp.asarray(600.0), jnp.asarray(600.0), jnp.zeros(()))  # measured slip far above the reference
+    pure_p = ctl.SlipPI(flat, 1e5, 0.0, np.array([0.0]), 0.1, ctl.Actuator.ideal())
+    u, integral = ctl._command(pure_p, big_error, p, jnp.asarray(0.5), 1e-4)
+    assert float(u) == 1e6 and float(integral) == 0.0
+    pi = ctl.SlipPI(flat, 1e5, 1e6, np.array([0.0]), 0.1, ctl.Actuator.ideal())
+    u, integral = ctl._command(pi, big_error, p, jnp.asarray(0.5), 1e-4)
+    assert float(u) == 1e6 and float(integral) == 0.0  # saturated high, error positive: no wind-up
+    wound = dataclasses.replace(big_error, integral_Pa=jnp.asarray(3e5))
+    _, integral = ctl._command(pi, wound, p, jnp.asarray(0.5), 1e-4)
+    assert float(integral) == 3e5  # held where it was, not pushed below zero
+    # saturated high by the integral (9e5 above the unsaturated range [-4e5, 6e5]), error -1 rad/s:
+    # integrating moves it back towards the range
+    high = dataclasses.replace(big_error, slip_lag_2_rad_s=jnp.asarray(-1.0), integral_Pa=jnp.asarray(9e5))
+    u, integral = ctl._command(pi, high, p, jnp.asarray(0.5), 1e-4)
+    assert float(u) == 1e6 and float(integral) == pytest.approx(9e5 - 1e-4 * 1e6, rel=1e-12)
+
+
 def test_closed_loop_energy_balance_and_final_state():
     r = cj.Simulation(cj.default_params(), DRIVELINE)(_pi())
     assert abs(float(r.metrics.energy_residual_J)) < 1e-6 * float(r.metrics.engine_work_J)
