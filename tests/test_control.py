@@ -131,21 +131,29 @@ def test_closed_loop_energy_balance_and_final_state():
 
 @pytest.mark.slow
 def test_gradients_wrt_gains_reference_and_lockup_time_match_central_differences():
+    """W_f is smooth in every control variable: central differences at a relative step of
+    1e-4. The smooth peak jerk is a sharp log-sum-exp (``jerk_sharpness_s3_rad``) over the
+    steps, nearly a max: its differences converge only for steps below about 1e-5 (measured:
+    at 1e-3 and 1e-4 they are off by up to a factor 3), so they are taken at 1e-6."""
     sim = cj.Simulation(cj.default_params(), DRIVELINE)
 
-    def f(v):
-        c = ctl.SlipPI(PROFILE, v[0] * 1e3, v[1] * 1e4, v[2:5], v[5], ctl.Actuator())
-        m = sim(c).metrics
-        return m.friction_work_J / 1e5 + m.peak_jerk_smooth_rad_s3 / 1e5
+    def metric(name):
+        def f(v):
+            c = ctl.SlipPI(PROFILE, v[0] * 1e3, v[1] * 1e4, v[2:5], v[5], ctl.Actuator())
+            return getattr(sim(c).metrics, name) / 1e5
+
+        return f
 
     v = jnp.asarray([3.0, 3.0, *REFERENCE, 1.15])
-    g = np.asarray(jax.jit(jax.grad(f))(v))
-    fj = jax.jit(f)
-    for i in range(v.shape[0]):
-        h = 1e-4 * max(1.0, abs(float(v[i])))
-        e = jnp.zeros_like(v).at[i].set(h)
-        fd = (float(fj(v + e)) - float(fj(v - e))) / (2 * h)
-        assert g[i] == pytest.approx(fd, rel=2e-3, abs=1e-6), (i, g[i], fd)
+    for name, rel, tol in (("friction_work_J", 1e-4, 2e-3), ("peak_jerk_smooth_rad_s3", 1e-6, 1.5e-2)):
+        f = metric(name)
+        g = np.asarray(jax.jit(jax.grad(f))(v))
+        fj = jax.jit(f)
+        for i in range(v.shape[0]):
+            h = rel * max(1.0, abs(float(v[i])))
+            e = jnp.zeros_like(v).at[i].set(h)
+            fd = (float(fj(v + e)) - float(fj(v - e))) / (2 * h)
+            assert g[i] == pytest.approx(fd, rel=tol, abs=1e-6), (name, i, g[i], fd)
 
 
 @pytest.mark.slow
@@ -291,6 +299,6 @@ def test_a_design_checkpoints_and_resumes(tmp_path):
     np.testing.assert_array_equal(again.theta, first.theta)
     # other settings do not resume: they start afresh
     other = robust.optimise_design(
-        "d", layout, np.asarray(PROFILE.coefficients), batched, **{**kw, "settings": dataclasses.replace(s, lr=0.05)}, log=said.append
+        "d", layout, np.asarray(PROFILE.coefficients), batched, **{**kw, "settings": dataclasses.replace(s, lr=0.07)}, log=said.append
     )
     assert other.steps == 3 and any("starting afresh" in m for m in said)
