@@ -39,7 +39,10 @@ def test_notebooks_use_the_public_api_only():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_runs_top_to_bottom(path, tmp_path):
+def test_notebook_runs_top_to_bottom(path, tmp_path, monkeypatch):
+    # the kernel runs in tmp_path; a notebook that reads committed results finds the
+    # repository through this variable (clutchjax may be installed away from it)
+    monkeypatch.setenv("CLUTCHJAX_REPOSITORY", str(path.parents[1]))
     nb = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}})
     client.execute()  # raises CellExecutionError, with the cell's traceback, on the first failing cell
