@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -1408,9 +1409,15 @@ _CONTROL_ONLY = ("robust", "uncertainty", "statistic", "full_grid")
 _ROBUST_ONLY = ("uncertainty", "samples", "mc_samples", "seed", "statistic", "kappa", "cvar_level", "quantile")
 
 
+@functools.lru_cache(maxsize=1)
+def _optimize_defaults() -> dict:
+    """The default of every ``optimize`` option (parsed once, not once per option checked)."""
+    return vars(_build_parser().parse_args(["optimize"]))
+
+
 def _given(args, dest) -> bool:
     """Whether option ``dest`` differs from its parser default (was given)."""
-    return getattr(args, dest) != _build_parser().parse_args(["optimize"]).__dict__[dest]
+    return getattr(args, dest) != _optimize_defaults()[dest]
 
 
 def _refuse_control_options(args):

@@ -172,12 +172,13 @@ def validate_robust_settings(s: RobustSettings) -> RobustSettings:
         ("--spread-weight", s.spread_weight, 0.0, 100.0, False),
         ("--temperature-weight", s.temperature_weight, 0.0, 100.0, False),
     ]
+    open_lo = ("--lr", "--cvar-level", "--span", "--deadline", "--temperature-limit")
     for name, v, lo, hi, open_hi in ranges:
         ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and lo <= v and (v < hi if open_hi else v <= hi)
-        if name in ("--lr", "--cvar-level", "--span", "--deadline", "--temperature-limit") and ok:
+        if name in open_lo and ok:
             ok = v > lo
         if not ok:
-            left = "(" if name in ("--lr", "--cvar-level", "--span", "--deadline", "--temperature-limit") else "["
+            left = "(" if name in open_lo else "["
             raise ParameterError(f"{name} = {v!r} is outside the valid range {left}{lo:g}, {hi:g}{')' if open_hi else ']'}")
     tau = s.actuator_time_constant_s
     if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0.0 <= tau <= 1.0:
@@ -298,27 +299,6 @@ def robust_loss(layout: Layout, sim, settings: RobustSettings, config, refs, pat
 
 
 @dataclasses.dataclass
-class _Search:
-    """One design between two steps (the interface of :func:`clutchjax.calibration._adam`)."""
-
-    u: Any
-    state: Any
-    best_u: Any
-    step: int = 0
-    best_loss: float = math.inf
-    history: list = dataclasses.field(default_factory=list)
-
-    def arrays(self):
-        return dict(
-            u=np.asarray(self.u),
-            best_u=np.asarray(self.best_u),
-            step=np.asarray(self.step),
-            best_loss=np.asarray(self.best_loss),
-            history=np.asarray(self.history, float),
-        )
-
-
-@dataclasses.dataclass
 class Design:
     """One optimised design: its ``controller`` (concrete), ``theta``, its ``layout``, the
     loss ``history`` per step and the ``steps`` run."""
@@ -358,7 +338,7 @@ def optimise_design(
 ) -> Design:
     """Adam on θ (through u, module docstring) for the training ``batched`` parameters,
     checkpointed to ``out/checkpoint_<name>.npz`` (resumed when it holds this run)."""
-    from .calibration import _adam, _resume
+    from .calibration import _adam, _Fit, _resume
     from .optim import cosine_adam
 
     lo, hi = layout.box()
@@ -367,7 +347,7 @@ def optimise_design(
     value_and_grad = jax.jit(jax.value_and_grad(lambda u, b: loss(_to_theta(u, lo_j, hi_j), b), has_aux=True))
     opt = cosine_adam(settings.lr, max(settings.steps, 1))
     u0 = jnp.asarray(_to_u(theta0, lo, hi))
-    search = _Search(u0, opt.init(u0), u0)
+    search = _Fit(u0, opt.init(u0), u0)  # the iterate, adam's state, the best point so far
     ckpt = None
     if out is not None:
         ident = run_identity(
@@ -396,11 +376,7 @@ def optimise_design(
         log(f"{name}: compiling the batched loss and its gradient ({_batch_size(batched)} clutches)...")
     save = None if ckpt is None else (lambda _: ckpt.save(search.state, **search.arrays()))
     _adam(search, step, opt, settings.steps, settings.checkpoint_every, settings.patience, save, log, name=f"{name} loss", spec=".5f")
-    if settings.steps == 0 or not search.history:
-        best = u0
-    else:
-        best = search.best_u
-    theta = np.asarray(_to_theta(jnp.asarray(best), lo_j, hi_j))
+    theta = np.asarray(_to_theta(jnp.asarray(search.best_u), lo_j, hi_j))  # u0 until a step improves on it
     log(f"{name}: {search.step} steps, {time.perf_counter() - t0:.0f} s")
     return Design(name, layout.controller(jnp.asarray(theta)), theta, layout, list(search.history), search.step)
 
@@ -430,7 +406,7 @@ def _with_fade(params: Params, fade: bool) -> Params:
     return dataclasses.replace(params, thermal=dataclasses.replace(params.thermal, coupling="two-way")) if fade else params
 
 
-def _check_samples(batched, config, what):
+def _check_samples(batched, config):
     from .uncertainty import member
 
     for i in range(_batch_size(batched)):
@@ -483,7 +459,7 @@ def design_all(
     nominal = _with_fade(params, uncertainty.fade)
     sim = Simulation(nominal, config)
     batched, draws = sample_params(uncertainty, params, settings.samples, settings.seed, "train")
-    _check_samples(batched, config, "training")
+    _check_samples(batched, config)
     paths = uncertainty.paths
     one = _batched_nominal(nominal, paths)
     base = dict(
@@ -545,7 +521,7 @@ def monte_carlo(
     batched, draws = sample_params(uncertainty, params, settings.mc_samples, settings.seed, "test")
     if train_draws is not None:
         check_disjoint(np.asarray(train_draws), draws)
-    _check_samples(batched, config, "held-out")
+    _check_samples(batched, config)
     n = settings.mc_samples
     run = jax.jit(jax.vmap(lambda c, q: _mc_row(sim(c, q)), in_axes=(None, _axes(batched, uncertainty.paths))))
     samples, histories = {}, {}
