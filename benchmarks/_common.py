@@ -24,7 +24,7 @@ def machine() -> dict:
 
 
 def write_result(name: str, data: dict) -> Path:
-    from clutchjax.files import atomic_write_text
+    from clutchjax.io.files import atomic_write_text
 
     RESULTS.mkdir(parents=True, exist_ok=True)
     path = RESULTS / f"{name}.json"

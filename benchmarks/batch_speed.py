@@ -34,7 +34,7 @@ if OTHER_TREE:
 from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax.batch import run_batch, set_leaf  # noqa: E402
+from clutchjax.io.batch import run_batch, set_leaf  # noqa: E402
 
 CONFIGS = {
     "driveline": cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2),

@@ -38,8 +38,8 @@ SPLIT = """
 import json, sys, time
 t0 = time.perf_counter()
 from clutchjax import cli
-from clutchjax.compile_cache import cache_info, enable_compilation_cache
-from clutchjax.simulate import Simulation
+from clutchjax.io.compile_cache import cache_info, enable_compilation_cache
+from clutchjax.sim.simulate import Simulation
 cli.enable_x64()
 folder = sys.argv[1]
 if folder:

@@ -3,11 +3,11 @@ its agreement with the explicit solver, both measured in this run.
 
 1. Agreement: the field at the end of a 1.5 s sigmoid engagement is cooled for 1 s (rim
    convection at a fixed disc speed of 300 rad/s) by the coast's scheme
-   (``clutchjax.thermal.cool``, exact conduction with the rim sink, at several coast steps)
-   and by the explicit solver of the engagements (``clutchjax.thermal.step``) at its stable
+   (``clutchjax.model.thermal.cool``, exact conduction with the rim sink, at several coast steps)
+   and by the explicit solver of the engagements (``clutchjax.model.thermal.step``) at its stable
    step and half of it; the explicit pair is Richardson-extrapolated so that its own
    first-order time error drops out. Reported: the largest node difference [K].
-2. Cost: one 600 s coast (``clutchjax.cycle._coast``: the open clutch's driveline by Heun at
+2. Cost: one 600 s coast (``clutchjax.studies.cycle._coast``: the open clutch's driveline by Heun at
    10 ms, the field at 0.1 s, 120 saved points) from that state, median of 3 calls after
    compilation; the baseline, measured in the same run, is the explicit solver over the
    same field: its cost for 1 s of cooling times 600.
@@ -31,8 +31,8 @@ jax.config.update("jax_enable_x64", True)
 from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax import thermal  # noqa: E402
-from clutchjax.cycle import CycleConfig, _coast, _coast_plan, _cooling, _with_fade  # noqa: E402
+from clutchjax.model import thermal  # noqa: E402
+from clutchjax.studies.cycle import CycleConfig, _coast, _coast_plan, _cooling, _with_fade  # noqa: E402
 
 NR, NZ = 401, 61
 SPEED = 300.0  # rad/s, the disc's speed for the convection of the agreement check

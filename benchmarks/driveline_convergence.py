@@ -60,7 +60,7 @@ def main():
         "driveline_convergence",
         {
             "hard_reference": {k: ref[k] for k in KEYS}
-            | {"dt_s": 2.5e-5, "method": "clutchjax.reference: RK4 + bisection lock-up, its own friction, fan and governor, lock tolerance 1e-4 rad/s"},
+            | {"dt_s": 2.5e-5, "method": "clutchjax.sim.reference: RK4 + bisection lock-up, its own friction, fan and governor, lock tolerance 1e-4 rad/s"},
             "smoothed_vs_hard": table,
             "jerk_vs_dt": jerk,
             "gradient_checks": grads,

@@ -26,7 +26,7 @@ import clutchjax as cj  # noqa: E402
 
 
 def python_loop(params, n_steps, dt, eps):
-    """The driveline step of clutchjax.driveline on Python floats (governed engine,
+    """The driveline step of clutchjax.model.driveline on Python floats (governed engine,
     sigmoid pressure), accumulating the friction work only."""
     e, s, c, f = params.engine, params.shafts, params.clutch, params.fan
     fl = float

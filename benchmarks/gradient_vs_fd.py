@@ -3,7 +3,7 @@ parameters (issue 5).
 
     python benchmarks/gradient_vs_fd.py
 
-The objective is the optimiser's own (clutchjax.profile_optimization.make_loss: the dominance
+The objective is the optimiser's own (clutchjax.studies.profile_optimization.make_loss: the dominance
 loss against the sigmoid strategy, on its reduced grid 21 × 61 over 2 s, coupled driveline +
 thermal), as a function of K Bernstein coefficients fitted to the sigmoid. For each K: the time of one
 compiled value-and-gradient call, the time of a central-difference gradient (2K compiled
@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from _common import machine, write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax import profile_optimization as P  # noqa: E402
+from clutchjax.studies import profile_optimization as P  # noqa: E402
 
 
 def best_of(fn, repeats=3):
@@ -94,7 +94,7 @@ def main():
         {
             "benchmark": "gradient_vs_fd",
             "machine": machine(),
-            "objective": "clutchjax.profile_optimization dominance loss vs sigmoid, 21 x 61 grid, 2 s, Bernstein K coefficients, x64",
+            "objective": "clutchjax.studies.profile_optimization dominance loss vs sigmoid, 21 x 61 grid, 2 s, Bernstein K coefficients, x64",
             "rows": rows,
             "baseline_same_run": "the finite-difference gradient of each row is the baseline for its AD gradient",
         },

@@ -1,4 +1,4 @@
-"""Benchmark: the memory and time estimates of ``clutchjax.limits`` (which bound every size
+"""Benchmark: the memory and time estimates of ``clutchjax.sim.limits`` (which bound every size
 before work) against what a batched run really takes, in the same run.
 
 Memory: XLA's temporaries of the compiled, vmapped rollout (``compiled.memory_analysis()``),
@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax import limits  # noqa: E402
-from clutchjax.batch import set_leaf  # noqa: E402
+from clutchjax.sim import limits  # noqa: E402
+from clutchjax.io.batch import set_leaf  # noqa: E402
 
 CONFIGS = {
     "driveline_3s": cj.SimConfig(thermal=False, snapshot_times_s=()),

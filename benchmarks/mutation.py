@@ -287,7 +287,7 @@ def _run_tests(work: Path, selection, timeout_s: float, cache_dir: Path) -> tupl
 
 
 def _save(path: Path, data: dict):
-    from clutchjax.files import atomic_write_text
+    from clutchjax.io.files import atomic_write_text
 
     atomic_write_text(path, json.dumps(data, indent=2) + "\n")
 

@@ -3,9 +3,9 @@
 - Elasticities of the four main metrics on the command line's configuration
   (``SimConfig(n_radial=101, n_axial=16, snapshot_times_s=())``, sigmoid loading, default
   parameters): the former one ``jax.value_and_grad`` per metric against the one
-  ``jax.jacrev`` over the four (:func:`clutchjax.sensitivity.elasticities`), wall time
+  ``jax.jacrev`` over the four (:func:`clutchjax.studies.sensitivity.elasticities`), wall time
   (compilation included, as the command pays it) and the largest difference of the values.
-- Sobol' indices at N base samples over the fixed :data:`~clutchjax.sensitivity.SOBOL_RANGES`
+- Sobol' indices at N base samples over the fixed :data:`~clutchjax.studies.sensitivity.SOBOL_RANGES`
   (the same box for both): the former pseudo-random design against the scrambled Sobol'
   design with bootstrap intervals, wall time, and the largest difference of the indices (a
   statistical difference: the two designs draw different samples).
@@ -39,15 +39,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax.batch import get_leaf  # noqa: E402
-from clutchjax.sensitivity import MAIN_METRICS, SOBOL_RANGES, elasticities, scalar_parameter_paths, sobol_study  # noqa: E402
+from clutchjax.io.batch import get_leaf  # noqa: E402
+from clutchjax.studies.sensitivity import MAIN_METRICS, SOBOL_RANGES, elasticities, scalar_parameter_paths, sobol_study  # noqa: E402
 
 OLD = r"""
 import json, sys, time, warnings
 import jax
 jax.config.update("jax_enable_x64", True)
 import clutchjax as cj
-from clutchjax.sensitivity import SOBOL_RANGES, elasticities, sobol_study
+from clutchjax.studies.sensitivity import SOBOL_RANGES, elasticities, sobol_study
 t_end, n_radial, n_axial, samples, seed = float(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
 config = cj.SimConfig(n_radial=n_radial, n_axial=n_axial, snapshot_times_s=(), t_end_s=t_end)
 params = cj.default_params()
@@ -64,7 +64,7 @@ print(json.dumps({"source": cj.__file__, "elasticities": table, "elasticity_s": 
 
 def per_metric_elasticities(params, profile, config, metrics):
     """The former code: one ``jax.value_and_grad`` (reverse pass) per metric."""
-    from clutchjax.sensitivity import _metric
+    from clutchjax.studies.sensitivity import _metric
 
     plan = cj.thermal_plan(params, config)
     out = {}

@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax import thermal as th  # noqa: E402
+from clutchjax.model import thermal as th  # noqa: E402
 
 
 def march(grid, field, dt, n, face_heat, h, r1, r2, amb_in, amb_out=None):

@@ -54,7 +54,7 @@ import jax.numpy as jnp  # noqa: E402
 from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
-from clutchjax import thermal as th  # noqa: E402
+from clutchjax.model import thermal as th  # noqa: E402
 
 NR, NZ, STEPS = 401, 61, 2000
 DT = 2e-4
@@ -236,7 +236,7 @@ def bench_numpy(dtype, steps=200):
 
 
 def paper_thermal_steps(config):
-    """Thermal steps of one ``cj.simulate`` run of ``config`` (as clutchjax.simulate counts them)."""
+    """Thermal steps of one ``cj.simulate`` run of ``config`` (as clutchjax.sim.simulate counts them)."""
     plan = th.thermal_plan(cj.default_params(), config)
     n_blocks = config.n_steps // config.save_every
     n_macro = n_blocks * (config.save_every // plan.every) + (config.n_steps - n_blocks * config.save_every) // plan.every

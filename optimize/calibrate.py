@@ -3,18 +3,18 @@ the committed results' folder as its default output.
 
     python -m optimize.calibrate [--out DIR] [--steps N] [--lr LR] [--restart] [--params FILE] [--dt SECONDS]
 
-fits the 13 parameters the paper does not state (:data:`clutchjax.calibration.PAPER_FREE`,
+fits the 13 parameters the paper does not state (:data:`clutchjax.studies.calibration.PAPER_FREE`,
 bounded to the friction material's published ranges) to every number the paper reports
-(:data:`clutchjax.paper.TARGETS`; weight 0: shown, not fitted), by gradient descent through
+(:data:`clutchjax.studies.paper.TARGETS`; weight 0: shown, not fitted), by gradient descent through
 the coupled model over the sigmoid case and the four strategies at 6000 r/min. The engine is
-:mod:`clutchjax.calibration`; ``clutchjax calibrate --help`` lists the options.
+:mod:`clutchjax.studies.calibration`; ``clutchjax calibrate --help`` lists the options.
 
 The committed calibration ran in two stages:
 
 1. from our engineering estimates (``optimize/estimates.toml``) on a 101 × 16 thermal grid:
    ``stage1_calibrated.toml``, ``stage1_report.md``; its result is the package's
    ``clutchjax/data/calibration_start.toml``;
-2. from there on the 101 × 61 fit grid (:data:`clutchjax.calibration.FIT_CONFIG`), which is
+2. from there on the 101 × 61 fit grid (:data:`clutchjax.studies.calibration.FIT_CONFIG`), which is
    what ``python -m optimize.calibrate`` runs: ``calibrated.toml``, ``report.json``,
    ``report.md``. The package's default parameters (``clutchjax/data/paper_case.toml``) are
    this result, rounded.

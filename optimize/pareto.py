@@ -4,13 +4,13 @@ vmapping the profile optimisation over scalarisation weights (issue 5).
     python -m optimize.pareto [--deadline-strategy sigmoid] [--levels 3] [--steps 120] [--out DIR]
 
 Each weight vector w on the simplex (all (i, j, k)/L with i + j + k = L, ``--levels`` L;
-:func:`clutchjax.optim.simplex_weights`) gives one problem: minimise the weighted sum
+:func:`clutchjax.studies.optim.simplex_weights`) gives one problem: minimise the weighted sum
 Σ w_i·100·(f_i/f_i(S) − 1) of the three objectives, relative to the deadline strategy S,
 subject to lock-up no later than S's own engagement time (and the 250 °C limit), from the
 family member closest to S. All problems run as one vmapped optimisation
-(:func:`clutchjax.profile_optimization.optimise`, adam with projection, checkpoints, resume).
+(:func:`clutchjax.studies.profile_optimization.optimise`, adam with projection, checkpoints, resume).
 A weighted sum finds the convex part of the front only; the points are re-simulated on the
-default grid, filtered to the non-dominated ones (:func:`clutchjax.optim.non_dominated`), and
+default grid, filtered to the non-dominated ones (:func:`clutchjax.studies.optim.non_dominated`), and
 plotted in 2D projections with the paper's four strategies (``pareto.png``), written with
 ``front.json`` and ``front.md`` to ``--out`` (default ``optimize/results/pareto``).
 """
@@ -24,9 +24,10 @@ from pathlib import Path
 import numpy as np
 
 import clutchjax as cj
-from clutchjax import cli, optimization_plots
-from clutchjax.optim import non_dominated, simplex_weights
-from clutchjax.profile_optimization import KEYS, STRATEGY_NAMES, Settings, build_problem, member, optimise, resimulate_profiles, validate_settings
+from clutchjax import cli
+from clutchjax.report import optimization_plots
+from clutchjax.studies.optim import non_dominated, simplex_weights
+from clutchjax.studies.profile_optimization import KEYS, STRATEGY_NAMES, Settings, build_problem, member, optimise, resimulate_profiles, validate_settings
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "pareto"
 

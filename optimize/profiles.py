@@ -4,7 +4,7 @@ repository.
     python -m optimize.profiles [--family bernstein|monotone] [--knots K] [--steps N] [--out DIR] [--json]
 
 is ``clutchjax optimize`` with the same options, defaults and outputs (the engine is
-:mod:`clutchjax.profile_optimization`; ``clutchjax optimize --help`` lists the options). The
+:mod:`clutchjax.studies.profile_optimization`; ``clutchjax optimize --help`` lists the options). The
 committed run was made with
 
     python -m optimize.profiles --knots 48 --steps 300 --out optimize/results/profiles

@@ -3,13 +3,13 @@ calibration fitted to the paper's numbers by χ² in σ units, with the Laplace 
 
     python -m optimize.refit [--out DIR] [--steps N] [--lm N] [--restart] [--posterior-only] [--report-only]
 
-fits :func:`clutchjax.paper.paper_free` (the bounds of :data:`clutchjax.calibration.PAPER_FREE`)
-to :func:`clutchjax.paper.paper_targets` (every reported number with a σ from
-:data:`clutchjax.paper.PAPER_SIGMA`: printed digits and a model-form floor in quadrature,
+fits :func:`clutchjax.studies.paper.paper_free` (the bounds of :data:`clutchjax.studies.calibration.PAPER_FREE`)
+to :func:`clutchjax.studies.paper.paper_targets` (every reported number with a σ from
+:data:`clutchjax.studies.paper.PAPER_SIGMA`: printed digits and a model-form floor in quadrature,
 "about" wider, undefined, contradicted, redundant and piecewise-constant numbers shown, not
 fitted), starting from the package's default parameters (the old fit: weighted relative
-residuals), on the fit grid :data:`clutchjax.calibration.FIT_CONFIG` (101 × 61), by
-:func:`clutchjax.calibration.fit_targets`: ``--steps`` Adam steps (checkpointed in DIR every 5
+residuals), on the fit grid :data:`clutchjax.studies.calibration.FIT_CONFIG` (101 × 61), by
+:func:`clutchjax.studies.calibration.fit_targets`: ``--steps`` Adam steps (checkpointed in DIR every 5
 steps; a rerun resumes, ``--restart`` starts afresh), then ``--lm`` Levenberg–Marquardt
 iterations and the Laplace posterior at the optimum.
 
@@ -39,11 +39,11 @@ DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "refit_sigma"
 
 
 def compare(old_rows, new_rows) -> list[dict]:
-    """One row per reported number (all of :data:`clutchjax.paper.TARGETS`): the paper's value,
+    """One row per reported number (all of :data:`clutchjax.studies.paper.TARGETS`): the paper's value,
     its σ and reason, the old and new values (default grid) with their errors [%] and
     normalised residuals (ours − paper)/σ, whether it is fitted and whether the new value
     lies outside the ±2σ band."""
-    from clutchjax import paper
+    from clutchjax.studies import paper
 
     rows = []
     for t, o, n in zip(paper.TARGETS, old_rows, new_rows):
@@ -126,8 +126,8 @@ def _chi2(rows, key):
 def refit(out=DEFAULT_OUT, steps: int = 60, lm: int = 10, restart: bool = False, lr: float = 0.05, log=print) -> dict:
     """Run (or resume) the refit and write its outputs into ``out``; returns the report dict."""
     import clutchjax as cj
-    from clutchjax import calibration, paper
-    from clutchjax.posterior import save_posterior
+    from clutchjax.studies import calibration, paper
+    from clutchjax.studies.posterior import save_posterior
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -174,7 +174,7 @@ def refit(out=DEFAULT_OUT, steps: int = 60, lm: int = 10, restart: bool = False,
         "rows": rows,
     }
     report["comparison"]["rho_c_as_one"] = fixed_one_std(report)
-    from clutchjax.files import json_ready
+    from clutchjax.io.files import json_ready
 
     cj.save_params(fit.params, out / "calibrated.toml")
     save_posterior(fit.posterior, out / "posterior.json")
@@ -295,9 +295,9 @@ def recompute_posterior(out, log=print) -> dict:
     import jax.numpy as jnp
 
     import clutchjax as cj
-    from clutchjax import calibration, paper
-    from clutchjax.files import json_ready, load_params
-    from clutchjax.posterior import Posterior, laplace, save_posterior
+    from clutchjax.studies import calibration, paper
+    from clutchjax.io.files import json_ready, load_params
+    from clutchjax.studies.posterior import Posterior, laplace, save_posterior
 
     out = Path(out)
     old = json.loads((out / "report.json").read_text(encoding="utf-8"))
@@ -319,7 +319,7 @@ def recompute_posterior(out, log=print) -> dict:
     fit = calibration.TargetFit(fitted, post, analysis, old["residuals"], old["chi2_history"], old["adam_steps"], old["lm_iterations"], targets, free)
     report = fit.report() | {"comparison": old["comparison"]}
     report["comparison"]["rho_c_as_one"] = fixed_one_std(report)
-    report["comparison"]["posterior_recomputed"] = "with the current clutchjax.posterior.laplace at the fitted set (python -m optimize.refit --posterior-only)"
+    report["comparison"]["posterior_recomputed"] = "with the current clutchjax.studies.posterior.laplace at the fitted set (python -m optimize.refit --posterior-only)"
     save_posterior(post, out / "posterior.json")
     cj.atomic_write_text(out / "report.json", json.dumps(json_ready(report), indent=2, allow_nan=False) + "\n")
     cj.atomic_write_text(out / "report.md", report_markdown(report))
@@ -330,7 +330,7 @@ def rewrite_report(out) -> dict:
     """Recompute the derived parts of ``out/report.json`` (no simulation) and rewrite it and
     ``out/report.md``."""
     import clutchjax as cj
-    from clutchjax.files import json_ready
+    from clutchjax.io.files import json_ready
 
     out = Path(out)
     report = json.loads((out / "report.json").read_text(encoding="utf-8"))

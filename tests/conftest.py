@@ -19,7 +19,7 @@ def _session_compilation_cache():
     there too, so the command line run in-process, its subprocesses and the notebooks' kernels
     use it instead of the user's cache folder. ``CLUTCHJAX_NO_CACHE=1 pytest`` runs without
     any persistent cache."""
-    from clutchjax.compile_cache import CACHE_DIR_ENV, enable_compilation_cache
+    from clutchjax.io.compile_cache import CACHE_DIR_ENV, enable_compilation_cache
 
     folder = tempfile.mkdtemp(prefix="clutchjax-test-jax-cache-")
     before = os.environ.get(CACHE_DIR_ENV)
@@ -46,7 +46,7 @@ def _fresh_compilation_caches():
     does not accumulate hundreds of compiled scans (the suite crashed in XLA's compiler
     once they piled up)."""
     yield
-    from clutchjax.profile_optimization import clear_compiled
+    from clutchjax.studies.profile_optimization import clear_compiled
 
     clear_compiled()
     jax.clear_caches()

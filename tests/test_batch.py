@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.batch import CHUNK_KIND, _chunk_length, chunk_files, run_batch, set_leaf
-from clutchjax.pressure import as_profile
-from clutchjax.sensitivity import elasticities, ishigami, ishigami_indices, saltelli_design, sobol_indices
-from clutchjax.store import identity, save_record
+from clutchjax.io.batch import CHUNK_KIND, _chunk_length, chunk_files, run_batch, set_leaf
+from clutchjax.model.pressure import as_profile
+from clutchjax.studies.sensitivity import elasticities, ishigami, ishigami_indices, saltelli_design, sobol_indices
+from clutchjax.io.store import identity, save_record
 
 DRIVELINE = cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2)
 SMALL = cj.SimConfig(t_end_s=1.3, n_radial=41, n_axial=9, save_dt_s=1e-2, snapshot_times_s=())
@@ -100,7 +100,7 @@ def _old_layout_chunk(params, config, samples, chunk, lo, hi, folder):
     matrix = np.stack([samples[p] for p in samples], axis=1)
     run_id = identity(params=params, profile=as_profile("linear"), config=config, plan=None, paths=list(samples), chunk=chunk, samples=matrix)
     ident = identity(run=run_id, index=lo // chunk, lo=lo, hi=hi, samples=matrix[lo:hi])
-    names = cj.batch._metric_names(config)
+    names = cj.io.batch._metric_names(config)
     save_record(folder / f"chunk-{run_id[:16]}-{lo // chunk:05d}.npz", CHUNK_KIND, ident, **{k: np.full(hi - lo, -1.0) for k in names})
 
 
@@ -136,7 +136,7 @@ def test_interrupted_sweep_resumes_from_its_chunks(params, tmp_path):
     assert any(m.startswith("chunk 3/3: samples 4-4 (1 + 1 padding) in ") for m in lines)
     assert (full.chunks, full.chunk_length, full.padding) == (3, 2, 1)
     chunks = sorted(p.name for p in (tmp_path / "a").iterdir())
-    assert len(chunks) == 3 and not any(n.endswith(cj.files.TMP_SUFFIX) for n in chunks)
+    assert len(chunks) == 3 and not any(n.endswith(cj.io.files.TMP_SUFFIX) for n in chunks)
     os.unlink(tmp_path / "a" / chunks[1])  # as if interrupted before the second chunk was written
     lines = []
     again = run_batch(params, "linear", DRIVELINE, speeds, chunk_size=2, out=tmp_path / "a", progress=lines.append)
@@ -151,7 +151,7 @@ SHARDED = textwrap.dedent("""
     import json, jax, numpy as np
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
-    from clutchjax.batch import run_batch
+    from clutchjax.io.batch import run_batch
     cfg = cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2)
     speeds = {"engine.speed_rpm": np.array([2000.0, 3000.0, 4000.0, 5000.0, 6000.0])}
     assert len(jax.devices()) == 2, jax.devices()
@@ -187,7 +187,7 @@ def test_elasticities_match_finite_differences(params):
         ("peak_temperature_C", "thermal.heat_partition"),
         ("peak_temperature_C", "thermal.conductivity_W_m_K"),
     ):
-        p0 = float(cj.batch.get_leaf(params, None, path))
+        p0 = float(cj.io.batch.get_leaf(params, None, path))
         h = 1e-6 * p0
         m0 = metric(path, p0, name)
         fd = (metric(path, p0 + h, name) - metric(path, p0 - h, name)) / (2 * h) * p0 / m0

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.params import SUBSYSTEMS, _range_text, is_real_number
+from clutchjax.model.params import SUBSYSTEMS, _range_text, is_real_number
 
 DRIVELINE = cj.SimConfig(thermal=False, t_end_s=0.05)
 
@@ -211,7 +211,7 @@ def test_profile_constructors_check_their_fields(cls, field, good):
 
 
 def test_every_profile_field_has_a_documented_range():
-    from clutchjax.pressure import _RANGES
+    from clutchjax.model.pressure import _RANGES
 
     for cls in (cj.Linear, cj.Sigmoid, cj.Exponential, cj.Quartic):
         fields = {f.name for f in dataclasses.fields(cls)}

@@ -1,4 +1,4 @@
-"""The calibration machinery (clutchjax.calibration): bounded transform, targets, residuals;
+"""The calibration machinery (clutchjax.studies.calibration): bounded transform, targets, residuals;
 the paper study's entry point (optimize/calibrate.py). The kill-and-resume test of the
 calibration: tests/test_resume.py."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax import calibration as cal
+from clutchjax.studies import calibration as cal
 from clutchjax import cli
 
 

@@ -227,7 +227,7 @@ def test_sweep_force_recomputes_and_resume_reuses(capsys, tmp_path):
     assert_one_line_error(*run(capsys, *argv, "--force", "--resume"), "not allowed with argument")
 
 
-# ---- simulate --out (clutchjax.export) ------------------------------------------------------------
+# ---- simulate --out (clutchjax.io.export) ------------------------------------------------------------
 
 
 def _fake_module(monkeypatch, name, **functions):
@@ -271,7 +271,7 @@ def test_simulate_out_calls_write_run_with_the_run(capsys, tmp_path, monkeypatch
 
 
 def test_simulate_out_writes_a_run_and_plot_lists_and_plots_it(capsys, tmp_path):
-    pytest.importorskip("clutchjax.export")
+    pytest.importorskip("clutchjax.io.export")
     folder = tmp_path / "run"
     rc, out, err = run(capsys, "simulate", *TINY, "--out", folder, "--json")
     assert rc == 0, err
@@ -280,7 +280,7 @@ def test_simulate_out_writes_a_run_and_plot_lists_and_plots_it(capsys, tmp_path)
     assert rc == 0, err
     names = [line.split()[0] for line in out.splitlines() if line.strip()]
     assert names
-    pytest.importorskip("clutchjax.run_plots")
+    pytest.importorskip("clutchjax.report.run_plots")
     rc, out, err = run(capsys, "plot", folder, names[0])
     assert rc == 0, err
     png = folder / f"plot_{names[0]}.png"
@@ -355,7 +355,7 @@ def test_sensitivity_is_a_thin_call_with_every_option(capsys, tmp_path, monkeypa
 
 
 def test_sensitivity_ranges_file_goes_through_load_ranges(capsys, tmp_path, monkeypatch):
-    import clutchjax.sensitivity as sensitivity
+    import clutchjax.studies.sensitivity as sensitivity
 
     seen = []
     ranges = {"clutch.mu_static": (0.28, 0.33, "")}
@@ -374,17 +374,17 @@ def test_the_library_functions_the_commands_call_take_these_arguments(tmp_path):
 
     params, config = cj.default_params(), cj.SimConfig(snapshot_times_s=())
     profile = cj.strategy("sigmoid")
-    export = pytest.importorskip("clutchjax.export")
+    export = pytest.importorskip("clutchjax.io.export")
     inspect.signature(export.write_run).bind(
         tmp_path, None, params=params, profile=profile, config=config, initial_state=None, mat=False, force=False, metadata={}
     )
     inspect.signature(export.plottable).bind(tmp_path)
-    run_plots = pytest.importorskip("clutchjax.run_plots")
+    run_plots = pytest.importorskip("clutchjax.report.run_plots")
     inspect.signature(run_plots.plot_variables).bind([tmp_path], ["x"], tmp_path / "p.png")
-    outputs = pytest.importorskip("clutchjax.sensitivity_outputs")
+    outputs = pytest.importorskip("clutchjax.report.sensitivity_outputs")
     inspect.signature(outputs.run_sensitivity).bind(
         params, profile, config, tmp_path, samples=8, spread=0.1, ranges=None, case={}, progress=print, force=False, resume=False
     )
-    from clutchjax.sensitivity import load_ranges
+    from clutchjax.studies.sensitivity import load_ranges
 
     inspect.signature(load_ranges).bind(tmp_path / "r.toml", params)

@@ -1,4 +1,4 @@
-"""The persistent compilation cache (clutchjax.compile_cache, ``--no-cache``): where it lives,
+"""The persistent compilation cache (clutchjax.io.compile_cache, ``--no-cache``): where it lives,
 that the command line fills it and gives the same numbers from it, and the ways it stays off.
 No timing asserts: benchmarks/compile_cache.py measures what it saves."""
 
@@ -11,8 +11,9 @@ from pathlib import Path
 import jax
 import pytest
 
-from clutchjax import cli, compile_cache
-from clutchjax.compile_cache import CompilationCacheWarning, cache_dir, cache_disabled, cache_info, enable_compilation_cache
+from clutchjax import cli
+from clutchjax.io import compile_cache
+from clutchjax.io.compile_cache import CompilationCacheWarning, cache_dir, cache_disabled, cache_info, enable_compilation_cache
 
 SIMULATE = ["simulate", "--no-thermal", "--t-end", "0.3", "--json"]
 TIMING = ("compile_time_s", "run_time_s")

@@ -1,5 +1,5 @@
-"""The actuator and the controllers (clutchjax.control), the robust objective and its
-samples (clutchjax.robust): exact reductions to the open-loop model, the actuator against
+"""The actuator and the controllers (clutchjax.model.control), the robust objective and its
+samples (clutchjax.studies.robust): exact reductions to the open-loop model, the actuator against
 its closed form, gradients against central differences, vmap against a loop."""
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ import pytest
 from cli_helpers import assert_one_line_error, run
 
 import clutchjax as cj
-from clutchjax import control as ctl
-from clutchjax import robust
-from clutchjax.objectives import objectives
-from clutchjax.uncertainty import default_uncertainty, member, sample_params
+from clutchjax.model import control as ctl
+from clutchjax.studies import robust
+from clutchjax.sim.objectives import objectives
+from clutchjax.studies.uncertainty import default_uncertainty, member, sample_params
 
 DRIVELINE = cj.SimConfig(thermal=False, t_end_s=1.6, save_dt_s=1e-2)
 SMALL = cj.SimConfig(n_radial=11, n_axial=21, t_end_s=1.4, save_dt_s=1e-2, snapshot_times_s=())

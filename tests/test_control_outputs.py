@@ -1,4 +1,4 @@
-"""The outputs of a Monte Carlo comparison of control designs (clutchjax.control_outputs):
+"""The outputs of a Monte Carlo comparison of control designs (clutchjax.report.control_outputs):
 statistics, spread ratio, the JSON and Markdown files and the two figures."""
 
 import json
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from clutchjax.control_outputs import (
+from clutchjax.report.control_outputs import (
     MC_FORMAT,
     MC_METRICS,
     distributions_figure,

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.params import RecompileWarning, check_number
-from clutchjax.pressure import FunctionProfile, as_profile, profile_pytree
-from clutchjax.simulate import _rollout
+from clutchjax.model.params import RecompileWarning, check_number
+from clutchjax.model.pressure import FunctionProfile, as_profile, profile_pytree
+from clutchjax.sim.simulate import _rollout
 
 P_MAX = 1e6
 # the driveline alone, 0.9 s: lock-up near 0.6 s for the profiles below
@@ -251,7 +251,7 @@ def test_tabulated_still_refuses_bad_times_and_round_trips_through_a_file():
 
 
 def test_a_pytree_profile_leaf_is_a_sample_path_of_a_batch(params):
-    from clutchjax.batch import get_leaf, set_leaf
+    from clutchjax.io.batch import get_leaf, set_leaf
 
     q = TwoStage(0.15, 4e5, 0.8)
     assert get_leaf(params, q, "profile.knee_Pa") == 4e5

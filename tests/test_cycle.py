@@ -1,4 +1,4 @@
-"""Duty cycles (clutchjax/cycle.py): the state carried through engage, hold, release and
+"""Duty cycles (clutchjax/studies/cycle.py): the state carried through engage, hold, release and
 coast; the energy balance of a whole cycle; the open clutch; the fan's coast-down against an
 independent integration; the large-step cool-down against the explicit solver; wear; fade;
 a gradient through a cycle against finite differences."""
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax import schedule as sch
-from clutchjax import thermal
-from clutchjax.cycle import KIND_CODES, Cycle, CycleConfig, _coast, _coast_plan, _cooling
+from clutchjax.studies import schedule as sch
+from clutchjax.model import thermal
+from clutchjax.studies.cycle import KIND_CODES, Cycle, CycleConfig, _coast, _coast_plan, _cooling
 
 # One small grid and one set of phase lengths for the whole module: the phases of equal
 # length share one compiled program.
@@ -450,7 +450,7 @@ def test_a_coast_from_the_steady_state_holds_the_engine_at_its_set_speed(params)
     zero, so a coast of 20 s in 0.01 s steps must keep both, to round-off (a governor whose
     error were wrong in the coast would wind its integral up to the torque limit and lift
     the engine some 13 rad/s above ω_set). The fan side, at rest, stays at rest."""
-    from clutchjax import driveline
+    from clutchjax.model import driveline
 
     e, c = params.engine, params.clutch
     w_set = cj.rpm_to_rad_s(float(e.speed_rpm))

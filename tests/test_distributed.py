@@ -30,10 +30,10 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.batch import chunk_files, run_batch
-from clutchjax.sensitivity import sobol_study
+from clutchjax.io.batch import chunk_files, run_batch
+from clutchjax.studies.sensitivity import sobol_study
 
-pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings("ignore::clutchjax.sensitivity.SobolAccuracyWarning")]  # N = 8 on purpose
+pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings("ignore::clutchjax.studies.sensitivity.SobolAccuracyWarning")]  # N = 8 on purpose
 
 # Shared by the workers and the single-process reference (the worker execs this text).
 SETUP = textwrap.dedent("""
@@ -60,8 +60,8 @@ WORKER = textwrap.dedent("""
     jax.distributed.initialize(coordinator_address=f"localhost:{port}", num_processes=2, process_id=pid, initialization_timeout=120)
     assert jax.process_count() == 2 and len(jax.devices()) == 2 and len(jax.local_devices()) == 1, jax.devices()
 
-    import clutchjax.batch as batch
-    from clutchjax.sensitivity import sobol_study
+    import clutchjax.io.batch as batch
+    from clutchjax.studies.sensitivity import sobol_study
 
     exec(open(setup).read())
     calls = {"save": 0, "load": 0}

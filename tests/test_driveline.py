@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.driveline import check_step
+from clutchjax.model.driveline import check_step
 
 
 def _replace(params, sub, **kw):

@@ -1,6 +1,6 @@
-"""Run folders (clutchjax.export): what is written is the in-memory Result, read back
+"""Run folders (clutchjax.io.export): what is written is the in-memory Result, read back
 independently (csv, hashlib, scipy.io); the folder reproduces the run; a damaged folder is
-refused; the plots of clutchjax.run_plots."""
+refused; the plots of clutchjax.report.run_plots."""
 
 import csv
 import dataclasses
@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax import files
-from clutchjax.config import SimConfig
-from clutchjax.export import RUN_FILES, load_run, plottable, write_run
-from clutchjax.params import ParameterError
-from clutchjax.results import HISTORY_FIELDS, THERMAL_HISTORY_FIELDS, VARIABLE_UNITS, History, ThermalHistory
+from clutchjax.io import files
+from clutchjax.model.config import SimConfig
+from clutchjax.io.export import RUN_FILES, load_run, plottable, write_run
+from clutchjax.model.params import ParameterError
+from clutchjax.sim.results import HISTORY_FIELDS, THERMAL_HISTORY_FIELDS, VARIABLE_UNITS, History, ThermalHistory
 
 THERMAL = SimConfig(n_radial=21, n_axial=11, t_end_s=1.5, save_dt_s=1e-2)
 DRIVELINE = SimConfig(thermal=False, t_end_s=0.3, save_dt_s=1e-2)
@@ -210,7 +210,7 @@ def test_plottable_lists_the_time_series_in_order(run):
 
 
 def test_plot_variables_one_panel_per_unit(run, tmp_path, monkeypatch):
-    from clutchjax import run_plots
+    from clutchjax.report import run_plots
 
     folder, result, _, params = run
     other = tmp_path / "later"

@@ -15,8 +15,9 @@ from matplotlib.contour import ContourSet
 from matplotlib.ticker import ScalarFormatter
 
 import clutchjax as cj
-from clutchjax import plots, reproduce
-from clutchjax.paper import REPORTED
+from clutchjax.report import plots
+from clutchjax.studies import reproduce
+from clutchjax.studies.paper import REPORTED
 
 CASES = ("sigmoid", "linear", "exponential", "quartic")
 

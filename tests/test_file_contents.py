@@ -13,7 +13,8 @@ import stat
 import pytest
 
 import clutchjax as cj
-from clutchjax import cli, files
+from clutchjax import cli
+from clutchjax.io import files
 
 DEEP = 100_000  # far past the parsers' recursion limit
 
@@ -187,7 +188,7 @@ def test_float_overflow_is_a_not_finite_error(tmp_path, loader, name, text, matc
 
 
 def test_a_value_error_from_the_validation_names_the_file(tmp_path):
-    """The range checks (clutchjax.params.validate) do not know the file: the reader adds it."""
+    """The range checks (clutchjax.model.params.validate) do not know the file: the reader adds it."""
     path = write(tmp_path, "p.json", '{"engine": {"speed_rpm": 1e999}}')
     assert load_error(cj.load_params, path).startswith(f"{path}: engine.speed_rpm = inf")
 

@@ -1,4 +1,4 @@
-"""Calibration to measured targets with standard uncertainties (clutchjax.calibration's
+"""Calibration to measured targets with standard uncertainties (clutchjax.studies.calibration's
 ``fit_targets`` and its pieces): the free values and the cases' settings reach the model;
 the compiled Jacobian and χ² gradient against central finite differences of the model;
 noise-free targets recovered exactly; the synthetic-recovery coverage test (targets from a
@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.calibration import case_plans, compile_fit, fit_targets, model_values, with_free
-from clutchjax.config import SimConfig
-from clutchjax.targets import case_params, free_parameters, targets_from_dict
+from clutchjax.studies.calibration import case_plans, compile_fit, fit_targets, model_values, with_free
+from clutchjax.model.config import SimConfig
+from clutchjax.studies.targets import case_params, free_parameters, targets_from_dict
 
 FREE = ["clutch.mu_coulomb", "clutch.inertia_driven_kg_m2", "fan.load_scale_Nm"]
 TRUE = np.array([0.30, 0.10, 110.0])  # defaults: 0.2449, 0.0216, 92.1

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.calibration import case_plans, compile_fit, model_values
-from clutchjax.thermal import stable_step_s
+from clutchjax.studies.calibration import case_plans, compile_fit, model_values
+from clutchjax.model.thermal import stable_step_s
 
 CONFIG = cj.SimConfig(n_radial=61, n_axial=61, t_end_s=1.5, snapshot_times_s=())
 DATA = {

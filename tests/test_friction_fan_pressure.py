@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.friction import effective_radius_m, smooth_clip
+from clutchjax.model.friction import effective_radius_m, smooth_clip
 
 
 def test_uniform_pressure_torque_matches_quadrature_of_eq3(params):

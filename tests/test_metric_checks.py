@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from clutchjax.results import Metrics, ThermalMetrics
+from clutchjax.sim.results import Metrics, ThermalMetrics
 
 TESTS = Path(__file__).resolve().parent
 

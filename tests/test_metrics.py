@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from clutchjax.metrics import Peak, SmoothMax, running_peak, smooth_max_update, smooth_max_value
+from clutchjax.model.metrics import Peak, SmoothMax, running_peak, smooth_max_update, smooth_max_value
 
 
 def test_running_peak_keeps_the_first_time_a_maximum_is_reached():

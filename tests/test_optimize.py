@@ -1,5 +1,5 @@
-"""The profile optimiser (clutchjax.profile_optimization) and its pieces (clutchjax.optim,
-clutchjax.checkpoint): settings validation, the reduced grid, the projection, the dominance
+"""The profile optimiser (clutchjax.studies.profile_optimization) and its pieces (clutchjax.studies.optim,
+clutchjax.io.checkpoint): settings validation, the reduced grid, the projection, the dominance
 loss, the simplex weights, checkpoints, resume after interruption, the CLI."""
 
 import subprocess
@@ -13,10 +13,10 @@ import optax
 import pytest
 
 import clutchjax as cj
-from clutchjax import profile_optimization as P
-from clutchjax.checkpoint import Checkpoint, run_identity
+from clutchjax.studies import profile_optimization as P
+from clutchjax.io.checkpoint import Checkpoint, run_identity
 from clutchjax.cli import main
-from clutchjax.optim import cosine_adam, dominance_loss, non_dominated, percent_change, project, projected_adam, projected_step, simplex_weights
+from clutchjax.studies.optim import cosine_adam, dominance_loss, non_dominated, percent_change, project, projected_adam, projected_step, simplex_weights
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -100,7 +100,7 @@ def test_interrupted_run_resumes_to_the_uninterrupted_result_and_improves(params
     assert messages[0].startswith("resuming from") and "at step 1" in messages[0]
     np.testing.assert_array_equal(resumed, full)
     np.testing.assert_array_equal(hist, hist_full)
-    assert not list((tmp_path / "cut").glob(f".*{cj.files.TMP_SUFFIX}"))  # no half-written files left
+    assert not list((tmp_path / "cut").glob(f".*{cj.io.files.TMP_SUFFIX}"))  # no half-written files left
     other = []
     P.optimise(params, P.Settings(knots=4, steps=5, lr=0.002, checkpoint_every=1), tmp_path / "cut", log=other.append, config=TINY)
     assert "belongs to other settings" in other[0]

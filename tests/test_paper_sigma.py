@@ -1,12 +1,12 @@
-"""The σ of every reported number (clutchjax.paper.PAPER_SIGMA) and the paper's numbers as
+"""The σ of every reported number (clutchjax.studies.paper.PAPER_SIGMA) and the paper's numbers as
 measured targets (paper_targets, paper_free): fast, no simulation."""
 
 import math
 
 import pytest
 
-from clutchjax import calibration, paper
-from clutchjax.targets import Free, Measured, Targets
+from clutchjax.studies import calibration, paper
+from clutchjax.studies.targets import Free, Measured, Targets
 
 
 def test_every_target_has_a_sigma_rule_with_a_reason():

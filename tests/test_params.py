@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.params import SUBSYSTEMS
+from clutchjax.model.params import SUBSYSTEMS
 
 
 def _replace(params, sub, **kw):
@@ -178,7 +178,7 @@ def test_readme_shows_the_parameter_table_as_the_code_states_it():
     assert cj.parameter_table() in readme, "regenerate the README's parameter table from clutchjax.parameter_table()"
 
 
-@pytest.mark.parametrize("old, new", sorted(cj.params.RENAMED_KEYS.items()))
+@pytest.mark.parametrize("old, new", sorted(cj.model.params.RENAMED_KEYS.items()))
 def test_a_renamed_parameter_key_is_refused_with_its_new_name(tmp_path, old, new):
     table, key = old.split(".")
     path = tmp_path / "p.toml"
@@ -210,13 +210,13 @@ def test_an_integer_beyond_the_float_range_is_refused_naming_the_field():
 
 
 def test_set_param_replaces_one_field_and_shares_the_rest(params):
-    p = cj.params.set_param(params, "clutch.mu_static", 0.3)
+    p = cj.model.params.set_param(params, "clutch.mu_static", 0.3)
     assert p.clutch.mu_static == 0.3 and params.clutch.mu_static != 0.3  # a copy: the original is unchanged
     assert p.clutch.mu_coulomb == params.clutch.mu_coulomb and p.engine is params.engine and p.thermal is params.thermal
-    assert cj.params.get_param(p, "clutch.mu_static") == 0.3
-    assert cj.params.set_param(params, "engine.model", "ideal").engine.model == "ideal"  # a static choice too
+    assert cj.model.params.get_param(p, "clutch.mu_static") == 0.3
+    assert cj.model.params.set_param(params, "engine.model", "ideal").engine.model == "ideal"  # a static choice too
     # the value is not checked (it may be traced): validate checks a concrete one
-    bad = cj.params.set_param(params, "clutch.mu_static", -0.1)
+    bad = cj.model.params.set_param(params, "clutch.mu_static", -0.1)
     with pytest.raises(cj.ParameterError, match=r"clutch.mu_static = -0.1 is outside"):
         cj.validate(bad)
 
@@ -233,29 +233,29 @@ def test_set_param_replaces_one_field_and_shares_the_rest(params):
 )
 def test_set_param_refuses_a_path_naming_no_parameter(params, path, match):
     with pytest.raises(cj.ParameterError, match=match):
-        cj.params.set_param(params, path, 0.3)
+        cj.model.params.set_param(params, path, 0.3)
     with pytest.raises(cj.ParameterError, match=match):
-        cj.params.get_param(params, path)
+        cj.model.params.get_param(params, path)
 
 
 def test_set_param_needs_a_params_object():
     with pytest.raises(cj.ParameterError, match="params must be a clutchjax.Params, got dict"):
-        cj.params.set_param({"clutch": {}}, "clutch.mu_static", 0.3)
+        cj.model.params.set_param({"clutch": {}}, "clutch.mu_static", 0.3)
 
 
 def test_set_param_under_grad_jit_and_vmap(params):
     import jax
 
     pressure = 5e5
-    capacity = lambda p: cj.friction.capacity_Nm(p.clutch, pressure)  # noqa: E731  T_cmax = u_s·P·(2π/3)·N·(r2³ − r1³)
-    via_path = jax.grad(lambda mu: capacity(cj.params.set_param(params, "clutch.mu_static", mu)))(0.3)
+    capacity = lambda p: cj.model.friction.capacity_Nm(p.clutch, pressure)  # noqa: E731  T_cmax = u_s·P·(2π/3)·N·(r2³ − r1³)
+    via_path = jax.grad(lambda mu: capacity(cj.model.params.set_param(params, "clutch.mu_static", mu)))(0.3)
     direct = jax.grad(capacity)(params).clutch.mu_static
     c = params.clutch
     closed = pressure * 2 * np.pi / 3 * c.n_pairs * (c.radius_outer_m**3 - c.radius_inner_m**3)
     assert float(via_path) == pytest.approx(float(direct), rel=1e-14)
     assert float(via_path) == pytest.approx(closed, rel=1e-12)
     mus = np.array([0.2, 0.3, 0.4])
-    batch = jax.jit(jax.vmap(lambda mu: capacity(cj.params.set_param(params, "clutch.mu_static", mu))))(mus)
+    batch = jax.jit(jax.vmap(lambda mu: capacity(cj.model.params.set_param(params, "clutch.mu_static", mu))))(mus)
     np.testing.assert_allclose(np.asarray(batch), closed * mus, rtol=1e-12)
 
 
@@ -266,16 +266,16 @@ def test_set_param_gradient_of_a_run_equals_the_params_gradient(params):
     sim = cj.Simulation(params, cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2, snapshot_times_s=()))
     work = lambda p: sim("sigmoid", p).metrics.friction_work_J  # noqa: E731
     mu = float(params.clutch.mu_static)
-    via_path = jax.grad(lambda v: work(cj.params.set_param(params, "clutch.mu_static", v)))(mu)
+    via_path = jax.grad(lambda v: work(cj.model.params.set_param(params, "clutch.mu_static", v)))(mu)
     direct = jax.grad(work)(params).clutch.mu_static
     assert float(via_path) == pytest.approx(float(direct), rel=1e-10)
 
 
 def test_batch_set_leaf_builds_on_set_param(params):
-    from clutchjax.batch import get_leaf, set_leaf
+    from clutchjax.io.batch import get_leaf, set_leaf
 
     p, q = set_leaf(params, cj.Sigmoid(), "clutch.mu_static", 0.3)
-    assert p == cj.params.set_param(params, "clutch.mu_static", 0.3) and q == cj.Sigmoid()
+    assert p == cj.model.params.set_param(params, "clutch.mu_static", 0.3) and q == cj.Sigmoid()
     p, q = set_leaf(params, cj.Sigmoid(), "profile.rate_per_s", 12.0)
     assert p is params and q == cj.Sigmoid(rate_per_s=12.0) and get_leaf(p, q, "profile.rate_per_s") == 12.0
     with pytest.raises(cj.ParameterError, match=r"names no parameter or profile field.*its fields: .*mu_static"):

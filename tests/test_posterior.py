@@ -1,4 +1,4 @@
-"""The Laplace posterior and identifiability analysis (clutchjax.posterior) on models whose
+"""The Laplace posterior and identifiability analysis (clutchjax.studies.posterior) on models whose
 answers are known in closed form: a linear model r = (Aθ − y)/σ, for which the Gauss–Newton
 covariance (AᵀWA)⁻¹ is exact; a rank-deficient one; priors; posterior draws; propagated
 predictions (linear: exact; exp of a Gaussian: the lognormal moments); and the posterior
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.posterior import COND_LIMIT, Posterior, identifiability_text, laplace, load_posterior, propagate, sample, save_posterior
-from clutchjax.targets import Free
+from clutchjax.studies.posterior import COND_LIMIT, Posterior, identifiability_text, laplace, load_posterior, propagate, sample, save_posterior
+from clutchjax.studies.targets import Free
 
 RNG = np.random.default_rng(1234)
 A = np.array([[1.0, 2.0, 0.5], [0.3, -1.0, 2.0], [2.0, 0.1, -0.7], [1.5, 1.5, 1.5], [-0.4, 0.8, 3.0]])

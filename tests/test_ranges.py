@@ -9,7 +9,7 @@ range infinite on one side is probed on its finite side only. A count (a whole n
 also probed with the next whole number inside and outside, and its "just inside" value is
 refused, since it is not a whole number.
 
-A refusal must be the library's error type (:class:`~clutchjax.params.ParameterError`; the
+A refusal must be the library's error type (:class:`~clutchjax.model.params.ParameterError`; the
 command line's parser raises :class:`~clutchjax.cli.UsageError`), on one line, naming the
 field and the value and, where the message states one, the valid range.
 
@@ -40,9 +40,12 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-import clutchjax.profile_optimization as po
-from clutchjax import cli, limits, pressure, robust
-from clutchjax.params import SUBSYSTEMS
+import clutchjax.studies.profile_optimization as po
+from clutchjax import cli
+from clutchjax.model import pressure
+from clutchjax.sim import limits
+from clutchjax.studies import robust
+from clutchjax.model.params import SUBSYSTEMS
 
 REL = 1e-9
 
@@ -522,7 +525,7 @@ PHASES = [
 
 def test_the_cycle_ranges_cover_every_numeric_field():
     assert {r.label.removeprefix("CycleConfig.") for r in CYCLE} == {f.name for f in dataclasses.fields(cj.CycleConfig)} - {"sim"}
-    from clutchjax.schedule import KINDS, Phase
+    from clutchjax.studies.schedule import KINDS, Phase
 
     assert {r.label for r in PHASES if r.label.endswith("duration_s")} == {f"phase ({k}): duration_s" for k in KINDS}
     numeric = {"duration_s", "speed_rpm", "ramp_s"}
@@ -578,7 +581,7 @@ class _Reached(Exception):
 def _calibrate(option):
     def build(value, end):
         args = _parser().parse_args(["calibrate", f"{option}={_text(value)}", "--out", str(Path(tempfile.gettempdir()) / "clutchjax-ranges-never-written")])
-        with mock.patch("clutchjax.calibration.calibrate", side_effect=_Reached):
+        with mock.patch("clutchjax.studies.calibration.calibrate", side_effect=_Reached):
             try:
                 cli._cmd_calibrate(args)
             except _Reached:

@@ -1,5 +1,5 @@
-"""Every driveline metric of :func:`clutchjax.simulate` against the independent hard-switch
-reference (:mod:`clutchjax.reference`: RK4, exact lock-up and unlock instants, its own friction,
+"""Every driveline metric of :func:`clutchjax.sim.simulate` against the independent hard-switch
+reference (:mod:`clutchjax.sim.reference`: RK4, exact lock-up and unlock instants, its own friction,
 fan, engine and metric code), and closed forms for the metrics that have one.
 
 How the tolerances are derived. The library's step is first order in dt = h with a smoothed
@@ -177,8 +177,8 @@ def test_the_laws_agree_pointwise(params):
     a Stribeck exponent of 2, both sides of the fan's cut-in and of the zero of its curve (the
     floor at 0: the curve gives −0.015 N·m at the cut-in), negative fan speeds, an engine
     below and above its rated speed, the governor on both clips. Round-off tolerance."""
-    from clutchjax.engine import governor_torque_Nm, torque_limit_Nm
-    from clutchjax.reference import _Model
+    from clutchjax.model.engine import governor_torque_Nm, torque_limit_Nm
+    from clutchjax.sim.reference import _Model
 
     f = params.fan
     omega_0 = cj.rpm_to_rad_s(f.reference_speed_rpm)

@@ -20,9 +20,9 @@ import pytest
 from cli_helpers import assert_one_line_error, run
 
 import clutchjax as cj
-from clutchjax import limits
-from clutchjax.batch import chunk_files, run_batch
-from clutchjax.store import RecordError, identity, load_record, save_record
+from clutchjax.sim import limits
+from clutchjax.io.batch import chunk_files, run_batch
+from clutchjax.io.store import RecordError, identity, load_record, save_record
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,10 +80,10 @@ def test_a_thermal_batch_into_a_folder_of_a_finer_speed_grid_gives_its_own_resul
     assert not any("already done" in m for m in lines) and any("other runs" in m for m in lines)
 
 
-@pytest.mark.filterwarnings("ignore::clutchjax.sensitivity.SobolAccuracyWarning")  # N = 8 is too few on purpose
+@pytest.mark.filterwarnings("ignore::clutchjax.studies.sensitivity.SobolAccuracyWarning")  # N = 8 is too few on purpose
 def test_a_sobol_study_into_a_folder_of_fewer_samples_gives_its_own_indices(params, tmp_path):
     """--samples 16 into a --samples 8 folder: reused chunks and then a reshape traceback."""
-    from clutchjax.sensitivity import sobol_study
+    from clutchjax.studies.sensitivity import sobol_study
 
     config = cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2, snapshot_times_s=())
     ranges = {"engine.speed_rpm": (4500.0, 6500.0, ""), "clutch.mu_static": (0.28, 0.34, ""), "fan.inertia_kg_m2": (0.55, 0.67, "")}
@@ -207,11 +207,11 @@ def test_the_package_imports_lazily_and_keeps_its_names():
     code = (
         "import sys, clutchjax as cj\n"
         "assert 'jax' not in sys.modules, 'import clutchjax imported jax'\n"
-        "import clutchjax.batch, clutchjax.simulate, clutchjax.objectives\n"
-        "assert callable(cj.simulate) and callable(cj.objectives) and cj.simulate.__module__ == 'clutchjax.simulate'\n"
+        "import clutchjax.io.batch, clutchjax.sim.simulate, clutchjax.sim.objectives\n"
+        "assert callable(cj.simulate) and callable(cj.objectives) and cj.simulate.__module__ == 'clutchjax.sim.simulate'\n"
         "from clutchjax import simulate, SimConfig\n"
-        "assert simulate is cj.simulate and SimConfig is cj.config.SimConfig\n"
-        "assert set(cj.__all__) <= set(dir(cj)) and cj.files.TMP_SUFFIX\n"
+        "assert simulate is cj.simulate and SimConfig is cj.model.config.SimConfig\n"
+        "assert set(cj.__all__) <= set(dir(cj)) and cj.io.files.TMP_SUFFIX\n"
         "import pickle; assert pickle.loads(pickle.dumps(cj.SimConfig(dt_s=5e-5))) == cj.SimConfig(dt_s=5e-5)\n"
         "try:\n    cj.no_such_name\nexcept AttributeError:\n    pass\nelse:\n    raise SystemExit('no AttributeError')\n"
     )
@@ -235,7 +235,7 @@ TINY = cj.SimConfig(n_radial=5, n_axial=11, t_end_s=1.0, save_dt_s=1e-2, snapsho
 @pytest.mark.slow  # two optimiser compilations (40 s); the chunk cases above run by default
 @pytest.mark.parametrize("how", ["random bytes", "truncated"])
 def test_a_damaged_optimiser_checkpoint_is_reported_and_the_run_starts_afresh(params, tmp_path, how):
-    from clutchjax import profile_optimization as P
+    from clutchjax.studies import profile_optimization as P
 
     settings = P.Settings(knots=4, steps=2, lr=0.002, checkpoint_every=1)
     fresh, _, hist_fresh = P.optimise(params, settings, tmp_path / "fresh", log=lambda m: None, config=TINY)
@@ -251,7 +251,7 @@ def test_a_damaged_optimiser_checkpoint_is_reported_and_the_run_starts_afresh(pa
 
 @pytest.mark.slow  # the calibration's loss takes a minute to compile, even on one paper case
 def test_a_damaged_calibration_checkpoint_is_reported_and_the_run_starts_afresh(tmp_path):
-    from clutchjax import calibration as cal
+    from clutchjax.studies import calibration as cal
 
     cfg = cj.SimConfig(dt_s=2e-4, save_dt_s=2e-3, n_radial=11, n_axial=5, snapshot_times_s=())
     kw = dict(steps=1, lr=0.05, checkpoint_every=1, config=cfg, write_report=False, log=lambda m: None, cases=("sigmoid",))
@@ -304,7 +304,7 @@ def test_sizes_are_bounded_before_any_work(capsys, argv, match, monkeypatch):
 
 
 def test_the_sensitivity_budget_names_the_largest_sample_count():
-    from clutchjax.sensitivity import SOBOL_RANGES
+    from clutchjax.studies.sensitivity import SOBOL_RANGES
 
     config = cj.SimConfig(n_radial=101, n_axial=16, snapshot_times_s=())
     plan = cj.thermal_plan(cj.default_params(), config)
@@ -320,7 +320,7 @@ def test_the_memory_estimate_bounds_what_xla_reserves(params):
     """run_bytes is an upper bound of the compiled batch's temporaries, per sample."""
     import jax
 
-    from clutchjax.batch import set_leaf
+    from clutchjax.io.batch import set_leaf
 
     for config in (cj.SimConfig(thermal=False, snapshot_times_s=()), cj.SimConfig(n_radial=41, n_axial=11, snapshot_times_s=())):
         plan = cj.thermal_plan(params, config)

@@ -3,9 +3,9 @@ resumed, sent SIGKILL mid-run, resumed again to the end; the result equals an un
 run's, bit for bit, and no temporary or half-written file is left.
 
 The sweep goes through the command line (``clutchjax sweep --out``, chunk files); optimise
-and calibrate through their library entry points (clutchjax.profile_optimization.optimise,
-clutchjax.calibration.calibrate) on tiny grids (the command line runs them on the full
-grids, minutes per step), which hold the same checkpoint code (clutchjax.checkpoint).
+and calibrate through their library entry points (clutchjax.studies.profile_optimization.optimise,
+clutchjax.studies.calibration.calibrate) on tiny grids (the command line runs them on the full
+grids, minutes per step), which hold the same checkpoint code (clutchjax.io.checkpoint).
 """
 
 import csv
@@ -30,7 +30,7 @@ OPTIMISE = textwrap.dedent("""
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
-    from clutchjax import profile_optimization as P
+    from clutchjax.studies import profile_optimization as P
     tiny = cj.SimConfig(n_radial=5, n_axial=11, t_end_s=1.0, save_dt_s=1e-2, snapshot_times_s=())
     settings = P.Settings(knots=4, steps=int(sys.argv[2]), lr=0.002, checkpoint_every=1)
     try:
@@ -46,7 +46,7 @@ CALIBRATE = textwrap.dedent("""
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
-    from clutchjax import calibration as cal
+    from clutchjax.studies import calibration as cal
     cfg = cj.SimConfig(dt_s=2e-4, save_dt_s=2e-3, n_radial=11, n_axial=5, snapshot_times_s=())  # 37 steps per shaft period
     try:
         r = cal.calibrate(sys.argv[1], steps=int(sys.argv[2]), lr=0.05, checkpoint_every=1, config=cfg, write_report=False,
@@ -63,7 +63,7 @@ SENSITIVITY = textwrap.dedent("""
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
-    from clutchjax.sensitivity import sobol_study
+    from clutchjax.studies.sensitivity import sobol_study
     config = cj.SimConfig(thermal=False, t_end_s=1.5, save_dt_s=1e-2, snapshot_times_s=())
     ranges = {"engine.speed_rpm": (4500.0, 6500.0, ""), "clutch.mu_static": (0.28, 0.34, ""), "fan.inertia_kg_m2": (0.55, 0.67, "")}
     try:
@@ -142,7 +142,7 @@ def _interrupt(argv, ready, sig, timeout=600, delay=0.0):
 
 
 def _no_temporaries(folder):
-    return [str(p) for p in Path(folder).rglob(f"*{cj.files.TMP_SUFFIX}")]
+    return [str(p) for p in Path(folder).rglob(f"*{cj.io.files.TMP_SUFFIX}")]
 
 
 def _checkpoint_step(path):

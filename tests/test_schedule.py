@@ -1,4 +1,4 @@
-"""Duty-cycle schedules (clutchjax.schedule): the file form round-trips, profile files are
+"""Duty-cycle schedules (clutchjax.studies.schedule): the file form round-trips, profile files are
 found beside the schedule, and every bad value or order is one line that names the file, the
 phase (from 1), its kind, the key and the value. Nothing here simulates or compiles."""
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax import schedule as sc
-from clutchjax.schedule import Phase, Schedule, coast, engage, hold, release
+from clutchjax.studies import schedule as sc
+from clutchjax.studies.schedule import Phase, Schedule, coast, engage, hold, release
 
 ENGAGE = 'kind = "engage"\nduration_s = 1.5\nstrategy = "sigmoid"'
 HOLD = 'kind = "hold"\nduration_s = 2.0'

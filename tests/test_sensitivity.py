@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax import sensitivity as sens
-from clutchjax.batch import BatchResult
-from clutchjax.sensitivity import SOBOL_RANGES, SobolAccuracyWarning, load_ranges, relative_ranges, saltelli_design, sobol_estimates
-from clutchjax.sensitivity_outputs import OUTPUT_FILES, run_sensitivity
+from clutchjax.studies import sensitivity as sens
+from clutchjax.io.batch import BatchResult
+from clutchjax.studies.sensitivity import SOBOL_RANGES, SobolAccuracyWarning, load_ranges, relative_ranges, saltelli_design, sobol_estimates
+from clutchjax.report.sensitivity_outputs import OUTPUT_FILES, run_sensitivity
 
 CUBE = {f"x{i}": (-math.pi, math.pi, "") for i in range(3)}
 
@@ -233,23 +233,23 @@ def test_one_reverse_pass_equals_the_per_metric_passes(params):
     cfg = cj.SimConfig(thermal=False, t_end_s=1.3, save_dt_s=1e-2, snapshot_times_s=())
     metrics = ("friction_work_J", "engagement_time_s")
     lines = []
-    table = cj.sensitivity.elasticities(params, "sigmoid", cfg, metrics=metrics, progress=lines.append)
+    table = cj.studies.sensitivity.elasticities(params, "sigmoid", cfg, metrics=metrics, progress=lines.append)
     assert lines[0] == "elasticities: compiling one reverse pass over 2 metrics" and "compilation" in lines[1]
     profile = cj.Sigmoid()
     plan = cj.thermal_plan(params, cfg)
     for name in metrics:
         value, grads = jax.value_and_grad(lambda p, name=name: getattr(cj.rollout(p, profile, cfg, plan).metrics, name))(params)
         for path, e in table[name].items():
-            x = float(cj.batch.get_leaf(params, profile, path))
-            want = float(cj.batch.get_leaf(grads, profile, path)) * x / float(value)
+            x = float(cj.io.batch.get_leaf(params, profile, path))
+            want = float(cj.io.batch.get_leaf(grads, profile, path)) * x / float(value)
             assert e == pytest.approx(want, rel=1e-10, abs=1e-12), (name, path)
 
 
 def test_elasticities_refuse_an_unknown_or_unavailable_metric(params):
     with pytest.raises(cj.ParameterError, match="metric 'friction_work' is not one of"):
-        cj.sensitivity.elasticities(params, metrics=("friction_work",))
+        cj.studies.sensitivity.elasticities(params, metrics=("friction_work",))
     with pytest.raises(cj.ParameterError, match="needs the thermal field"):
-        cj.sensitivity.elasticities(params, config=cj.SimConfig(thermal=False, snapshot_times_s=()), metrics=("peak_temperature_C",))
+        cj.studies.sensitivity.elasticities(params, config=cj.SimConfig(thermal=False, snapshot_times_s=()), metrics=("peak_temperature_C",))
 
 
 # ---- the study's outputs --------------------------------------------------------------------
@@ -280,7 +280,7 @@ def test_run_sensitivity_checks_everything_before_any_work(params, tmp_path, kw,
 
 @pytest.mark.slow  # one reverse-pass and one batch compilation (about 45 s on 2 cores)
 def test_run_sensitivity_writes_its_case_and_resumes_and_forces(params, tmp_path, monkeypatch):
-    from clutchjax import sensitivity_outputs as so
+    from clutchjax.report import sensitivity_outputs as so
 
     p = with_speed(params, 4000.0)
     out = tmp_path / "s"
@@ -320,7 +320,7 @@ def test_run_sensitivity_writes_its_case_and_resumes_and_forces(params, tmp_path
 
 
 def test_the_case_text_names_what_was_run_not_the_built_in_case(params):
-    from clutchjax.sensitivity_outputs import case_text
+    from clutchjax.report.sensitivity_outputs import case_text
 
     p = with_speed(params, 4500.0)
     cfg = cj.SimConfig(n_radial=61, n_axial=12, dt_s=5e-5, t_end_s=2.0, snapshot_times_s=())

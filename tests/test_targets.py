@@ -1,4 +1,4 @@
-"""Targets files and free parameters (clutchjax.targets): every rule a targets file and a
+"""Targets files and free parameters (clutchjax.studies.targets): every rule a targets file and a
 [[free]] entry must satisfy, each refused with a ParameterError that names the case, the
 target or the field and the offending value, before anything is simulated; and what a good
 file becomes (absolute σ, the thermal flag of a case, profiles relative to the file). No
@@ -10,7 +10,7 @@ import math
 import pytest
 
 import clutchjax as cj
-from clutchjax.targets import DRIVELINE_METRICS, TARGET_METRICS, THERMAL_METRICS, case_params, free_parameters, load_targets, targets_from_dict
+from clutchjax.studies.targets import DRIVELINE_METRICS, TARGET_METRICS, THERMAL_METRICS, case_params, free_parameters, load_targets, targets_from_dict
 
 WORK = {"value": 150000.0, "sigma": 1500.0}
 

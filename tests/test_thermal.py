@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax import thermal as th
-from clutchjax.thermal import thermal_plan
+from clutchjax.model import thermal as th
+from clutchjax.model.thermal import thermal_plan
 
 
 def _replace(obj, **kw):

@@ -2,7 +2,7 @@
 
 Every expected value here is computed in plain NumPy from the equations of docs/MODEL.md §6–§7
 and from what a run saves (history rows, saved lines, field snapshots); nothing on the expected
-side calls clutchjax.thermal or clutchjax.metrics. What is checked: the line metrics and peaks
+side calls clutchjax.model.thermal or clutchjax.model.metrics. What is checked: the line metrics and peaks
 recomputed from the saved data (Eq. 19 with n − 1), the face flux of Eq. 11 after one step
 (size, η, N, the ∝ r shape, the half cells), its integral over the face, the rim convection of
 Eq. 13 inside the coupled run for both ``thermal.disc_speed`` options, the heat balance, a whole
@@ -10,7 +10,7 @@ independent finite-volume march, and the gradients of every thermal metric the o
 (peak_temperature_smooth_C) and the calibration (peak temperature, line differences,
 uniformity coefficients, peak at a saved time) use.
 
-When each metric is taken (clutchjax/metrics.py, docs/MODEL.md §7): the four line metrics, the
+When each metric is taken (clutchjax/model/metrics.py, docs/MODEL.md §7): the four line metrics, the
 face-node peak and the smooth peak after every thermal step (the running tally); the whole-field
 peak, the history rows and the lines at the saved points only. The runs here save every
 driveline step (save_dt_s = dt_s), take one thermal step per driveline step (plan.every = 1,
@@ -362,7 +362,7 @@ def test_face_heat_integrates_to_the_closed_form(driven):
     # The code's weights themselves, against the exact cell integrals. (r_{j+½}³ − r_{j−½}³) loses
     # the digits of the cubes it subtracts: its relative error is a few ε times r³/(r_{j+½}³ − r_{j−½}³),
     # at most r2/(1.5Δr) (the half cell at r2); 4ε times that, and NR·ε for the normalising sums.
-    weights = np.asarray(cj.thermal.make_grid(p.clutch, p.thermal, NR, NZ).face_weight)
+    weights = np.asarray(cj.model.thermal.make_grid(p.clutch, p.thermal, NR, NZ).face_weight)
     cancellation = d.r2**3 / (2 * np.pi / 3) / d.face_integral.min()
     np.testing.assert_allclose(weights, d.face_integral / d.face_integral.sum(), rtol=(4 * cancellation + NR) * EPS)
     assert weights.sum() == pytest.approx(1.0, rel=NR * EPS)

@@ -11,8 +11,8 @@ import pytest
 from scipy import stats
 from scipy.special import ndtri
 
-from clutchjax.params import ParameterError, default_params, get_param, set_param, validate
-from clutchjax.uncertainty import (
+from clutchjax.model.params import ParameterError, default_params, get_param, set_param, validate
+from clutchjax.studies.uncertainty import (
     DEFAULT_FILE,
     UNCERTAINTY_FORMAT,
     Spread,

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.config import SimConfig
-from clutchjax.params import ParameterError, parameter_ranges, validate
-from clutchjax.validity import PRECISION_RTOL, PrecisionWarning, params_in_range, params_in_range_by_field
+from clutchjax.model.config import SimConfig
+from clutchjax.model.params import ParameterError, parameter_ranges, validate
+from clutchjax.model.validity import PRECISION_RTOL, PrecisionWarning, params_in_range, params_in_range_by_field
 
 # 0.05 s: float32 leaves an energy residual of 0.14 J, 500 x the tolerance (3e-4 J)
 SHORT = SimConfig(thermal=False, t_end_s=0.05, save_dt_s=1e-2)
