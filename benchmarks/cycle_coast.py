@@ -7,7 +7,7 @@ its agreement with the explicit solver, both measured in this run.
    and by the explicit solver of the engagements (``clutchjax.model.thermal.step``) at its stable
    step and half of it; the explicit pair is Richardson-extrapolated so that its own
    first-order time error drops out. Reported: the largest node difference [K].
-2. Cost: one 600 s coast (``clutchjax.studies.cycle._coast``: the open clutch's driveline by Heun at
+2. Cost: one 600 s coast (``clutchjax.studies.cycle.run_coast``: the open clutch's driveline by Heun at
    10 ms, the field at 0.1 s, 120 saved points) from that state, median of 3 calls after
    compilation; the baseline, measured in the same run, is the explicit solver over the
    same field: its cost for 1 s of cooling times 600.
@@ -32,7 +32,7 @@ from _common import write_result  # noqa: E402
 
 import clutchjax as cj  # noqa: E402
 from clutchjax.model import thermal  # noqa: E402
-from clutchjax.studies.cycle import CycleConfig, _coast, _coast_plan, _cooling, _with_fade  # noqa: E402
+from clutchjax.studies.cycle import CycleConfig, run_coast, coast_plan, coast_cooling, with_fade  # noqa: E402
 
 NR, NZ = 401, 61
 SPEED = 300.0  # rad/s, the disc's speed for the convection of the agreement check
@@ -62,7 +62,7 @@ def main():
     coarse, t_coarse, n_coarse = explicit(1.0)
     fine, _, _ = explicit(0.5)
     reference = 2 * fine - coarse
-    cooling = _cooling(params, NR, NZ)
+    cooling = coast_cooling(params, NR, NZ)
     agreement = {}
     for dt in (1.0, 0.5, 0.2, 0.1, 0.05):
         factors = thermal.cooling_factors(cooling, dt)
@@ -79,19 +79,19 @@ def main():
 
     # the 10-minute coast, from the engaged state with the clutch released
     config = CycleConfig()
-    faded = _with_fade(params, True)
+    faded = with_fade(params, True)
     start = dataclasses.replace(engaged.final_state, wear_depth_m=jnp.zeros((NR,)))
-    plan = _coast_plan(600.0, config)
+    plan = coast_plan(600.0, config)
     t0 = time.perf_counter()
-    jax.block_until_ready(_coast(faded, start, cooling, 600.0, plan, config))
+    jax.block_until_ready(run_coast(faded, start, cooling, 600.0, plan, config))
     first = time.perf_counter() - t0
     times = []
     for _ in range(3):
         t0 = time.perf_counter()
-        end, tallies, rows = jax.block_until_ready(_coast(faded, start, cooling, 600.0, plan, config))
+        end, tallies, rows = jax.block_until_ready(run_coast(faded, start, cooling, 600.0, plan, config))
         times.append(time.perf_counter() - t0)
     t0 = time.perf_counter()
-    jax.block_until_ready(_cooling(params, NR, NZ))
+    jax.block_until_ready(coast_cooling(params, NR, NZ))
     operator = time.perf_counter() - t0
     median = statistics.median(times)
     explicit_600 = t_coarse * 600.0

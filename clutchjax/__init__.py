@@ -96,8 +96,8 @@ _EXPORTS = {
     "DrivelineState": ("model.state", "DrivelineState"),
     "initial_state": ("model.state", "initial_state"),
     "check_state": ("model.state", "check_state"),
-    "save_state": ("model.state", "save_state"),
-    "load_state": ("model.state", "load_state"),
+    "save_state": ("io.state_files", "save_state"),
+    "load_state": ("io.state_files", "load_state"),
     "simulate": ("sim.simulate", "simulate"),
     "project": ("studies.optim", "project"),
     "projected_step": ("studies.optim", "projected_step"),
@@ -183,8 +183,8 @@ _EXPORTS = {
     "SlipPI": ("model.control", "SlipPI"),
     "CONTROLLERS": ("model.control", "CONTROLLERS"),
     "slip_reference_rad_s": ("model.control", "slip_reference_rad_s"),
-    "save_controller": ("model.control", "save_controller"),
-    "load_controller": ("model.control", "load_controller"),
+    "save_controller": ("io.controller_files", "save_controller"),
+    "load_controller": ("io.controller_files", "load_controller"),
     "check_controller": ("model.control", "check_controller"),
     "Uncertainty": ("studies.uncertainty", "Uncertainty"),
     "Spread": ("studies.uncertainty", "Spread"),
@@ -198,7 +198,7 @@ _EXPORTS = {
     "robust_loss": ("studies.robust", "robust_loss"),
     "design_all": ("studies.robust", "design_all"),
     "monte_carlo": ("studies.robust", "monte_carlo"),
-    "control_study": ("studies.robust", "study"),
+    "control_study": ("report.control_study", "study"),
     "monte_carlo_table": ("report.control_outputs", "monte_carlo_table"),
     "monte_carlo_markdown": ("report.control_outputs", "monte_carlo_markdown"),
     "plot_mc_distributions": ("report.control_outputs", "distributions_figure"),
@@ -239,7 +239,7 @@ _MOVED = {
     "pressure": "model.pressure",
     "profile_optimization": "studies.profile_optimization",
     "reference": "sim.reference",
-    "reproduce": "studies.reproduce",
+    "reproduce": "report.reproduce",
     "results": "sim.results",
     "robust": "studies.robust",
     "run_plots": "report.run_plots",
@@ -345,8 +345,8 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .model.control import OpenLoop as OpenLoop
     from .model.control import SlipPI as SlipPI
     from .model.control import check_controller as check_controller
-    from .model.control import load_controller as load_controller
-    from .model.control import save_controller as save_controller
+    from .io.controller_files import load_controller as load_controller
+    from .io.controller_files import save_controller as save_controller
     from .model.control import slip_reference_rad_s as slip_reference_rad_s
     from .report.control_outputs import distributions_figure as plot_mc_distributions  # noqa: F401
     from .report.control_outputs import histories_figure as plot_mc_histories  # noqa: F401
@@ -455,7 +455,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .studies.robust import design_all as design_all
     from .studies.robust import monte_carlo as monte_carlo
     from .studies.robust import robust_loss as robust_loss
-    from .studies.robust import study as control_study  # noqa: F401
+    from .report.control_study import study as control_study  # noqa: F401
     from .report.run_plots import plot_variables as plot_variables
     from .studies.schedule import Phase as Phase
     from .studies.schedule import Schedule as Schedule
@@ -480,8 +480,8 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers and IDEs
     from .model.state import State as State
     from .model.state import check_state as check_state
     from .model.state import initial_state as initial_state
-    from .model.state import load_state as load_state
-    from .model.state import save_state as save_state
+    from .io.state_files import load_state as load_state
+    from .io.state_files import save_state as save_state
     from .io.store import RecordError as RecordError
     from .io.store import identity as record_identity  # noqa: F401
     from .io.store import load_record as load_record

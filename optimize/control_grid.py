@@ -21,7 +21,7 @@ import jax
 import clutchjax as cj
 
 DESIGNS = ("open_loop_nominal", "open_loop_robust", "closed_loop_robust")
-METRICS = ("lockup_time_s", "friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")
+METRICS = ("engagement_time_s", "friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")
 
 
 def _plain(x):

@@ -100,7 +100,7 @@ def _per_clutch(result, params):
     at_max = h.pressure_Pa >= SATURATION_FRACTION * params.clutch.pressure_max_Pa
     n_slip = jnp.sum(slipping)
     return {
-        "lockup_time_s": jnp.where(m.locked, m.engagement_time_s, jnp.inf),
+        "engagement_time_s": jnp.where(m.locked, m.engagement_time_s, jnp.inf),
         "friction_work_J": m.friction_work_J,
         "peak_jerk_rad_s3": m.peak_jerk_rad_s3,
         "saturated_fraction": jnp.where(n_slip > 0, jnp.sum(slipping & at_max) / jnp.maximum(n_slip, 1), 0.0),
@@ -123,7 +123,7 @@ def _quantile(t, q):
 
 def summarise(rows: dict) -> dict:
     """The reported numbers of one variant from its per-clutch arrays."""
-    t = np.asarray(rows["lockup_time_s"], float)
+    t = np.asarray(rows["engagement_time_s"], float)
     p5, p95 = _quantile(t, 0.05), _quantile(t, 0.95)
     return {
         "lockup_spread_s": p95 - p5 if math.isfinite(p95) else math.inf,

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.io.batch import CHUNK_KIND, _chunk_length, chunk_files, run_batch, set_leaf
+from clutchjax.io.batch import CHUNK_KIND, balanced_chunk_length, chunk_files, run_batch, set_leaf
 from clutchjax.model.pressure import as_profile
 from clutchjax.studies.sensitivity import elasticities, ishigami, ishigami_indices, saltelli_design, sobol_indices
 from clutchjax.io.store import identity, save_record
@@ -75,7 +75,7 @@ def test_bad_samples_are_rejected_before_running(params):
     ],
 )
 def test_chunks_are_balanced(n, chunk_size, n_dev, length, chunks):
-    got = _chunk_length(chunk_size, n, n_dev)
+    got = balanced_chunk_length(chunk_size, n, n_dev)
     assert (got, math.ceil(n / got)) == (length, chunks)
 
 
@@ -83,7 +83,7 @@ def test_padding_is_at_most_chunks_minus_one_plus_the_device_rounding():
     for n_dev in (1, 2, 3, 8):
         for n in range(1, 130):
             for chunk_size in range(1, 70):
-                length = _chunk_length(chunk_size, n, n_dev)
+                length = balanced_chunk_length(chunk_size, n, n_dev)
                 chunks = math.ceil(n / length)
                 want = math.ceil(n / min(chunk_size, n))
                 assert length % n_dev == 0 and chunks <= want

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import clutchjax as cj
-from clutchjax.model.params import SUBSYSTEMS, _range_text, is_real_number
+from clutchjax.model.params import SUBSYSTEMS, range_text, is_real_number
 
 DRIVELINE = cj.SimConfig(thermal=False, t_end_s=0.05)
 
@@ -60,7 +60,7 @@ def test_is_real_number():
 def test_numeric_strings_are_refused_for_every_field(params, name, field):
     meta = field.metadata
     text = f"{getattr(getattr(params, name), field.name):g}"  # the default, as a string
-    _raises(lambda: cj.validate(_replace(params, name, **{field.name: text})), f"{name}.{field.name} = '{text}' must be a number", _range_text(meta))
+    _raises(lambda: cj.validate(_replace(params, name, **{field.name: text})), f"{name}.{field.name} = '{text}' must be a number", range_text(meta))
 
 
 @pytest.mark.parametrize("name,field", TABLES, ids=IDS)
@@ -71,7 +71,7 @@ def test_tables_hold_numbers_only(params, name, field):
             lambda bad=bad: cj.validate(_replace(params, name, **{field.name: bad})),
             f"{name}.{field.name} = ",
             "must be a tuple of numbers",
-            _range_text(field.metadata),
+            range_text(field.metadata),
         )
 
 
@@ -90,7 +90,7 @@ def test_bools_are_refused_for_every_field(params, name, field):
             lambda flag=flag: cj.validate(_replace(params, name, **{field.name: flag})),
             f"{name}.{field.name} = ",
             "must be a number, not a bool",
-            _range_text(field.metadata),
+            range_text(field.metadata),
         )
     _raises(lambda: cj.validate(_replace(params, name, **{field.name: np.array([True, False])})), f"{name}.{field.name}", "not a bool")
 
@@ -107,7 +107,7 @@ def test_non_finite_values_are_refused_for_every_field(params, name, field):
             lambda value=value: cj.validate(_replace(params, name, **{field.name: value})),
             f"{name}.{field.name} = ",
             "valid range",
-            _range_text(field.metadata),
+            range_text(field.metadata),
         )
         assert "is not finite" in msg
     if not field.metadata.get("table"):  # one bad element of a batch
@@ -211,12 +211,12 @@ def test_profile_constructors_check_their_fields(cls, field, good):
 
 
 def test_every_profile_field_has_a_documented_range():
-    from clutchjax.model.pressure import _RANGES
+    from clutchjax.model.pressure import PROFILE_RANGES
 
     for cls in (cj.Linear, cj.Sigmoid, cj.Exponential, cj.Quartic):
         fields = {f.name for f in dataclasses.fields(cls)}
-        assert set(_RANGES[cls.__name__]) == fields
-        for field, spec in _RANGES[cls.__name__].items():
+        assert set(PROFILE_RANGES[cls.__name__]) == fields
+        for field, spec in PROFILE_RANGES[cls.__name__].items():
             assert spec["lo"] < spec["hi"] and math.isfinite(spec["hi"]) and spec["unit"] and spec["why"], f"{cls.__name__}.{field}"
             assert f"{field}: " in cls.__doc__ and f"[{spec['unit']}]" in cls.__doc__, f"{cls.__name__}.{field}: state the unit and the range"
 

@@ -14,6 +14,7 @@ import pytest
 from cli_helpers import assert_one_line_error, run
 
 import clutchjax as cj
+from clutchjax.io import controller_files
 from clutchjax.model import control as ctl
 from clutchjax.studies import robust
 from clutchjax.sim.objectives import objectives
@@ -211,8 +212,8 @@ def test_held_out_samples_never_are_training_samples():
 
 def test_controller_files_round_trip(tmp_path):
     for c in (_pi(), ctl.OpenLoop(PROFILE, ctl.Actuator(0.02, math.inf))):
-        path = ctl.save_controller(c, tmp_path / "c.json", 1e6)
-        back = ctl.load_controller(path)
+        path = controller_files.save_controller(c, tmp_path / "c.json", 1e6)
+        back = controller_files.load_controller(path)
         assert type(back) is type(c)
         _equal_trees(back, c)
 
@@ -229,13 +230,13 @@ def test_controller_files_round_trip(tmp_path):
     ],
 )
 def test_bad_controller_files_are_refused(tmp_path, change, match):
-    d = ctl.controller_to_dict(_pi())
+    d = controller_files.controller_to_dict(_pi())
     with pytest.raises(cj.ParameterError, match=match.replace("(", r"\(")):
-        ctl.controller_from_dict(change(d))
+        controller_files.controller_from_dict(change(d))
 
 
 def test_simulate_runs_a_controller_file(tmp_path, capsys):
-    path = ctl.save_controller(_pi(), tmp_path / "c.json", 1e6)
+    path = controller_files.save_controller(_pi(), tmp_path / "c.json", 1e6)
     rc, out, err = run(capsys, "simulate", "--controller", path, "--no-thermal", "--t-end", "1.6", "--json")
     assert rc == 0, err
     import json

@@ -26,7 +26,7 @@ LIMIT = 200.0
 def _design(seed: int, n: int = 40, shift: float = 0.0) -> dict:
     rng = np.random.default_rng(seed)
     return {
-        "lockup_time_s": 0.4 + shift + 0.05 * rng.standard_normal(n),
+        "engagement_time_s": 0.4 + shift + 0.05 * rng.standard_normal(n),
         "friction_work_J": 3e4 + 2e3 * rng.standard_normal(n),
         "peak_jerk_rad_s3": 5e3 + 5e2 * rng.standard_normal(n),
         "peak_temperature_C": 180.0 + 15.0 * rng.standard_normal(n),
@@ -54,7 +54,7 @@ def test_statistics_match_numpy(designs):
 def test_miss_fractions_exact_and_nonfinite_lockup_is_a_miss():
     lockup = np.array([0.1, 0.2, 0.3, 0.4, 0.45, 0.49, 0.5, 0.6, 0.7, 0.8])  # 3 of 10 after 0.5 s (0.5 itself is on time)
     temperature = np.array([100.0, 150, 210, 199, 250, 120, 130, 140, 160, 170])  # 2 of 10 above 200 °C
-    stats = mc_statistics({"lockup_time_s": lockup, "peak_temperature_C": temperature}, DEADLINE, LIMIT)
+    stats = mc_statistics({"engagement_time_s": lockup, "peak_temperature_C": temperature}, DEADLINE, LIMIT)
     assert stats["deadline_miss_fraction"] == 0.3
     assert stats["temperature_miss_fraction"] == 0.2
     assert "friction_work_J" not in stats
@@ -64,29 +64,29 @@ def test_miss_fractions_exact_and_nonfinite_lockup_is_a_miss():
     lockup_bad[1] = np.inf
     temperature_bad = temperature.copy()
     temperature_bad[0] = np.nan  # no temperature field: not a miss
-    stats = mc_statistics({"lockup_time_s": lockup_bad, "peak_temperature_C": temperature_bad}, DEADLINE, LIMIT)
+    stats = mc_statistics({"engagement_time_s": lockup_bad, "peak_temperature_C": temperature_bad}, DEADLINE, LIMIT)
     assert stats["deadline_miss_fraction"] == 0.5
     assert stats["temperature_miss_fraction"] == 0.2
-    assert stats["lockup_time_s"]["nonfinite"] == 2
+    assert stats["engagement_time_s"]["nonfinite"] == 2
     assert stats["peak_temperature_C"]["nonfinite"] == 1
     finite = lockup_bad[2:]
-    assert stats["lockup_time_s"]["mean"] == pytest.approx(np.mean(finite))
-    assert stats["lockup_time_s"]["std"] == pytest.approx(np.std(finite, ddof=1))
-    assert stats["lockup_time_s"]["p95"] == pytest.approx(np.percentile(finite, 95))
+    assert stats["engagement_time_s"]["mean"] == pytest.approx(np.mean(finite))
+    assert stats["engagement_time_s"]["std"] == pytest.approx(np.std(finite, ddof=1))
+    assert stats["engagement_time_s"]["p95"] == pytest.approx(np.percentile(finite, 95))
     assert stats["samples"] == 10
 
 
 def test_statistics_reject_bad_shapes():
     with pytest.raises(ValueError, match="different numbers"):
-        mc_statistics({"lockup_time_s": np.ones(3), "friction_work_J": np.ones(4)}, DEADLINE, LIMIT)
+        mc_statistics({"engagement_time_s": np.ones(3), "friction_work_J": np.ones(4)}, DEADLINE, LIMIT)
     with pytest.raises(ValueError, match="shape"):
-        mc_statistics({"lockup_time_s": np.ones((2, 3))}, DEADLINE, LIMIT)
+        mc_statistics({"engagement_time_s": np.ones((2, 3))}, DEADLINE, LIMIT)
 
 
 def test_spread_ratio_on_a_constructed_table():
     table = {
-        "a": {"lockup_time_s": {"mean": 0.4, "std": 0.1, "p5": 0.3, "p95": 0.7}},
-        "b": {"lockup_time_s": {"mean": 0.4, "std": 0.05, "p5": 0.35, "p95": 0.45}},
+        "a": {"engagement_time_s": {"mean": 0.4, "std": 0.1, "p5": 0.3, "p95": 0.7}},
+        "b": {"engagement_time_s": {"mean": 0.4, "std": 0.05, "p5": 0.35, "p95": 0.45}},
     }
     assert spread_ratio(table, "b", "a") == pytest.approx(0.25)
     assert spread_ratio(table, "a", "b") == pytest.approx(4.0)
@@ -110,7 +110,7 @@ def test_table_keeps_order_and_markdown(designs):
 
 
 def test_write_monte_carlo_json_markdown_and_atomic_rewrite(tmp_path, designs):
-    designs["closed_loop_robust"]["lockup_time_s"][0] = np.nan  # never locked: null in the JSON
+    designs["closed_loop_robust"]["engagement_time_s"][0] = np.nan  # never locked: null in the JSON
     table = monte_carlo_table(designs, DEADLINE, LIMIT)
     identity = {"code": "test", "seed": 3}
     paths = write_monte_carlo(tmp_path, table, designs, DEADLINE, LIMIT, reference="open_loop_nominal", identity=identity)
@@ -121,8 +121,8 @@ def test_write_monte_carlo_json_markdown_and_atomic_rewrite(tmp_path, designs):
     assert data["deadline_s"] == DEADLINE and data["temperature_limit_C"] == LIMIT
     assert list(data["table"]) == list(designs)
     assert data["table"]["open_loop_robust"]["friction_work_J"]["mean"] == pytest.approx(table["open_loop_robust"]["friction_work_J"]["mean"])
-    assert data["table"]["closed_loop_robust"]["lockup_time_s"]["nonfinite"] == 1
-    assert data["samples"]["closed_loop_robust"]["lockup_time_s"][0] is None
+    assert data["table"]["closed_loop_robust"]["engagement_time_s"]["nonfinite"] == 1
+    assert data["samples"]["closed_loop_robust"]["engagement_time_s"][0] is None
     assert data["samples"]["open_loop_nominal"]["peak_jerk_rad_s3"] == pytest.approx(designs["open_loop_nominal"]["peak_jerk_rad_s3"].tolist())
     md = (tmp_path / "monte_carlo.md").read_text(encoding="utf-8")
     for name in designs:
@@ -139,9 +139,9 @@ def test_write_monte_carlo_json_markdown_and_atomic_rewrite(tmp_path, designs):
 def test_single_sample_statistics_are_json_safe(tmp_path):
     one = {"d": {k: np.array([1.0]) for k in MC_METRICS}}
     table = monte_carlo_table(one, DEADLINE, LIMIT)
-    assert math.isnan(table["d"]["lockup_time_s"]["std"])
+    assert math.isnan(table["d"]["engagement_time_s"]["std"])
     write_monte_carlo(tmp_path, table, one, DEADLINE, LIMIT)
-    assert json.loads((tmp_path / "monte_carlo.json").read_text())["table"]["d"]["lockup_time_s"]["std"] is None
+    assert json.loads((tmp_path / "monte_carlo.json").read_text())["table"]["d"]["engagement_time_s"]["std"] is None
 
 
 def _png(path):
@@ -151,7 +151,7 @@ def _png(path):
 
 def test_distributions_figure(tmp_path, designs):
     _png(distributions_figure(designs, tmp_path / "plain.png"))
-    designs["open_loop_nominal"]["lockup_time_s"][:3] = np.inf
+    designs["open_loop_nominal"]["engagement_time_s"][:3] = np.inf
     _png(distributions_figure(designs, tmp_path / "limits.png", deadline_s=DEADLINE, temperature_limit_C=LIMIT))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["limits.png", "plain.png"]
 

@@ -13,7 +13,7 @@ import pytest
 import clutchjax as cj
 from clutchjax.model.params import RecompileWarning, check_number
 from clutchjax.model.pressure import FunctionProfile, as_profile, profile_pytree
-from clutchjax.sim.simulate import _rollout
+from clutchjax.sim.simulate import rollout_unchecked
 
 P_MAX = 1e6
 # the driveline alone, 0.9 s: lock-up near 0.6 s for the profiles below
@@ -54,14 +54,14 @@ def _work(sim, profile):
 
 
 def test_a_pytree_profile_compiles_once_for_any_leaf_values(sim):
-    before, traces = _rollout._cache_size(), TRACES["two_stage"]
+    before, traces = rollout_unchecked._cache_size(), TRACES["two_stage"]
     a = sim(TwoStage(0.15, 4e5, 0.8))
-    assert _rollout._cache_size() == before + 1
+    assert rollout_unchecked._cache_size() == before + 1
     traced = TRACES["two_stage"]
     assert traced > traces
     b = sim(TwoStage(0.2, 5e5, 0.7))
     c = sim(TwoStage(knee_s=1, knee_Pa=np.float64(3e5), end_s=np.array(0.9)))  # an int and NumPy scalars: the same program
-    assert _rollout._cache_size() == before + 1  # no second compilation
+    assert rollout_unchecked._cache_size() == before + 1  # no second compilation
     assert TRACES["two_stage"] == traced  # and no second trace
     works = [float(r.metrics.friction_work_J) for r in (a, b, c)]
     assert len(set(works)) == 3  # the values did reach the compiled program

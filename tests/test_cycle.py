@@ -14,7 +14,7 @@ import pytest
 import clutchjax as cj
 from clutchjax.studies import schedule as sch
 from clutchjax.model import thermal
-from clutchjax.studies.cycle import KIND_CODES, Cycle, CycleConfig, _coast, _coast_plan, _cooling
+from clutchjax.studies.cycle import KIND_CODES, Cycle, CycleConfig, run_coast, coast_plan, coast_cooling
 
 # One small grid and one set of phase lengths for the whole module: the phases of equal
 # length share one compiled program.
@@ -132,7 +132,7 @@ def test_the_fan_coast_down_matches_an_independent_integration():
     errors = []
     for sub in (1e-2, 5e-3):
         config = CycleConfig(sim=sim, coast_substep_s=sub, coast_save_dt_s=1.0)
-        _, _, rows = _coast(p, cj.State(y), None, 8.0, _coast_plan(8.0, config), config)
+        _, _, rows = run_coast(p, cj.State(y), None, 8.0, coast_plan(8.0, config), config)
         errors.append(np.max(np.abs(np.asarray(rows[:, 7]) - ref)))
     # Heun's method: second order (the 600 -> 100 rad/s spin-down crosses the cut-in)
     assert errors[0] < 0.01  # rad/s, of 600
@@ -162,7 +162,7 @@ def test_the_large_step_cool_down_agrees_with_the_explicit_solver():
         return step(field0)
 
     reference = 2 * explicit(0.5) - explicit(1.0)
-    cooling = _cooling(p, nr, nz)
+    cooling = coast_cooling(p, nr, nz)
     modes = thermal.to_modes(cooling, field0, 30.0)
     loss = 0.0
     for _ in range(10):
@@ -195,7 +195,7 @@ def test_the_large_step_cool_down_agrees_with_the_explicit_solver_on_the_paper_g
         )
         fields.append(run(field0))
     reference = 2 * fields[1] - fields[0]
-    cooling = _cooling(p, 401, 61)
+    cooling = coast_cooling(p, 401, 61)
     factors = thermal.cooling_factors(cooling, 0.1)
     modes = thermal.to_modes(cooling, field0, 30.0)
     for _ in range(10):
@@ -212,7 +212,7 @@ def test_the_cool_down_operator_is_the_explicit_stencil():
     field = jnp.asarray(np.random.default_rng(3).uniform(20.0, 200.0, (nr, nz)))
     dt = 1e-7
     stepped, _, _ = thermal.step(grid, field, dt, 0.0, 0.0, 0.0, p.clutch.radius_inner_m, p.clutch.radius_outer_m, 30.0)
-    cooling = _cooling(p, nr, nz)
+    cooling = coast_cooling(p, nr, nz)
     rate = cooling.rate_r_per_s[:, None] + cooling.rate_z_per_s[None, :]
     applied = thermal.from_modes(cooling, -rate * thermal.to_modes(cooling, field, 30.0), 0.0)
     np.testing.assert_allclose(np.asarray((stepped - field) / dt), np.asarray(applied), rtol=1e-6, atol=1e-6 * float(jnp.max(jnp.abs(applied))))
@@ -290,12 +290,12 @@ def test_gradient_through_a_coast_against_finite_differences():
         field_C=start.field_C + 80.0 * z[None, :] ** 2,
         driveline=dataclasses.replace(start.driveline, speed_fan_rad_s=jnp.asarray(300.0), speed_driven_rad_s=jnp.asarray(300.0)),
     )
-    plan = _coast_plan(4.0, config)
+    plan = coast_plan(4.0, config)
     grid = thermal.make_grid(p.clutch, p.thermal, 9, 5)
 
     def hot(duration, conductivity):
         q = dataclasses.replace(p, thermal=dataclasses.replace(p.thermal, conductivity_W_m_K=conductivity))
-        end, _, _ = _coast(q, start, thermal.cooling_operator(q, 9, 5), duration, plan, config)
+        end, _, _ = run_coast(q, start, thermal.cooling_operator(q, 9, 5), duration, plan, config)
         return jnp.sum(grid.capacity_J_K * end.field_C[:, -1:]) / jnp.sum(grid.capacity_J_K[:, -1:])
 
     g = jax.grad(hot, argnums=(0, 1))(4.0, 59.19)

@@ -16,7 +16,7 @@ from matplotlib.ticker import ScalarFormatter
 
 import clutchjax as cj
 from clutchjax.report import plots
-from clutchjax.studies import reproduce
+from clutchjax.report import reproduce
 from clutchjax.studies.paper import REPORTED
 
 CASES = ("sigmoid", "linear", "exponential", "quartic")

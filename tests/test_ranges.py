@@ -14,7 +14,7 @@ command line's parser raises :class:`~clutchjax.cli.UsageError`), on one line, n
 field and the value and, where the message states one, the valid range.
 
 The fields are introspected where the library exposes them (``parameter_ranges()``, the
-profile strategies' ``_RANGES``), so a new field is covered automatically; the bounds probed
+profile strategies' ``PROFILE_RANGES``), so a new field is covered automatically; the bounds probed
 are the documented ones (the README's parameter table, the strategies' docstrings), read apart
 from the code, so that a bound changed in the code alone (widened, or an end flipped open) is
 caught by the probes, and a test compares the two. The other ranges are listed here, and a
@@ -391,7 +391,7 @@ def test_config_cross_field_rules_at_their_boundaries():
         cj.SimConfig(dt_s=step, t_end_s=t_end)
 
 
-# -- 3. Profiles: the paper's strategies from pressure._RANGES, the other constructors listed.
+# -- 3. Profiles: the paper's strategies from pressure.PROFILE_RANGES, the other constructors listed.
 
 
 def _strategy_build(cls, field):
@@ -401,7 +401,7 @@ def _strategy_build(cls, field):
 def _documented_strategy_ranges() -> dict:
     """``{"Class.field": range}`` as each strategy's docstring states it ("field: ... [unit], in (0, 1e11]")."""
     out = {}
-    for name in pressure._RANGES:
+    for name in pressure.PROFILE_RANGES:
         for field, unit, *interval in re.findall(rf"^\s+(\w+): [^\n]*\[([^\]]+)\], in {_INTERVAL}", getattr(cj, name).__doc__, re.M):
             out[f"{name}.{field}"] = {**_parse_interval(interval), "unit": unit}
     return out
@@ -425,7 +425,7 @@ STRATEGY_RANGES = [
 def test_the_strategies_state_the_documented_ranges():
     code = {
         f"{name}.{field}": dict(lo=s["lo"], hi=s["hi"], lo_open=s.get("lo_open", False), hi_open=False, unit=s["unit"])
-        for name, fields in pressure._RANGES.items()
+        for name, fields in pressure.PROFILE_RANGES.items()
         for field, s in fields.items()
     }
     assert DOCUMENTED_STRATEGIES == code

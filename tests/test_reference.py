@@ -178,7 +178,7 @@ def test_the_laws_agree_pointwise(params):
     floor at 0: the curve gives −0.015 N·m at the cut-in), negative fan speeds, an engine
     below and above its rated speed, the governor on both clips. Round-off tolerance."""
     from clutchjax.model.engine import governor_torque_Nm, torque_limit_Nm
-    from clutchjax.sim.reference import _Model
+    from clutchjax.sim.reference import ReferenceModel
 
     f = params.fan
     omega_0 = cj.rpm_to_rad_s(f.reference_speed_rpm)
@@ -189,7 +189,7 @@ def test_the_laws_agree_pointwise(params):
     fan_speeds += [-w for w in fan_speeds if w]
     for exponent in (1.0, 2.0):
         p = _replace(params, "clutch", stribeck_exponent=exponent)
-        m = _Model(p, cj.strategy("sigmoid"), _config(H, 1.0))
+        m = ReferenceModel(p, cj.strategy("sigmoid"), _config(H, 1.0))
         for w in fan_speeds:
             assert _value(cj.fan_load_Nm(p.fan, w)) == pytest.approx(m.fan_load(w), rel=1e-12, abs=1e-12), w
         for pressure in (0.0, 3e5, 1e6):

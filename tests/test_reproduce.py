@@ -10,7 +10,7 @@ import pytest
 
 import clutchjax as cj
 from clutchjax import cli
-from clutchjax.studies.reproduce import reproduce
+from clutchjax.report.reproduce import reproduce
 
 P = cj.default_params()
 

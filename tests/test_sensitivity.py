@@ -176,9 +176,9 @@ def test_the_warning_fires_at_n_8_and_not_when_n_is_enough():
 
 def test_an_index_outside_0_1_beyond_its_interval_is_flagged():
     first, total = np.array([1.5, 0.2]), np.array([1.6, 0.3])
-    notes = sens._accuracy_warnings("m", ["p", "q"], 64, first, [[1.4, 1.6], [0.18, 0.22]], total, [[1.55, 1.65], [0.28, 0.32]], 0.95)
+    notes = sens.accuracy_warnings("m", ["p", "q"], 64, first, [[1.4, 1.6], [0.18, 0.22]], total, [[1.55, 1.65], [0.28, 0.32]], 0.95)
     assert len(notes) == 1 and "2 outside [0, 1] beyond the interval" in notes[0] and "wider" not in notes[0]
-    assert sens._accuracy_warnings("m", ["p"], 64, np.array([0.01]), [[-0.03, 0.04]], np.array([0.02]), [[0.0, 0.05]], 0.95) == []
+    assert sens.accuracy_warnings("m", ["p"], 64, np.array([0.01]), [[-0.03, 0.04]], np.array([0.02]), [[0.0, 0.05]], 0.95) == []
 
 
 def _fake_run_batch(seen):
@@ -307,7 +307,7 @@ def test_run_sensitivity_writes_its_case_and_resumes_and_forces(params, tmp_path
     def no_recompute(*a, **k):
         raise AssertionError("the stored elasticities of this run were recomputed")
 
-    monkeypatch.setattr(so, "_elasticities", no_recompute)
+    monkeypatch.setattr(so, "elasticity_pass", no_recompute)
     lines.clear()
     with pytest.warns(SobolAccuracyWarning):
         again = run_sensitivity(p, "sigmoid", DRIVELINE, out, resume=True, progress=lines.append, **kw)

@@ -92,7 +92,7 @@ def test_no_recompilation_on_second_call(params, caplog):
         cj.simulate(params, cj.Sigmoid(rate_per_s=11.0), cfg)
         cj.simulate(_with_speed(params, 5000.0), cj.Sigmoid(rate_per_s=8.0), cfg)
         cj.simulate(params, cj.Bernstein((0.0, 0.5, 1.0), 1.0), cfg)  # another profile structure: must compile
-    compiled = [r.getMessage() for r in caplog.records if r.getMessage().startswith("Compiling jit(_rollout)")]
+    compiled = [r.getMessage() for r in caplog.records if r.getMessage().startswith("Compiling jit(rollout_unchecked)")]
     assert len(compiled) == 1, compiled
 
 

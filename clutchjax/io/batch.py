@@ -44,8 +44,9 @@ from ..sim import limits
 from ..model.config import SimConfig
 from ..model.driveline import check_step
 from .files import remove_stale_temporaries
-from ..model.params import ParameterError, Params, _param_path, get_param, set_param, validate
+from ..model.params import ParameterError, Params, param_path, get_param, set_param, validate
 from ..model.pressure import as_profile
+from ..sim.metric_table import METRIC_NAMES, metric_unit
 from ..sim.results import Metrics, ThermalMetrics, plain_value
 from ..sim.simulate import rollout
 from .store import RecordError, identity, load_record, save_record
@@ -53,16 +54,6 @@ from ..model.thermal import ThermalPlan, thermal_plan
 
 __all__ = ["run_batch", "BatchResult", "set_leaf", "get_leaf", "metric_unit", "METRIC_NAMES"]
 
-METRIC_NAMES = tuple(f.name for f in dataclasses.fields(Metrics)) + tuple(f.name for f in dataclasses.fields(ThermalMetrics))
-_SUFFIX_UNITS = (("_rad_s3", "rad/s³"), ("_rad_s", "rad/s"), ("_Nm", "N·m"), ("_J", "J"), ("_C", "°C"), ("_s", "s"), ("_m", "m"))
-
-
-def metric_unit(name: str) -> str:
-    """The unit of a metric, from its name's suffix ("-" when dimensionless)."""
-    for suffix, unit in _SUFFIX_UNITS:
-        if name.endswith(suffix):
-            return unit
-    return "-"
 
 
 def _split(path: str):
@@ -80,7 +71,7 @@ def _check_path(params: Params, profile, path: str):
             raise ParameterError(f"sample path {path!r} names no parameter or profile field (the profile's fields: {fields})")
         return root, field
     try:
-        _param_path(params, path)
+        param_path(params, path)
     except ParameterError as e:
         raise ParameterError(f"sample path {path!r} names no parameter or profile field: {e}") from None
     return root, field
@@ -225,7 +216,7 @@ def run_batch(
     profile, arrays, n, plan = _checked_inputs(params, profile, config, samples, chunk_size, plan)
     mesh = _mesh(devices)
     n_dev = mesh.devices.size
-    chunk = _chunk_length(chunk_size, n, n_dev)
+    chunk = balanced_chunk_length(chunk_size, n, n_dev)
     n_chunks = int(math.ceil(n / chunk))
     # The memory check takes the requested size (capped at the batch, a whole number per
     # device): an upper bound of the balanced chunk, and the number the user gave.
@@ -298,7 +289,7 @@ def _whole_per_device(k, n_dev):
     return int(math.ceil(k / n_dev) * n_dev)
 
 
-def _chunk_length(chunk_size, n, n_dev):
+def balanced_chunk_length(chunk_size, n, n_dev):
     """Samples per compiled call, balanced: the fewest chunks of at most ``chunk_size`` (and
     at most the batch), ``ceil(n / chunk_size)``, share the n samples as evenly as one length
     allows, ``ceil(n / chunks)``, then a whole number per device. A padded run costs as much

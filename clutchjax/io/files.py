@@ -21,6 +21,7 @@ from functools import partial
 from pathlib import Path
 
 from ..model.params import RENAMED_KEYS, SUBSYSTEMS, ParameterError, Params, default_params, validate
+from ..model import pressure
 
 __all__ = [
     "atomic_write",
@@ -149,12 +150,12 @@ def params_to_json(params: Params) -> str:
 def load_params(path: str | os.PathLike) -> Params:
     """Read a parameter file (``.toml`` or ``.json``) over the defaults and validate it."""
     path = Path(path)
-    fmt = _data_file_format(path, "parameter file", ("json", "toml"), "use .toml or .json")
-    data = _read_data_file(path, "parameter file", fmt, needs=2)
+    fmt = data_file_format(path, "parameter file", ("json", "toml"), "use .toml or .json")
+    data = read_data_file(path, "parameter file", fmt, needs=2)
     try:
         return params_from_dict(data, source=str(path))
     except ParameterError as e:
-        raise ParameterError(_file_message(str(e), str(path))) from None
+        raise ParameterError(file_message(str(e), str(path))) from None
 
 
 # ---- reading a parameter or profile file: limits and checks --------------------------------
@@ -296,7 +297,7 @@ def _toml_too_large(text: str):
         return None
 
 
-def _file_message(message: str, name: str) -> str:
+def file_message(message: str, name: str) -> str:
     """One line that names the file: control characters escaped, a long message shortened
     in the middle, the file's name in front where the message lacks it."""
     if name not in message:
@@ -308,7 +309,7 @@ def _file_message(message: str, name: str) -> str:
     return message
 
 
-def _data_file_format(path: Path, kind: str, formats=None, hint: str = "") -> str:
+def data_file_format(path: Path, kind: str, formats=None, hint: str = "") -> str:
     """The format of the data file ``path`` (a ``kind``, e.g. "parameter file"): its
     extension, which must be one of ``formats`` (``hint`` says which, in the message), or
     ``json`` with ``formats`` None (any extension). A path that is not a file, or an
@@ -323,15 +324,15 @@ def _data_file_format(path: Path, kind: str, formats=None, hint: str = "") -> st
     return fmt
 
 
-def _read_data_file(path: Path, kind: str, fmt: str, needs: int):
+def read_data_file(path: Path, kind: str, fmt: str, needs: int):
     """The data in a ``json`` or ``toml`` file (the loaders of parameters, profiles,
-    schedules and sensitivity ranges; :func:`_data_file_format` checks the path first): at most :data:`MAX_FILE_BYTES`, UTF-8, nested at most
+    schedules and sensitivity ranges; :func:`data_file_format` checks the path first): at most :data:`MAX_FILE_BYTES`, UTF-8, nested at most
     :data:`MAX_NESTING` levels, no integer of more than :data:`MAX_INT_DIGITS` digits, no
     key twice. Every problem is a one-line :class:`ParameterError` that names the file."""
     label = f"{kind} {str(path)!r}"
 
     def fail(what: str):
-        return ParameterError(_file_message(what, str(path)))
+        return ParameterError(file_message(what, str(path)))
 
     def too_big(size: str):
         return fail(f"{label} is {size}; the limit is {MAX_FILE_BYTES // 2**20} MiB (a {kind} is a few KB)")
@@ -572,7 +573,6 @@ def profile_to_dict(profile, pressure_max_Pa=None, note: str = "", samples: int 
     ``samples`` times for readers that do not use clutchjax (``pressure_max_Pa`` given)."""
     import numpy as np
 
-    from ..model import pressure
 
     found = [(fam, names) for fam, (cls_name, names) in _PROFILE_FIELDS.items() if type(profile) is getattr(pressure, cls_name)]
     if not found:
@@ -606,7 +606,6 @@ def profile_from_dict(data: dict, source: str = "profile"):
     such as ``samples`` and ``note`` are ignored)."""
     import numpy as np
 
-    from ..model import pressure
 
     if not isinstance(data, dict):
         raise ParameterError(f"{source}: a profile file must hold a JSON object, got {type(data).__name__}")
@@ -661,11 +660,11 @@ def save_profile(profile, path: str | os.PathLike, pressure_max_Pa=None, note: s
 def load_profile(path: str | os.PathLike):
     """Read a JSON profile file written by :func:`save_profile` (or by hand)."""
     path = Path(path)
-    data = _read_data_file(path, "profile file", _data_file_format(path, "profile file"), needs=3)
+    data = read_data_file(path, "profile file", data_file_format(path, "profile file"), needs=3)
     try:
         return profile_from_dict(data, source=f"profile file {str(path)!r}")
     except ParameterError as e:
-        raise ParameterError(_file_message(str(e), str(path))) from None
+        raise ParameterError(file_message(str(e), str(path))) from None
 
 
 def json_ready(x):

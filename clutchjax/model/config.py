@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .params import ParameterError, _numbers, _plain, _show, check_number, is_real_number
+from .params import ParameterError, _numbers, _plain, short_repr, check_number, is_real_number
 
 __all__ = ["SimConfig"]
 
@@ -103,15 +103,15 @@ class SimConfig:
             value = _plain(getattr(self, name))
             whole = is_real_number(value) and (isinstance(value, int) or (math.isfinite(value) and float(value).is_integer()))
             if not whole or not lo <= value <= hi:
-                raise ParameterError(f"config.{name} = {_show(value)} must be an integer in [{lo}, {hi}] (grid nodes)")
+                raise ParameterError(f"config.{name} = {short_repr(value)} must be an integer in [{lo}, {hi}] (grid nodes)")
             object.__setattr__(self, name, int(value))
         if isinstance(self.thermal, np.bool_):
             object.__setattr__(self, "thermal", bool(self.thermal))
         if not isinstance(self.thermal, bool):
-            raise ParameterError(f"config.thermal = {_show(self.thermal)} must be True or False")
+            raise ParameterError(f"config.thermal = {short_repr(self.thermal)} must be True or False")
         times = self.snapshot_times_s
         if not isinstance(times, tuple) or any(not is_real_number(t) or not np.isfinite(_numbers(t)) or t < 0 for t in times):
-            raise ParameterError(f"config.snapshot_times_s = {_show(times)} must be a tuple of times >= 0 s (finite numbers)")
+            raise ParameterError(f"config.snapshot_times_s = {short_repr(times)} must be a tuple of times >= 0 s (finite numbers)")
         object.__setattr__(self, "snapshot_times_s", tuple(_plain(t) for t in times))
         if self.t_end_s < self.dt_s:
             raise ParameterError(f"config.t_end_s = {self.t_end_s:g} must be at least config.dt_s = {self.dt_s:g} s")

@@ -40,7 +40,7 @@ import numpy as np
 
 from .pytree import pytree_dataclass
 from .params import ParameterError, check_number, rpm_to_rad_s
-from .pressure import _bernstein_basis, pressure_Pa
+from .pressure import bernstein_basis, as_profile, pressure_Pa
 
 __all__ = [
     "Actuator",
@@ -57,10 +57,6 @@ __all__ = [
     "sense",
     "slip_reference_rad_s",
     "check_controller",
-    "controller_to_dict",
-    "controller_from_dict",
-    "save_controller",
-    "load_controller",
 ]
 
 # Engineering estimates for a hydraulic clutch piston fed by a proportional valve: the
@@ -198,7 +194,7 @@ def slip_reference_rad_s(controller: SlipPI, params, t_s):
     controls = jnp.concatenate([jnp.ones((1,), dtype), r.astype(dtype), jnp.zeros((1,), dtype)])
     f = jnp.clip(controller.reference_start, 0.0, 0.95)
     s = jnp.clip((jnp.asarray(t_s) / controller.lockup_time_s - f) / (1.0 - f), 0.0, 1.0)[..., None]
-    return rpm_to_rad_s(params.engine.speed_rpm) * jnp.sum(_bernstein_basis(s, controls.shape[-1] - 1, jnp) * controls, axis=-1)
+    return rpm_to_rad_s(params.engine.speed_rpm) * jnp.sum(bernstein_basis(s, controls.shape[-1] - 1, jnp) * controls, axis=-1)
 
 
 def _command(controller, cs: ControlState, params, t_s, dt_s):
@@ -271,7 +267,6 @@ def check_controller(controller, name: str = "controller") -> None:
     """Raise :class:`ParameterError` (naming the field, its value and the valid range)
     unless ``controller`` is a valid :class:`OpenLoop` or :class:`SlipPI` (traced values
     are not checked)."""
-    from .pressure import as_profile
 
     if not is_controller(controller):
         raise ParameterError(f"{name} must be a clutchjax OpenLoop or SlipPI, got {type(controller).__name__}")
@@ -291,95 +286,3 @@ def check_controller(controller, name: str = "controller") -> None:
             if r.ndim != 1 or not 1 <= r.shape[0] <= 64:
                 raise ParameterError(f"{name}.reference must be 1 to 64 control values, got shape {r.shape}")
             _check(f"{name}.reference", r, 0.0, 1.0, "", shape=r.shape)
-
-
-def controller_to_dict(controller, pressure_max_Pa=None, note: str = "", **extra) -> dict:
-    """A JSON-ready description of ``controller`` (readable by :func:`controller_from_dict`)."""
-    from ..io.files import json_ready, profile_to_dict
-
-    check_controller(controller)
-    act = controller.actuator
-    out = {
-        "format": CONTROLLER_FORMAT,
-        "controller": controller.name,
-        "actuator": {"time_constant_s": float(act.time_constant_s), "rate_limit_Pa_s": float(act.rate_limit_Pa_s)},
-    }
-    if isinstance(controller, OpenLoop):
-        out["profile"] = profile_to_dict(controller.profile, pressure_max_Pa)
-    else:
-        out["feedforward"] = profile_to_dict(controller.feedforward, pressure_max_Pa)
-        out["gain_Pa_s_rad"] = float(controller.gain_Pa_s_rad)
-        out["integral_gain_Pa_rad"] = float(controller.integral_gain_Pa_rad)
-        out["reference"] = [float(x) for x in np.ravel(controller.reference)]
-        out["lockup_time_s"] = float(controller.lockup_time_s)
-        out["reference_start"] = float(controller.reference_start)
-    if note:
-        out["note"] = note
-    out.update(extra)
-    return json_ready(out)
-
-
-def _number(data, key, source):
-    v = data.get(key)
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ParameterError(f"{source}: '{key}' = {v!r} must be a number")
-    return float(v)
-
-
-def controller_from_dict(data: dict, source: str = "controller"):
-    """The controller a :func:`controller_to_dict` dictionary describes (validated)."""
-    from ..io.files import profile_from_dict
-
-    if not isinstance(data, dict):
-        raise ParameterError(f"{source}: a controller file must hold a JSON object, got {type(data).__name__}")
-    if data.get("format") != CONTROLLER_FORMAT:
-        raise ParameterError(f"{source}: 'format' = {data.get('format')!r}; valid: {CONTROLLER_FORMAT!r}")
-    kind = data.get("controller")
-    if kind not in CONTROLLERS:
-        raise ParameterError(f"{source}: 'controller' = {kind!r} must be one of {', '.join(CONTROLLERS)}")
-    act = data.get("actuator")
-    if not isinstance(act, dict):
-        raise ParameterError(f"{source}: 'actuator' must be an object with time_constant_s and rate_limit_Pa_s")
-    # no rate limit is written as null (JSON has no infinity)
-    rate = math.inf if act.get("rate_limit_Pa_s", 0.0) is None else _number(act, "rate_limit_Pa_s", source)
-    actuator = Actuator(_number(act, "time_constant_s", source), rate)
-    if kind == "open-loop":
-        controller = OpenLoop(profile_from_dict(data.get("profile"), f"{source}: profile"), actuator)
-    else:
-        ref = data.get("reference")
-        if not isinstance(ref, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in ref):
-            raise ParameterError(f"{source}: 'reference' = {ref!r} must be a list of numbers in [0, 1]")
-        controller = SlipPI(
-            profile_from_dict(data.get("feedforward"), f"{source}: feedforward"),
-            _number(data, "gain_Pa_s_rad", source),
-            _number(data, "integral_gain_Pa_rad", source),
-            np.asarray(ref, dtype=float),
-            _number(data, "lockup_time_s", source),
-            actuator,
-            _number(data, "reference_start", source) if "reference_start" in data else 0.0,
-        )
-    check_controller(controller, source)
-    return controller
-
-
-def save_controller(controller, path: str | os.PathLike, pressure_max_Pa=None, note: str = "", **extra) -> Path:
-    """Write ``controller`` to a JSON controller file, atomically."""
-    from ..io.files import atomic_write_text
-
-    return atomic_write_text(path, json.dumps(controller_to_dict(controller, pressure_max_Pa, note, **extra), indent=1) + "\n")
-
-
-def load_controller(path: str | os.PathLike):
-    """Read a JSON controller file written by :func:`save_controller` (or by hand).
-
-    Raises:
-        ParameterError: a missing or unreadable file, or invalid content (naming the file
-            and the field)."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParameterError(f"controller file {str(path)!r}: no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ParameterError(f"controller file {str(path)!r}: not a readable JSON file ({e})") from None
-    return controller_from_dict(data, source=f"controller file {str(path)!r}")

@@ -33,7 +33,7 @@ from .config import SimConfig
 from .engine import governor_torque_Nm, torque_limit_Nm
 from .fan import fan_load_Nm
 from .friction import sliding_torque_Nm, smooth_clip
-from .params import ParameterError, Params, _show, check_number, is_real_number, rpm_to_rad_s
+from .params import ParameterError, Params, short_repr, check_number, is_real_number, rpm_to_rad_s
 from .state import DrivelineState
 
 __all__ = [
@@ -293,7 +293,7 @@ def check_step(params: Params, config: SimConfig | float) -> float:
     elif is_real_number(config) or isinstance(config, (bool, np.bool_, str)):
         dt = check_number("dt_s", config, 0.0, 0.1, "s", lo_open=True, scalar=True, what="a finite number")
     else:
-        raise ParameterError(f"config = {_show(config)} must be a clutchjax.SimConfig or a time step dt_s in (0, 0.1] s, got {type(config).__name__}")
+        raise ParameterError(f"config = {short_repr(config)} must be a clutchjax.SimConfig or a time step dt_s in (0, 0.1] s, got {type(config).__name__}")
     try:
         p = natural_periods_s(params)
     except (TypeError, ValueError):

@@ -174,7 +174,7 @@ def _is_abstract(x) -> bool:
     return isinstance(x, (jax.core.Tracer, jax.ShapeDtypeStruct))
 
 
-def _show(value, limit=80) -> str:
+def short_repr(value, limit=80) -> str:
     """``repr(value)`` on one line, cut to ``limit`` characters (error messages)."""
     text = " ".join(repr(_plain(value)).split())
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -210,7 +210,7 @@ def _numbers(x, sequence=False):
 
 def _not_a_number(label, value, rng, what="a number", why="") -> str:
     flag = isinstance(value, (bool, np.bool_)) or (isinstance(value, (np.ndarray, jax.Array)) and value.dtype == bool)
-    return f"{label} = {_show(value)} must be {what}{', not a bool' if flag else ''}; valid range {_range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
+    return f"{label} = {short_repr(value)} must be {what}{', not a bool' if flag else ''}; valid range {range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
 
 
 def _check_elements(label, arr, rng, *, whole=False, why=""):
@@ -225,7 +225,7 @@ def _check_elements(label, arr, rng, *, whole=False, why=""):
     if np.all(ok):
         return
     v = flat[int(np.argmin(ok))]
-    where = f"valid range {_range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
+    where = f"valid range {range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
     if not np.isfinite(v):
         raise ParameterError(f"{label} = {v} is not finite; {where}")
     if not _in_range(float(v), rng):
@@ -763,14 +763,14 @@ class Params:
 SUBSYSTEMS = {"engine": Engine, "shafts": Shafts, "clutch": Clutch, "fan": Fan, "thermal": Thermal}
 
 
-def _param_path(params, path):
+def param_path(params, path):
     """``(subsystem, field)`` named by ``path`` = ``'subsystem.field'``; the message of a
     wrong one lists what exists."""
     if not isinstance(params, Params):
         raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
     parts = path.split(".") if isinstance(path, str) else None
     if not parts or len(parts) != 2:
-        raise ParameterError(f"parameter path {_show(path)} must be 'subsystem.field', with subsystem one of {', '.join(SUBSYSTEMS)}")
+        raise ParameterError(f"parameter path {short_repr(path)} must be 'subsystem.field', with subsystem one of {', '.join(SUBSYSTEMS)}")
     name, field = parts
     if name not in SUBSYSTEMS:
         raise ParameterError(f"parameter path {path!r} names no subsystem {name!r}; subsystems: {', '.join(SUBSYSTEMS)}")
@@ -787,7 +787,7 @@ def get_param(params: Params, path: str):
         ParameterError: ``params`` not a :class:`Params`, or ``path`` naming no parameter
             (the message lists the subsystems, or the subsystem's fields).
     """
-    name, field = _param_path(params, path)
+    name, field = param_path(params, path)
     return getattr(getattr(params, name), field)
 
 
@@ -808,7 +808,7 @@ def set_param(params: Params, path: str, value) -> Params:
         ParameterError: ``params`` not a :class:`Params`, or ``path`` naming no parameter
             (the message lists the subsystems, or the subsystem's fields).
     """
-    name, field = _param_path(params, path)
+    name, field = param_path(params, path)
     sub = dataclasses.replace(getattr(params, name), **{field: value})
     return dataclasses.replace(params, **{name: sub})
 
@@ -828,7 +828,7 @@ def _unit_suffix(unit: str) -> str:
     return "" if unit in ("", "-") else f" {unit}"
 
 
-def _range_text(meta) -> str:
+def range_text(meta) -> str:
     lo = "(" if meta["lo_open"] else "["
     hi = ")" if meta["hi_open"] else "]"
     return f"{lo}{meta['lo']:g}, {meta['hi']:g}{hi}"
@@ -874,7 +874,7 @@ def validate(params: Params) -> Params:
             label = f"{name}.{f.name}"
             if meta.get("static"):
                 if not isinstance(value, str) or value not in meta["choices"]:
-                    raise ParameterError(f"{label} = {_show(value)} is not valid; choose one of {', '.join(meta['choices'])}")
+                    raise ParameterError(f"{label} = {short_repr(value)} is not valid; choose one of {', '.join(meta['choices'])}")
                 continue
             table = bool(meta.get("table"))
             try:
@@ -884,11 +884,11 @@ def validate(params: Params) -> Params:
             if arr is None:
                 continue
             if table and (arr.ndim < 1 or arr.shape[-1] < 2):
-                raise ParameterError(f"{label} must list at least 2 values, got {_show(value)}")
+                raise ParameterError(f"{label} must list at least 2 values, got {short_repr(value)}")
             _check_elements(label, arr, meta, whole=meta.get("whole", False))
             if table and meta["increasing"] and np.any(np.diff(arr, axis=-1) <= 0):
                 shown = [float(v) for v in np.ravel(arr)]
-                raise ParameterError(f"{label} = {shown} must be strictly increasing; valid range {_range_text(meta)}{_unit_suffix(meta['unit'])} each")
+                raise ParameterError(f"{label} = {shown} must be strictly increasing; valid range {range_text(meta)}{_unit_suffix(meta['unit'])} each")
     r1 = _concrete(params.clutch.radius_inner_m)
     r2 = _concrete(params.clutch.radius_outer_m)
     if r1 is not None and r2 is not None and np.any(r2 <= r1):
@@ -929,7 +929,7 @@ def parameter_table(params: Params | None = None) -> str:
         for f in dataclasses.fields(sub):
             meta = f.metadata
             value = getattr(sub, f.name)
-            rng = " / ".join(meta["choices"]) if meta.get("static") else _range_text(meta)
+            rng = " / ".join(meta["choices"]) if meta.get("static") else range_text(meta)
             if meta.get("static"):
                 shown = value
             elif meta.get("table"):

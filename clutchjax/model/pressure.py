@@ -64,7 +64,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .pytree import pytree_dataclass
-from .params import ParameterError, RecompileWarning, _is_abstract, _numbers, _plain, _show, check_number, is_real_number
+from .params import ParameterError, RecompileWarning, _is_abstract, _numbers, _plain, short_repr, check_number, is_real_number
 
 __all__ = [
     "Linear",
@@ -99,7 +99,7 @@ def _leaf_value(name, field, value):
     refused: it cannot be traced (mark such a field static)."""
     if isinstance(value, (str, bytes, bool, np.bool_)):
         raise ParameterError(
-            f"{name}.{field} = {_show(value)} is not a number: the fields of a profile are its traced parameters "
+            f"{name}.{field} = {short_repr(value)} is not a number: the fields of a profile are its traced parameters "
             f"(numbers or arrays); declare a flag or a name static, @profile_pytree(static=({field!r},))"
         )
     if is_real_number(value):
@@ -158,7 +158,7 @@ def profile_pytree(cls=None, *, static=()):
 # where said) and why: a rate must be > 0 (a zero or negative one never engages), and the
 # upper bounds are the rises that reach the largest P_max, 10 MPa, within about 0.1 ms (one
 # default step): anything faster is a step, not a profile.
-_RANGES = {
+PROFILE_RANGES = {
     "Linear": {"rate_Pa_s": dict(lo=0.0, hi=1e11, unit="Pa/s", lo_open=True, why="> 0 to engage; 1e11 Pa/s reaches 10 MPa in 0.1 ms")},
     "Sigmoid": {
         "rate_per_s": dict(lo=0.0, hi=1e5, unit="1/s", lo_open=True, why="> 0 to engage; the rise takes about 10/rate s, 0.1 ms at 1e5 1/s"),
@@ -170,9 +170,9 @@ _RANGES = {
 
 
 def _check_scalars(self):
-    """``__post_init__`` of the paper's strategies: every field against ``_RANGES``."""
+    """``__post_init__`` of the paper's strategies: every field against ``PROFILE_RANGES``."""
     name = type(self).__name__
-    for field, spec in _RANGES[name].items():
+    for field, spec in PROFILE_RANGES[name].items():
         object.__setattr__(self, field, check_number(f"{name}.{field}", getattr(self, field), **spec))
 
 
@@ -350,7 +350,7 @@ def _array_field(obj, field, valid):
     try:
         arr = _numbers(value, sequence=True)
     except TypeError:
-        raise ParameterError(f"{name}.{field} = {_show(value)} must be an array of numbers; valid: {valid}") from None
+        raise ParameterError(f"{name}.{field} = {short_repr(value)} must be an array of numbers; valid: {valid}") from None
     if arr is not None and isinstance(value, (list, tuple)):
         object.__setattr__(obj, field, arr)  # a list would be a pytree node of scalar leaves, which jnp.interp refuses
     return arr
@@ -383,16 +383,16 @@ def _check_family(obj, field):
     try:
         ts = None if _is_abstract(span) else _numbers(span)
     except TypeError:
-        raise ParameterError(f"{name}.t_span_s = {_show(span)} must be a number in (0, 3600] s (a run lasts at most 3600 s)") from None
+        raise ParameterError(f"{name}.t_span_s = {short_repr(span)} must be a number in (0, 3600] s (a run lasts at most 3600 s)") from None
     if ts is not None:
         with np.errstate(invalid="ignore"):
             if not np.all(np.isfinite(ts)) or np.any(ts <= 0) or np.any(ts > T_MAX_S):
-                raise ParameterError(f"{name}.t_span_s = {_show(span)} must be in (0, 3600] s (a run lasts at most 3600 s)")
+                raise ParameterError(f"{name}.t_span_s = {short_repr(span)} must be in (0, 3600] s (a run lasts at most 3600 s)")
     if hasattr(obj, "rate_limit_Pa_s"):
         rate = _plain(obj.rate_limit_Pa_s)
         object.__setattr__(obj, "rate_limit_Pa_s", rate)
         if rate is not None and not (is_real_number(rate) and math.isfinite(rate) and 0 < rate <= 1e11):
-            raise ParameterError(f"{name}.rate_limit_Pa_s = {_show(rate)} must be a finite number > 0 Pa/s (or None: no limit); valid range (0, 1e+11] Pa/s")
+            raise ParameterError(f"{name}.rate_limit_Pa_s = {short_repr(rate)} must be a finite number > 0 Pa/s (or None: no limit); valid range (0, 1e+11] Pa/s")
 
 
 @pytree_dataclass(static=("rate_limit_Pa_s",))
@@ -461,7 +461,7 @@ class Monotone:
         return cls(increments=inc, t_span_s=t_span_s, rate_limit_Pa_s=rate_limit_Pa_s)
 
 
-def _bernstein_basis(s, n, xp):
+def bernstein_basis(s, n, xp):
     k = np.arange(n + 1)
     comb = np.array([math.comb(n, int(i)) for i in k], dtype=float)
     return comb * s**k * (1.0 - s) ** (n - k)
@@ -501,7 +501,7 @@ class Bernstein:
     def unclipped_Pa(self, t, p_max, xp=jnp):
         b = self.control(xp)
         s = xp.clip(xp.asarray(t) / self.t_span_s, 0.0, 1.0)[..., None]
-        return p_max * xp.sum(_bernstein_basis(s, b.shape[-1] - 1, xp) * b, axis=-1)
+        return p_max * xp.sum(bernstein_basis(s, b.shape[-1] - 1, xp) * b, axis=-1)
 
     def max_rate_Pa_s(self, p_max, xp=jnp):
         """Upper bound of |dP/dt| [Pa/s]: P_max·n·max|b_{k+1} − b_k|/t_span_s (the
@@ -519,7 +519,7 @@ class Bernstein:
         n = n_coefficients - 1
         t = np.linspace(0.0, t_span_s, samples)
         p = np.clip(np.asarray(profile.unclipped_Pa(t, p_max, np), dtype=float), 0.0, p_max) / p_max
-        basis = _bernstein_basis(t[:, None] / t_span_s, n, np)
+        basis = bernstein_basis(t[:, None] / t_span_s, n, np)
         greville = np.arange(n + 1) / max(n, 1) * t_span_s
         b = np.clip(np.asarray(profile.unclipped_Pa(greville, p_max, np), dtype=float) / p_max, 0.0, 1.0)
         step = 1.0 / np.linalg.norm(basis, 2) ** 2
@@ -571,7 +571,7 @@ def _warn_recompile(fn) -> None:
         seen = fn in _WARNED_CALLABLES
     except TypeError:
         raise ParameterError(
-            f"profile {_show(fn)} is an unhashable callable: a callable profile is a static part of the compiled program and must be hashable; "
+            f"profile {short_repr(fn)} is an unhashable callable: a callable profile is a static part of the compiled program and must be hashable; "
             "better, write it as a pytree (clutchjax.profile_pytree, docs/PROFILES.md)"
         ) from None
     if seen:

@@ -8,7 +8,7 @@ pre-engagement state of the paper's runs) and ``Result.final_state`` is the stat
 so a second engagement on a warm disc, or a run continued where another stopped, is one more
 call. A state is a pytree (``vmap`` batches it along leading axes).
 
-:func:`save_state` and :func:`load_state` write and read one as a record
+:func:`clutchjax.io.state_files.save_state` and :func:`~clutchjax.io.state_files.load_state` write and read one as a record
 (:mod:`clutchjax.io.store`: atomic, with a format version and a checksum); :func:`check_state`
 validates one against a grid before a run, with errors that name the field.
 """
@@ -25,8 +25,9 @@ import numpy as np
 
 from .pytree import pytree_dataclass
 from .params import ParameterError, rpm_to_rad_s
+from .control import ControlState
 
-__all__ = ["DrivelineState", "State", "initial_state", "check_state", "save_state", "load_state", "STATE_FORMAT"]
+__all__ = ["DrivelineState", "State", "initial_state", "check_state", "STATE_FORMAT"]
 
 STATE_FORMAT = "clutchjax-state/1"
 # Valid disc temperatures in a state [°C]: above 0 °C as the initial temperature (U_T of
@@ -145,7 +146,6 @@ def check_state(state, config, name: str = "initial_state") -> None:
 def _check_control(cs, name):
     if cs is None:
         return
-    from .control import ControlState
 
     if not isinstance(cs, ControlState):
         raise ParameterError(f"{name}.control must be a clutchjax ControlState (from Result.final_state) or None, got {type(cs).__name__}")
@@ -197,52 +197,3 @@ def _concrete(x):
         return np.asarray(x, dtype=float)
     except Exception:  # noqa: BLE001 - jax raises TracerArrayConversionError, a TypeError subclass, or ConcretizationTypeError
         return None
-
-
-def save_state(state: State, path: str | os.PathLike) -> Path:
-    """Write ``state`` to ``path`` (``.npz``) atomically, as a record of format
-    :data:`STATE_FORMAT` with a checksum (:mod:`clutchjax.io.store`)."""
-    from ..io.store import save_record
-
-    if not isinstance(state, State):
-        raise ParameterError(f"state must be a clutchjax.State, got {type(state).__name__}")
-    arrays = {f"driveline.{f.name}": np.asarray(getattr(state.driveline, f.name)) for f in dataclasses.fields(DrivelineState)}
-    if state.field_C is not None:
-        arrays["field_C"] = np.asarray(state.field_C)
-    if state.wear_depth_m is not None:
-        arrays["wear_depth_m"] = np.asarray(state.wear_depth_m)
-    if state.control is not None:
-        arrays.update({f"control.{f.name}": np.asarray(getattr(state.control, f.name)) for f in dataclasses.fields(state.control)})
-    return save_record(path, "state", STATE_FORMAT, **arrays)
-
-
-def load_state(path: str | os.PathLike) -> State:
-    """The :class:`State` saved at ``path`` by :func:`save_state`. Raises
-    :class:`ParameterError` (naming the file) when it is missing, damaged, altered, of
-    another format, or lacks a field; check it against a run's grid with
-    :func:`check_state` (``simulate`` does)."""
-    from ..io.store import RecordError, load_record
-
-    try:
-        arrays = load_record(path, "state", STATE_FORMAT)
-    except FileNotFoundError:
-        raise ParameterError(f"state file {path}: no such file") from None
-    except RecordError as e:
-        reason = "written by another state format" if e.foreign else e.reason
-        raise ParameterError(f"state file {path}: {reason}") from None
-    names = [f.name for f in dataclasses.fields(DrivelineState)]
-    missing = [n for n in names if f"driveline.{n}" not in arrays]
-    if missing:
-        raise ParameterError(f"state file {path}: no driveline.{missing[0]}")
-    driveline = DrivelineState(*(jnp.asarray(arrays[f"driveline.{n}"]) for n in names))
-    field, wear = arrays.get("field_C"), arrays.get("wear_depth_m")
-    control = None
-    if any(k.startswith("control.") for k in arrays):
-        from .control import ControlState
-
-        cnames = [f.name for f in dataclasses.fields(ControlState)]
-        missing = [n for n in cnames if f"control.{n}" not in arrays]
-        if missing:
-            raise ParameterError(f"state file {path}: no control.{missing[0]}")
-        control = ControlState(*(jnp.asarray(arrays[f"control.{n}"]) for n in cnames))
-    return State(driveline, None if field is None else jnp.asarray(field), None if wear is None else jnp.asarray(wear), control)

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .params import MAX_THICKNESS_PER_WIDTH, SUBSYSTEMS, Params, parameter_ranges
+from .params import MAX_THICKNESS_PER_WIDTH, ParameterError, Params, SUBSYSTEMS, parameter_ranges
 
 __all__ = ["params_in_range", "params_in_range_by_field", "PrecisionWarning", "precision_tolerance_J", "warn_if_imprecise", "PRECISION_RTOL"]
 
@@ -60,7 +60,6 @@ def params_in_range_by_field(params: Params) -> dict:
     strictly increasing; a choice field (a static string) is checked in Python. Comparisons
     run in the values' dtype (in float32 a bound is rounded to float32 first)."""
     if not isinstance(params, Params):
-        from .params import ParameterError
 
         raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
     out = {}

@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 
 from ..io.files import atomic_save_figure, atomic_write_text, save_params  # noqa: E402
 from ..studies.posterior import POOR_REL_STD, chi2_p_value, save_posterior  # noqa: E402
+from ..io.files import json_ready
 
 __all__ = ["FIT_FILES", "write_fit", "report_markdown", "fit_figure"]
 
@@ -121,7 +122,6 @@ def write_fit(fit, out, *, figure: bool = True) -> dict:
     params_file = save_params(fit.params, out / "calibrated.toml")
     posterior_file = save_posterior(fit.posterior, out / "posterior.json")
     report = {"params_file": str(params_file), "posterior_file": str(posterior_file), **report}
-    from ..io.files import json_ready
 
     atomic_write_text(out / "report.json", json.dumps(json_ready(report), indent=1, allow_nan=False) + "\n")
     atomic_write_text(out / "report.md", report_markdown(report))

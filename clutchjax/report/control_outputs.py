@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.files import atomic_save_figure, atomic_write_text, json_ready
+from ..sim.metric_table import metric_label, metric_unit
 
 __all__ = [
     "MC_METRICS",
@@ -46,12 +47,8 @@ __all__ = [
     "histories_figure",
 ]
 
-MC_METRICS = {  # key -> (label, unit)
-    "lockup_time_s": ("lock-up time", "s"),
-    "friction_work_J": ("friction work W_f", "J"),
-    "peak_jerk_rad_s3": ("peak jerk", "rad/s³"),
-    "peak_temperature_C": ("peak temperature", "°C"),
-}
+# key -> (label, unit), from the one metric table
+MC_METRICS = {k: (metric_label(k, short=True), metric_unit(k)) for k in ("engagement_time_s", "friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")}
 MC_FORMAT = "clutchjax-monte-carlo/1"
 MC_FILES = ("monte_carlo.json", "monte_carlo.md")
 
@@ -119,7 +116,7 @@ def mc_statistics(samples: dict[str, np.ndarray], deadline_s: float, temperature
     if n == 0:
         raise ValueError("no samples")
     out: dict = {key: _metric_stats(v) for key, v in arrays.items()}
-    lockup = arrays.get("lockup_time_s")
+    lockup = arrays.get("engagement_time_s")
     temperature = arrays.get("peak_temperature_C")
     with np.errstate(invalid="ignore"):
         out["deadline_miss_fraction"] = None if lockup is None else float(np.mean(~np.isfinite(lockup) | (lockup > deadline_s)))
@@ -142,7 +139,7 @@ def _stat(table: dict, design: str, metric: str, stat: str) -> float:
     return math.nan if v is None else float(v)
 
 
-def spread_ratio(table: dict, design: str, reference: str, metric: str = "lockup_time_s") -> float:
+def spread_ratio(table: dict, design: str, reference: str, metric: str = "engagement_time_s") -> float:
     """``(p95 − p5)`` of ``metric`` for ``design`` over that of ``reference``: below 1, the
     design narrows the spread. Infinite when only the reference has no spread, NaN when
     neither has one (or a value is missing)."""
@@ -236,7 +233,7 @@ def monte_carlo_markdown(table: dict, deadline_s: float, temperature_limit_C: fl
         for name, stats in table.items():
             if name == reference:
                 continue
-            ratio = spread_ratio(table, name, reference) if "lockup_time_s" in stats and "lockup_time_s" in ref else math.nan
+            ratio = spread_ratio(table, name, reference) if "engagement_time_s" in stats and "engagement_time_s" in ref else math.nan
             lines.append(
                 f"| `{name}` | ×{_g(ratio, 3)} | {change(stats, 'friction_work_J', 'mean')} | "
                 f"{change(stats, 'peak_temperature_C', 'p95')} | {change(stats, 'peak_jerk_rad_s3', 'p95')} |"
@@ -289,7 +286,7 @@ def distributions_figure(samples: dict, path, deadline_s: float | None = None, t
     plt = _pyplot()
     colors = _colors(samples)
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.4))
-    panels = (("lockup_time_s", deadline_s, "deadline"), ("peak_temperature_C", temperature_limit_C, "limit"))
+    panels = (("engagement_time_s", deadline_s, "deadline"), ("peak_temperature_C", temperature_limit_C, "limit"))
     for ax, (metric, line, line_name) in zip(axes, panels):
         label, unit = MC_METRICS[metric]
         data = {name: _a(s[metric]).ravel() for name, s in samples.items() if metric in s}
@@ -321,7 +318,7 @@ def distributions_figure(samples: dict, path, deadline_s: float | None = None, t
             bad = int(v.size - finite[name].size)
             note = ""
             if bad:
-                note = f" ({bad} never locked)" if metric == "lockup_time_s" else f" ({bad} non-finite)"
+                note = f" ({bad} never locked)" if metric == "engagement_time_s" else f" ({bad} non-finite)"
             ax.plot([], [], color=colors[name], lw=1.5, label=f"{name}{note}")
         if line is not None:
             ax.axvline(line, ls="--", color="k", lw=1.2, label=f"{line_name} {line:g} {unit}")

@@ -27,6 +27,7 @@ from ..studies.cycle import KIND_CODES, PHASE_FIELDS, CycleHistory, CycleResult,
 from ..io.files import atomic_save_npz, atomic_write_text, params_to_dict, profile_to_dict
 from ..model.state import DrivelineState, State
 from ..io.store import RecordError, identity, load_record, save_record
+from .cycle_plots import write_cycle_figures
 
 __all__ = ["run_identity", "summary_dict", "write_cycle_outputs", "save_phase", "load_phases", "PHASE_RECORD"]
 
@@ -184,7 +185,6 @@ def write_cycle_outputs(result: CycleResult, schedule, params, out, figures: boo
     written.append(atomic_write_text(out / "history.csv", buf.getvalue()))
     written.append(atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
     if figures:
-        from .cycle_plots import write_cycle_figures
 
         written += write_cycle_figures(result, out, float(params.clutch.wear_limit_m))
     return written

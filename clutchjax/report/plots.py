@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.ticker import ScalarFormatter  # noqa: E402
 
-from ..io.batch import metric_unit  # noqa: E402
+from ..sim.metric_table import metric_unit  # noqa: E402
 from ..io.files import atomic_save_figure  # noqa: E402
 
 __all__ = ["dynamics", "field_snapshots", "node_histories", "gradients_uniformity", "strategies_dynamics", "strategies_thermal"]
@@ -450,7 +450,7 @@ def strategies_thermal(results: dict, path, title="Thermal response of the loadi
     return _strategy_panels(results, panels, path, title, reported)
 
 
-# name -> (panel label, scale, unit after scaling; None: clutchjax.io.batch.metric_unit of the name)
+# name -> (panel label, scale, unit after scaling; None: clutchjax.sim.metric_table.metric_unit of the name)
 SWEEP_LABELS = {
     "friction_work_J": ("friction work W_f", 1e-3, "kJ"),
     "peak_jerk_rad_s3": ("peak jerk (1 ms speed sensor)", 1.0, None),

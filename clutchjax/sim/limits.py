@@ -27,6 +27,7 @@ import warnings
 from ..model.config import SimConfig
 from ..model.driveline import StepWarning, check_step
 from ..model.params import ParameterError, is_real_number
+from .results import HISTORY_FIELDS
 
 __all__ = ["memory_available_bytes", "run_bytes", "run_seconds", "check_grid", "check_budget", "choose_step", "with_step", "MAX_ESTIMATED_S"]
 
@@ -68,7 +69,6 @@ def _budget_bytes() -> float:
 
 
 def _bytes(n_saved: int, n_radial: int, n_axial: int, thermal: bool, n_snapshots: int) -> float:
-    from .results import HISTORY_FIELDS
 
     cols = len(HISTORY_FIELDS) + ((5 + n_radial + n_axial) if thermal else 0)
     nodes = n_radial * n_axial if thermal else 0

@@ -57,7 +57,7 @@ PHI_EC, PHI_CV, W_E, W_1, W_2, W_V, X_I, J_1, J_2, WORK_F, WORK_E, WORK_D, WORK_
 _BISECTION_S = 1e-12  # switching instants are located to this [s]
 
 
-class _Model:
+class ReferenceModel:
     """The driveline's equations (docs/MODEL.md §1–§3) with parameters as Python floats."""
 
     def __init__(self, params: Params, profile, config: SimConfig):
@@ -216,7 +216,7 @@ def _bisect(inside, h):
 class _Integrator:
     """Steps the model over [0, t_end], splitting steps at the switches, and keeps what the metrics need."""
 
-    def __init__(self, m: _Model, config: SimConfig, z0, slip_direction):
+    def __init__(self, m: ReferenceModel, config: SimConfig, z0, slip_direction):
         self.m = m
         self.z = z0
         self.locked = False
@@ -296,7 +296,7 @@ class _Integrator:
         self.t_resp = t + _bisect(lambda s: self.m.rk4(t, z0, s, locked, d)[W_2] < self.w_resp, h)
 
 
-def _initial_state(m: _Model, initial_state):
+def _initial_state(m: ReferenceModel, initial_state):
     """z at t = 0 and the driven speed one step before (the raw jerk's first second difference).
 
     Default (docs/MODEL.md §1): engine and driving discs at the set speed, the input shaft
@@ -359,7 +359,7 @@ def simulate_hard_switch(params: Params | None = None, profile="sigmoid", config
     params = Params() if params is None else params
     config = SimConfig() if config is None else config
     validate(params)
-    m = _Model(params, as_profile(profile), config)
+    m = ReferenceModel(params, as_profile(profile), config)
     z0, w_2_before = _initial_state(m, initial_state)
     slip0 = z0[W_1] - z0[W_2]
     run = _Integrator(m, config, list(z0), math.copysign(1.0, slip0) if slip0 != 0.0 else 1.0)
@@ -394,7 +394,7 @@ _ROW_KEYS = (
 )
 
 
-def _row(m: _Model, t, run: _Integrator):
+def _row(m: ReferenceModel, t, run: _Integrator):
     z = run.z
     _, (t_f, t_e, _, t_ec, t_cv, t_v, damping) = m.rhs(t, z, run.locked, run.direction)
     jerk = (z[J_1] - z[J_2]) / m.tau
@@ -438,7 +438,7 @@ def _peak(t, values, events):
     return best, when
 
 
-def _metrics(m: _Model, config: SimConfig, params: Params, z0, w_2_before, run: _Integrator, hist) -> dict:
+def _metrics(m: ReferenceModel, config: SimConfig, params: Params, z0, w_2_before, run: _Integrator, hist) -> dict:
     """The metrics of docs/MODEL.md §4 from one integration."""
     z, t = run.z, hist["time_s"]
     dt = float(config.dt_s)

@@ -57,7 +57,7 @@ from ..model.metrics import (
     update_field_peak,
     update_thermal_tally,
 )
-from ..model.params import ParameterError, Params, _show, rpm_to_rad_s, validate
+from ..model.params import ParameterError, Params, short_repr, rpm_to_rad_s, validate
 from ..model.pressure import as_profile, pressure_Pa
 from .results import HISTORY_FIELDS, History, Metrics, Result, ThermalHistory, ThermalMetrics, ThermalResult, plain_value  # noqa: F401 - importable from here as before the move to results.py
 from ..model.state import State, check_state, initial_state
@@ -566,7 +566,7 @@ def _concat(first, rest):
 
 
 @functools.partial(jax.jit, static_argnames=("config", "plan", "remat"))
-def _rollout(params, profile, start, config, plan, remat=False):
+def rollout_unchecked(params, profile, start, config, plan, remat=False):
     # Follow the dtype of the parameters (float64 under x64 for Python floats).
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(params))
     grid = make_grid(params.clutch, params.thermal, config.n_radial, config.n_axial) if config.thermal else None
@@ -609,7 +609,7 @@ def _check_entry(params, config, default_hint=""):
     if not isinstance(params, Params):
         raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
     if not isinstance(config, SimConfig):
-        raise ParameterError(f"config = {_show(config)} must be a clutchjax.SimConfig{default_hint}, got {type(config).__name__}")
+        raise ParameterError(f"config = {short_repr(config)} must be a clutchjax.SimConfig{default_hint}, got {type(config).__name__}")
 
 
 class Simulation:
@@ -678,13 +678,13 @@ class Simulation:
 
     def _run(self, profile, params, initial_state) -> Result:
         params, profile, start = self._arguments(profile, params, initial_state)
-        return _rollout(params, profile, start, self.config, _static_plan(self.config, self.plan), self.remat)
+        return rollout_unchecked(params, profile, start, self.config, _static_plan(self.config, self.plan), self.remat)
 
     def lower(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """The run lowered for these arguments (``jax.stages.Lowered``: ``.compile()``,
         ``.as_text()``, ``.cost_analysis()``)."""
         params, profile, start = self._arguments(profile, params, initial_state)
-        return _rollout.lower(params, profile, start, config=self.config, plan=_static_plan(self.config, self.plan), remat=self.remat)
+        return rollout_unchecked.lower(params, profile, start, config=self.config, plan=_static_plan(self.config, self.plan), remat=self.remat)
 
     def compile(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """Compile ahead of time for arguments shaped like these; returns
@@ -725,12 +725,12 @@ def rollout(params: Params, profile, config: SimConfig, plan=None, remat: bool =
     _check_entry(params, config)
     if config.thermal and not isinstance(plan, ThermalPlan):
         raise ParameterError(
-            f"plan = {_show(plan)} must be a clutchjax.ThermalPlan when config.thermal is True: "
+            f"plan = {short_repr(plan)} must be a clutchjax.ThermalPlan when config.thermal is True: "
             "pass thermal_plan(params, config), or use clutchjax.Simulation, which plans it"
         )
     if initial_state is not None:
         check_state(initial_state, config)
-    return _rollout(params, profile, initial_state, config, _static_plan(config, plan), remat)
+    return rollout_unchecked(params, profile, initial_state, config, _static_plan(config, plan), remat)
 
 
 def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig | None = None, initial_state: State | None = None) -> Result:
@@ -745,7 +745,7 @@ def simulate(params: Params | None = None, profile="sigmoid", config: SimConfig 
         config: a static :class:`~clutchjax.model.config.SimConfig` (default step 1e-4 s, 3 s,
             thermal field on the paper's 401 × 61 grid; ``thermal=False`` skips it).
         initial_state: a :class:`~clutchjax.model.state.State` to start from (for example the
-            ``final_state`` of an earlier run, or :func:`~clutchjax.model.state.load_state`);
+            ``final_state`` of an earlier run, or :func:`~clutchjax.io.state_files.load_state`);
             default the steady pre-engagement state (fan at rest, disc at T0). The profile
             and every reported time start at 0 at this state.
 

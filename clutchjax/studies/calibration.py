@@ -40,13 +40,19 @@ import optax
 
 from ..model.config import SimConfig
 from ..model.pressure import strategy
-from ..model.thermal import thermal_plan
+from ..model.thermal import stable_step_s, thermal_plan
 from ..sim.simulate import rollout
 from . import paper as _paper
+from .adam_fit import AdamFit, adam_steps
+from .adam_fit import resume as resume_fit
+from .paper import PAPER_FREE
+from .targets import case_params, check_free, with_free
 from ..io.checkpoint import CHECKPOINT_FILE, Checkpoint, run_identity
 from ..io.files import atomic_write_text, load_params, remove_stale_temporaries, save_params
 from ..sim.limits import with_step
-from ..model.params import ParameterError, get_param
+from ..model.params import ParameterError, default_params, get_param
+from .posterior import Posterior, fit_quality_text, identifiability_text, laplace
+from ..model.driveline import StepWarning, check_step
 
 __all__ = [
     "PAPER_FREE",
@@ -78,22 +84,6 @@ __all__ = [
     "fit_targets",
 ]
 
-# (subsystem, field, lower bound, upper bound, why these bounds)
-PAPER_FREE = (
-    ("clutch", "mu_static", 0.15, 0.60, "dry copper-based sintered material on steel: 0.2–0.5"),
-    ("clutch", "mu_coulomb", 0.15, 0.60, "dry copper-based sintered material on steel: 0.2–0.5"),
-    ("clutch", "stribeck_speed_rad_s", 5.0, 600.0, "Stribeck velocity; within the slip range of the engagement"),
-    ("clutch", "stribeck_exponent", 1.0, 3.0, "Stribeck exponent; 1–2 in the literature"),
-    ("clutch", "inertia_driven_kg_m2", 0.02, 0.30, "driven discs and hub of a 0.1 m clutch pack"),
-    ("clutch", "radius_inner_m", 0.03, 0.085, "inner friction radius, below r2 = 0.1 m"),
-    ("shafts", "output_stiffness_Nm_rad", 1.0e4, 2.0e5, "hollow steel shaft, 0.5–2 m"),
-    ("fan", "damping_Nms_rad", 1e-4, 0.05, "bearing and seal drag of the fan rotor"),
-    ("thermal", "thickness_m", 3e-3, 4e-2, "friction disc thickness"),
-    ("thermal", "density_kg_m3", 5000.0, 7500.0, "copper-based sintered friction material, porous to dense"),
-    ("thermal", "specific_heat_J_kg_K", 380.0, 550.0, "copper-based sintered friction material"),
-    ("thermal", "conductivity_W_m_K", 15.0, 60.0, "copper-based sintered friction material"),
-    ("thermal", "heat_partition", 0.3, 1.0, "share of the interface heat entering the disc"),
-)
 
 # The fit grid keeps the paper's 61 axial nodes: the uniformity coefficient (Eq. 19) is a
 # plain standard deviation over the nodes of a line, so it depends on their number (first
@@ -173,28 +163,6 @@ def make_loss(base, config, plan, targets=None, free=PAPER_FREE):
     return jax.jit(jax.value_and_grad(loss, has_aux=True)), targets, weights
 
 
-@dataclasses.dataclass
-class _Fit:
-    """A calibration between two steps: the iterate, the optimiser's state, the best point
-    so far and the loss history."""
-
-    u: jax.Array
-    state: object
-    best_u: jax.Array
-    step: int = 0
-    best_loss: float = math.inf
-    history: list = dataclasses.field(default_factory=list)
-
-    def arrays(self):
-        return dict(
-            u=np.asarray(self.u),
-            best_u=np.asarray(self.best_u),
-            step=np.asarray(self.step),
-            best_loss=np.asarray(self.best_loss),
-            history=np.asarray(self.history, dtype=float),
-        )
-
-
 def _checkpoint(out, base, lr, config, free, targets, cases):
     """The run's checkpoint; its identity holds everything but the step count (a finished
     run can be extended with more steps) and the patience."""
@@ -203,47 +171,8 @@ def _checkpoint(out, base, lr, config, free, targets, cases):
     return Checkpoint(Path(out) / CHECKPOINT_FILE, CHECKPOINT_KIND, ident, foreign="belongs to another configuration")
 
 
-def _resume(fit, ckpt, restart, log, what="loss", spec=".4g"):
-    """Restore ``fit`` from ``ckpt`` when it holds this run (and ``restart`` is false);
-    returns the stored arrays, or None when the run starts afresh."""
-    found = ckpt.resume(fit.state, {"u": fit.u}, log, restart)
-    if found is None:
-        return None
-    fit.state, data = found
-    fit.u, fit.best_u = jnp.asarray(data["u"]), jnp.asarray(data["best_u"])
-    fit.step, fit.best_loss, fit.history = int(data["step"]), float(data["best_loss"]), [float(x) for x in data["history"]]
-    log(f"resuming from {ckpt.path} at step {fit.step} (best {what} {fit.best_loss:{spec}})")
-    return data
-
-
-def _adam(fit, step, opt, steps, checkpoint_every, patience, save, log, *, name="loss", spec=".5f", since_best=0):
-    """Adam steps on ``fit`` until ``steps``, or ``patience`` steps without a relative
-    improvement of 1e-4 (counted from ``since_best``). ``step(u) -> (loss, grad, detail)``
-    (it refuses a non-finite loss; ``detail``: text for the progress line);
-    ``save(since_best)`` checkpoints every ``checkpoint_every`` steps, at the last and at an
-    early stop (None: no checkpoint). The one Adam loop of the paper fit and of
-    :func:`fit_targets`."""
-    t0 = time.perf_counter()
-    while fit.step < steps and since_best < patience:  # a resumed run that had stopped early stays stopped
-        loss, grad, detail = step(fit.u)
-        fit.history.append(loss)
-        if loss < fit.best_loss * (1 - 1e-4):
-            fit.best_loss, fit.best_u, since_best = loss, fit.u, 0
-        else:
-            since_best += 1
-        updates, fit.state = opt.update(grad, fit.state, fit.u)
-        fit.u = optax.apply_updates(fit.u, updates)
-        fit.step += 1
-        log(f"step {fit.step:4d}/{steps}  {name} {loss:{spec}}  best {fit.best_loss:{spec}}{detail}  ({time.perf_counter() - t0:.0f} s)")
-        stop = since_best >= patience
-        if save is not None and (fit.step % checkpoint_every == 0 or fit.step == steps or stop):
-            save(since_best)
-        if stop:
-            log(f"no improvement in {patience} steps: stopping early")
-
-
 def _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every, patience, ckpt, log):
-    """The paper fit's Adam steps (:func:`_adam`), each progress line naming the worst
+    """The paper fit's Adam steps (:func:`~clutchjax.studies.adam_fit.adam_steps`), each progress line naming the worst
     fitted target."""
 
     def step(u):
@@ -255,7 +184,7 @@ def _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every
         t = targets[worst]
         return loss, grad, f"  worst fitted: {t.case} {t.key} {float(res[worst]) * 100:+.1f} %"
 
-    _adam(fit, step, opt, steps, checkpoint_every, patience, lambda _: ckpt.save(fit.state, **fit.arrays()), log)
+    adam_steps(fit, step, opt, steps, checkpoint_every, patience, lambda _: ckpt.save(fit.state, **fit.arrays()), log)
 
 
 def calibrate(
@@ -290,9 +219,9 @@ def calibrate(
     value_and_grad, targets, weights = make_loss(base, config, plan, targets, free)
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
     u = to_unconstrained(base, free)
-    fit = _Fit(u, opt.init(u), u)
+    fit = AdamFit(u, opt.init(u), u)
     ckpt = _checkpoint(out, base, lr, config, free, targets, cases_run)
-    _resume(fit, ckpt, restart, log)
+    resume_fit(fit, ckpt, restart, log)
     _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every, patience, ckpt, log)
     if not write_report:
         return {"u": np.asarray(fit.best_u), "last_u": np.asarray(fit.u), "loss": fit.best_loss, "steps": fit.step}
@@ -408,15 +337,6 @@ def _u_of(theta, free):
     return jnp.asarray([_logit(min(max((float(t) - f.lower) / (f.upper - f.lower), 1e-6), 1 - 1e-6)) for t, f in zip(theta, free)])
 
 
-def with_free(base, free, theta):
-    """``base`` with each of the ``free`` parameters set to its value in ``theta``."""
-    from ..model.params import set_param
-
-    for i, f in enumerate(free):
-        base = set_param(base, f.path, theta[i])
-    return base
-
-
 def _case_config(config: SimConfig, case) -> SimConfig:
     return dataclasses.replace(config, thermal=bool(case.thermal), snapshot_times_s=())
 
@@ -424,7 +344,6 @@ def _case_config(config: SimConfig, case) -> SimConfig:
 def case_plans(base, targets, config):
     """The thermal plan of every case of ``targets`` (None for a driveline-only case), from
     ``base`` with the case's speed and overrides."""
-    from .targets import case_params
 
     return tuple(thermal_plan(case_params(base, c), _case_config(config, c)) if c.thermal else None for c in targets.cases)
 
@@ -432,7 +351,6 @@ def case_plans(base, targets, config):
 def model_values(theta, base, free, targets, config, plans, remat=False):
     """Our value of every measured target of ``targets`` (a vector, in the targets' order)
     with the ``free`` parameters at ``theta``; each case simulated once."""
-    from .targets import case_params
 
     params = with_free(base, free, theta)
     results = []
@@ -485,7 +403,6 @@ class TargetFit:
         less ``params_file``)."""
         a = self.analysis
         paths = [f.path for f in self.free]
-        from .posterior import fit_quality_text, identifiability_text
 
         def fin(x):
             return float(x) if math.isfinite(float(x)) else None
@@ -598,9 +515,6 @@ def fit_targets(
     afresh). ``compiled``: the ``(chi2_and_grad, jacobian)`` pair of :func:`compile_fit`, to
     reuse across fits of the same targets and free parameters with new values (synthetic draws).
     """
-    from ..model.params import default_params
-    from .posterior import Posterior, laplace
-    from .targets import check_free
 
     base = base or default_params()
     config = config or FIT_CONFIG
@@ -613,7 +527,7 @@ def fit_targets(
     opt = optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
     theta0 = np.array([float(get_param(base, f.path)) for f in free])
     u = _u_of(theta0, free)
-    fit = _Fit(u, opt.init(u), u)
+    fit = AdamFit(u, opt.init(u), u)
     ckpt, since_best = None, 0
     if out is not None:
         out = Path(out)
@@ -633,7 +547,7 @@ def fit_targets(
         ckpt = Checkpoint(
             out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)"
         )
-        data = _resume(fit, ckpt, restart, log, "chi2", ".6g")
+        data = resume_fit(fit, ckpt, restart, log, "chi2", ".6g")
         if data is not None:
             since_best = int(data["since_best"])
 
@@ -645,7 +559,7 @@ def fit_targets(
         return loss, grad, ""
 
     save = None if ckpt is None else (lambda since_best: ckpt.save(fit.state, **fit.arrays(), since_best=np.asarray(since_best)))
-    _adam(fit, step, opt, steps, checkpoint_every, patience, save, log, name="chi2", spec=".6g", since_best=since_best)
+    adam_steps(fit, step, opt, steps, checkpoint_every, patience, save, log, name="chi2", spec=".6g", since_best=since_best)
     theta = np.asarray(_theta(fit.best_u, free))
     theta, r, jac, lm_history, lm_run = _lm(theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0))
     n_data = len(targets.measured)
@@ -678,8 +592,6 @@ def fit_targets(
 def check_cases(base, targets, config) -> None:
     """Every case of ``targets`` (``base`` with its speed and overrides) runs at the step of
     ``config``: a :class:`ParameterError` naming the case otherwise (before any compilation)."""
-    from ..model.driveline import check_step
-    from .targets import case_params
 
     for case in targets.cases:
         try:
@@ -731,9 +643,6 @@ class CompiledFit:
         parameters); True when it did."""
         import warnings
 
-        from ..model.driveline import StepWarning, check_step
-        from .targets import case_params
-        from ..model.thermal import stable_step_s
 
         params = with_free(self.base, self.free, [float(t) for t in np.asarray(theta)])
         # The driveline step, chosen for the starting set, must still resolve the shaft

@@ -43,7 +43,7 @@ from ..model import driveline as dl
 from ..model import thermal
 from ..model.pytree import pytree_dataclass
 from ..model.config import SimConfig
-from ..model.params import ParameterError, Params, _show, check_number, validate
+from ..model.params import ParameterError, Params, short_repr, check_number, validate
 from ..model.pressure import as_profile, pressure_Pa
 from .schedule import Schedule
 from ..sim.simulate import Simulation
@@ -85,7 +85,7 @@ class CycleConfig:
 
     def __post_init__(self):
         if not isinstance(self.sim, SimConfig):
-            raise ParameterError(f"CycleConfig.sim = {_show(self.sim)} must be a clutchjax.SimConfig")
+            raise ParameterError(f"CycleConfig.sim = {short_repr(self.sim)} must be a clutchjax.SimConfig")
         object.__setattr__(self, "coast_dt_s", check_number("CycleConfig.coast_dt_s", self.coast_dt_s, 0.0, 10.0, "s", lo_open=True, scalar=True))
         object.__setattr__(
             self,
@@ -287,7 +287,7 @@ class _CoastPlan:
     substeps: int
 
 
-def _coast_plan(duration_s: float, config: CycleConfig) -> _CoastPlan:
+def coast_plan(duration_s: float, config: CycleConfig) -> _CoastPlan:
     if config.coast_save_dt_s is None:
         blocks = max(1, min(COAST_POINTS, math.floor(duration_s / config.coast_dt_s + 1e-9)))
     else:
@@ -302,7 +302,7 @@ def _field_numbers(grid, field):
 
 
 @functools.partial(jax.jit, static_argnames=("plan", "config"))
-def _coast(params, state: State, cooling, duration_s, plan: _CoastPlan, config: CycleConfig):
+def run_coast(params, state: State, cooling, duration_s, plan: _CoastPlan, config: CycleConfig):
     """One coast of ``duration_s`` [s] from ``state``: returns (state, tallies, rows)."""
     sim = config.sim
     dtype = state.driveline.speed_engine_rad_s.dtype
@@ -368,7 +368,7 @@ def _coast(params, state: State, cooling, duration_s, plan: _CoastPlan, config: 
 
 
 @functools.partial(jax.jit, static_argnames=("n_radial", "n_axial"))
-def _cooling(params, n_radial, n_axial):
+def coast_cooling(params, n_radial, n_axial):
     return thermal.cooling_operator(params, n_radial, n_axial)
 
 
@@ -379,7 +379,7 @@ def _with_speed(params: Params, speed_rpm):
     return dataclasses.replace(params, engine=dataclasses.replace(params.engine, speed_rpm=speed_rpm))
 
 
-def _with_fade(params: Params, fade: bool):
+def with_fade(params: Params, fade: bool):
     coupling = "two-way" if fade else params.thermal.coupling
     return dataclasses.replace(params, thermal=dataclasses.replace(params.thermal, coupling=coupling))
 
@@ -417,7 +417,7 @@ class Cycle:
         if not isinstance(config, CycleConfig):
             raise ParameterError(f"config must be a clutchjax.CycleConfig, got {type(config).__name__}")
         validate(params)
-        self.params = _with_fade(params, schedule.fade and config.sim.thermal)
+        self.params = with_fade(params, schedule.fade and config.sim.thermal)
         self.schedule, self.config = schedule, config
         sim = config.sim
         speeds, speed = [], self.params.engine.speed_rpm
@@ -427,7 +427,7 @@ class Cycle:
                 speed = phase.speed_rpm
             speeds.append(speed)
             if phase.kind == "coast":
-                self._sims.append(_coast_plan(phase.duration_s, config))
+                self._sims.append(coast_plan(phase.duration_s, config))
                 continue
             if phase.duration_s < sim.dt_s:
                 raise ParameterError(
@@ -474,7 +474,7 @@ class Cycle:
             on_phase: called as ``on_phase(index, summary, history_rows, state)`` after each
                 phase (the CLI writes its resumable records from it).
         """
-        params = self.params if params is None else _with_fade(params, self.schedule.fade and self.config.sim.thermal)
+        params = self.params if params is None else with_fade(params, self.schedule.fade and self.config.sim.thermal)
         if not isinstance(params, Params):
             raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
         profiles = {i: as_profile(q) for i, q in self._per_phase(profiles, self._engages, "profiles", lambda i: self.schedule.phases[i].profile).items()}
@@ -488,7 +488,7 @@ class Cycle:
             if state.wear_depth_m is None:
                 state = dataclasses.replace(state, wear_depth_m=jnp.zeros((sim.n_radial,), state.driveline.speed_engine_rad_s.dtype))
         start = state
-        cooling = _cooling(params, sim.n_radial, sim.n_axial) if (self._coasts and sim.thermal) else None
+        cooling = coast_cooling(params, sim.n_radial, sim.n_axial) if (self._coasts and sim.thermal) else None
         summaries, histories = [d[0] for d in done], [d[1] for d in done]
         if done:
             state = done[-1][2]
@@ -499,7 +499,7 @@ class Cycle:
             phase_params = _with_speed(params, self.speeds_rpm[i])
             if phase.kind == "coast":
                 duration = coast_s[i]
-                state_new, tallies, rows = _coast(phase_params, state, cooling, duration, self._sims[i], self.config)
+                state_new, tallies, rows = run_coast(phase_params, state, cooling, duration, self._sims[i], self.config)
                 summary, hist = self._coast_summary(i, t0, duration, state, state_new, tallies, rows)
             else:
                 profile = self._pressed_profile(i, profiles, last_pressure)

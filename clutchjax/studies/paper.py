@@ -60,6 +60,9 @@ from importlib import resources
 import jax.numpy as jnp
 
 from ..model.fan import fan_load_Nm
+from ..model.params import default_params, validate
+from ..model.pressure import strategy
+from .targets import Case, Free, Measured, Targets
 
 __all__ = [
     "REPORTED",
@@ -387,10 +390,6 @@ def paper_targets(params=None, fitted_only: bool = True):
     :data:`PAPER_SIGMA` (its reason as the note) and the target's own measure. With
     ``fitted_only`` (default) the numbers that are shown, not fitted, are left out (those
     without a σ always are). ``params`` (default: the default set) is checked to run."""
-    from ..model.params import default_params, validate
-    from ..model.pressure import strategy
-    from .targets import Case, Measured, Targets
-
     validate(params if params is not None else default_params())
     cases = tuple(Case(name, strategy(name), name, None, (), True) for name in CASES)
     index = {name: i for i, name in enumerate(CASES)}
@@ -405,9 +404,25 @@ def paper_targets(params=None, fitted_only: bool = True):
 
 
 def paper_free() -> tuple:
-    """The 13 free parameters of the paper calibration (:data:`clutchjax.studies.calibration.PAPER_FREE`)
+    """The 13 free parameters of the paper calibration (:data:`PAPER_FREE`)
     as :class:`clutchjax.studies.targets.Free`: path "subsystem.field", bounds, why; no priors."""
-    from .calibration import PAPER_FREE
-    from .targets import Free
-
     return tuple(Free(f"{sub}.{field}", float(lo), float(hi), None, None, why) for sub, field, lo, hi, why in PAPER_FREE)
+
+
+# The 13 parameters the paper does not state that its calibration fits:
+# (subsystem, field, lower bound, upper bound, why these bounds)
+PAPER_FREE = (
+    ("clutch", "mu_static", 0.15, 0.60, "dry copper-based sintered material on steel: 0.2–0.5"),
+    ("clutch", "mu_coulomb", 0.15, 0.60, "dry copper-based sintered material on steel: 0.2–0.5"),
+    ("clutch", "stribeck_speed_rad_s", 5.0, 600.0, "Stribeck velocity; within the slip range of the engagement"),
+    ("clutch", "stribeck_exponent", 1.0, 3.0, "Stribeck exponent; 1–2 in the literature"),
+    ("clutch", "inertia_driven_kg_m2", 0.02, 0.30, "driven discs and hub of a 0.1 m clutch pack"),
+    ("clutch", "radius_inner_m", 0.03, 0.085, "inner friction radius, below r2 = 0.1 m"),
+    ("shafts", "output_stiffness_Nm_rad", 1.0e4, 2.0e5, "hollow steel shaft, 0.5–2 m"),
+    ("fan", "damping_Nms_rad", 1e-4, 0.05, "bearing and seal drag of the fan rotor"),
+    ("thermal", "thickness_m", 3e-3, 4e-2, "friction disc thickness"),
+    ("thermal", "density_kg_m3", 5000.0, 7500.0, "copper-based sintered friction material, porous to dense"),
+    ("thermal", "specific_heat_J_kg_K", 380.0, 550.0, "copper-based sintered friction material"),
+    ("thermal", "conductivity_W_m_K", 15.0, 60.0, "copper-based sintered friction material"),
+    ("thermal", "heat_partition", 0.3, 1.0, "share of the interface heat entering the disc"),
+)

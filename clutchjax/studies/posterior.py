@@ -38,7 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.params import ParameterError
+from ..model.params import ParameterError, get_param, set_param
+from .targets import Free, THERMAL_METRICS, with_free
+from ..io.files import data_file_format, read_data_file, atomic_write_text, json_ready, params_from_dict, params_to_dict
+from ..io.batch import run_batch
+from ..model.pressure import as_profile
+from ..sim.simulate import rollout
+from ..model.thermal import thermal_plan
 
 __all__ = [
     "COND_LIMIT",
@@ -94,7 +100,6 @@ class Posterior:
     def params_at(self, theta):
         """The fitted parameter set with the free parameters at ``theta`` (may be traced:
         the building block of a prediction for :func:`propagate`)."""
-        from .calibration import with_free
 
         return with_free(self.params, self.free, theta)
 
@@ -311,14 +316,12 @@ def _digest(body: dict) -> str:
 
 
 def _plain(x):
-    from ..io.files import json_ready
 
     return json_ready(x)
 
 
 def posterior_dict(posterior: Posterior) -> dict:
     """The posterior as JSON-ready data with its checksum (see :func:`save_posterior`)."""
-    from ..io.files import params_to_dict
 
     cov = np.asarray(posterior.cov, dtype=float)
     body = {
@@ -337,7 +340,6 @@ def posterior_dict(posterior: Posterior) -> dict:
 def save_posterior(posterior: Posterior, path: str | os.PathLike) -> Path:
     """Write ``posterior`` to a JSON file, atomically, with a SHA-256 of its contents (a
     changed byte makes :func:`load_posterior` refuse it)."""
-    from ..io.files import atomic_write_text
 
     return atomic_write_text(path, json.dumps(posterior_dict(posterior), indent=1, allow_nan=False) + "\n")
 
@@ -363,13 +365,10 @@ def load_posterior(path: str | os.PathLike) -> Posterior:
     checksum that does not match, or contents that do not fit together (free parameters
     unknown to the parameter set, a mean outside its bounds, a covariance of the wrong shape
     or not symmetric) is a :class:`ParameterError` naming the file."""
-    from ..io.files import _data_file_format, _read_data_file, params_from_dict
-    from ..model.params import get_param
-    from .targets import Free
 
     path = Path(path)
     label = f"posterior file {str(path)!r}"
-    data = _read_data_file(path, "posterior file", _data_file_format(path, "posterior file", ("json",), "a posterior file is .json"), needs=4)
+    data = read_data_file(path, "posterior file", data_file_format(path, "posterior file", ("json",), "a posterior file is .json"), needs=4)
     if not isinstance(data, dict) or data.get("kind") != POSTERIOR_KIND:
         raise ParameterError(f"{label} is not a clutchjax posterior (written by clutchjax calibrate --out as posterior.json)")
     if data.get("format") != _FORMAT:
@@ -413,13 +412,6 @@ def sweep_bands(
     import jax
     import jax.numpy as jnp
 
-    from ..io.batch import run_batch
-    from .calibration import with_free
-    from ..model.params import get_param, set_param
-    from ..model.pressure import as_profile
-    from ..sim.simulate import rollout
-    from .targets import THERMAL_METRICS
-    from ..model.thermal import thermal_plan
 
     speeds = np.asarray(speeds_rpm, dtype=float)
     keys = tuple(k for k in (keys or SWEEP_BAND_KEYS) if config.thermal or k not in THERMAL_METRICS)

@@ -50,8 +50,12 @@ from ..model.config import SimConfig
 from ..model.control import ACTUATOR_RATE_LIMIT_PA_S, ACTUATOR_TIME_CONSTANT_S, Actuator, OpenLoop, SlipPI
 from ..model.driveline import check_step
 from ..sim.objectives import objectives
-from ..model.params import ParameterError, Params, rpm_to_rad_s
-from ..model.pressure import Bernstein
+from ..model.params import ParameterError, Params, get_param, rpm_to_rad_s, set_param
+from ..model.pressure import Bernstein, bernstein_basis
+from .optim import cosine_adam, dominance_loss
+from .adam_fit import AdamFit, adam_steps, resume as resume_fit
+from .uncertainty import check_disjoint, member, sample_params
+from ..sim.simulate import Simulation
 
 __all__ = [
     "DESIGNS",
@@ -268,7 +272,6 @@ def robust_loss(layout: Layout, sim, settings: RobustSettings, config, refs, pat
     three terms are replaced by the dominance loss against them
     (:func:`~clutchjax.studies.optim.dominance_loss`: near zero exactly when every statistic is at
     least 0.05 % better)."""
-    from .optim import dominance_loss
 
     w_ref, j_ref, t_ref = refs
 
@@ -338,8 +341,6 @@ def optimise_design(
 ) -> Design:
     """Adam on θ (through u, module docstring) for the training ``batched`` parameters,
     checkpointed to ``out/checkpoint_<name>.npz`` (resumed when it holds this run)."""
-    from .calibration import _adam, _Fit, _resume
-    from .optim import cosine_adam
 
     lo, hi = layout.box()
     loss = robust_loss(layout, sim, settings, config, refs, paths, against)
@@ -347,7 +348,7 @@ def optimise_design(
     value_and_grad = jax.jit(jax.value_and_grad(lambda u, b: loss(_to_theta(u, lo_j, hi_j), b), has_aux=True))
     opt = cosine_adam(settings.lr, max(settings.steps, 1))
     u0 = jnp.asarray(_to_u(theta0, lo, hi))
-    search = _Fit(u0, opt.init(u0), u0)  # the iterate, adam's state, the best point so far
+    search = AdamFit(u0, opt.init(u0), u0)  # the iterate, adam's state, the best point so far
     ckpt = None
     if out is not None:
         ident = run_identity(
@@ -361,7 +362,7 @@ def optimise_design(
             **(identity or {}),
         )
         ckpt = Checkpoint(Path(out) / f"checkpoint_{name}.npz", CHECKPOINT_KIND, ident)
-        _resume(search, ckpt, restart, log)
+        resume_fit(search, ckpt, restart, log)
 
     def step(u):
         (value, obj), grad = value_and_grad(u, batched)
@@ -375,7 +376,7 @@ def optimise_design(
     if search.step < settings.steps:
         log(f"{name}: compiling the batched loss and its gradient ({_batch_size(batched)} clutches)...")
     save = None if ckpt is None else (lambda _: ckpt.save(search.state, **search.arrays()))
-    _adam(search, step, opt, settings.steps, settings.checkpoint_every, settings.patience, save, log, name=f"{name} loss", spec=".5f")
+    adam_steps(search, step, opt, settings.steps, settings.checkpoint_every, settings.patience, save, log, name=f"{name} loss", spec=".5f")
     theta = np.asarray(_to_theta(jnp.asarray(search.best_u), lo_j, hi_j))  # u0 until a step improves on it
     log(f"{name}: {search.step} steps, {time.perf_counter() - t0:.0f} s")
     return Design(name, layout.controller(jnp.asarray(theta)), theta, layout, list(search.history), search.step)
@@ -395,19 +396,17 @@ def _batch_size(batched) -> int:
 
 def _batched_nominal(params, paths):
     """``params`` as a batch of one (each of the uncertain ``paths`` of shape (1,))."""
-    from ..model.params import get_param, set_param
 
     for path in paths:
         params = set_param(params, path, np.asarray([float(get_param(params, path))]))
     return params
 
 
-def _with_fade(params: Params, fade: bool) -> Params:
+def with_fade(params: Params, fade: bool) -> Params:
     return dataclasses.replace(params, thermal=dataclasses.replace(params.thermal, coupling="two-way")) if fade else params
 
 
 def _check_samples(batched, config):
-    from .uncertainty import member
 
     for i in range(_batch_size(batched)):
         check_step(member(batched, i), config)
@@ -418,7 +417,6 @@ def _slip_reference0(layout: Layout, result, t_lock):
     grid of 0, 0.05, …, 0.85) and the interior values (least squares for each f, ends fixed
     at the input speed and at zero, clipped to [0, 1]) with the smallest residual; the values
     are fractions of the input speed. Returns (values, f)."""
-    from ..model.pressure import _bernstein_basis
 
     h = result.history
     t = np.asarray(h.time_s)
@@ -427,7 +425,7 @@ def _slip_reference0(layout: Layout, result, t_lock):
     best = None
     for f in np.arange(0.0, 0.86, 0.05):
         s = np.clip((t[inside] / t_lock - f) / (1.0 - f), 0.0, 1.0)
-        basis = _bernstein_basis(s[:, None], layout.reference_knots + 1, np)
+        basis = bernstein_basis(s[:, None], layout.reference_knots + 1, np)
         coef, *_ = np.linalg.lstsq(basis[:, 1:-1], slip[inside] - basis[:, 0], rcond=None)
         coef = np.clip(coef, 0.0, 1.0)
         err = float(np.sum((basis[:, 1:-1] @ coef + basis[:, 0] - slip[inside]) ** 2))
@@ -452,11 +450,9 @@ def design_all(
     ``closed_loop_robust``; and the training draws (K, n_uncertain). Without ``robust``:
     ``open_loop_nominal`` and, for slip-pi, ``closed_loop_nominal`` (the feedback designed
     for the nominal clutch alone)."""
-    from ..sim.simulate import Simulation
-    from .uncertainty import sample_params
 
     actuator = settings.actuator()
-    nominal = _with_fade(params, uncertainty.fade)
+    nominal = with_fade(params, uncertainty.fade)
     sim = Simulation(nominal, config)
     batched, draws = sample_params(uncertainty, params, settings.samples, settings.seed, "train")
     _check_samples(batched, config)
@@ -509,14 +505,12 @@ def monte_carlo(
 ):
     """Each design (a :class:`Design` or a bare controller) on ``settings.mc_samples`` held-out clutches (the "test" stream, checked
     disjoint from ``train_draws``): per design a dict metric → (n,) array
-    (``lockup_time_s``, ∞ when it never locks; ``friction_work_J``; ``peak_jerk_rad_s3``;
+    (``engagement_time_s``, ∞ when it never locks; ``friction_work_J``; ``peak_jerk_rad_s3``;
     ``peak_temperature_C``), the first ``keep`` samples' histories (time, plate pressure,
     slip) and the held-out draws."""
-    from ..sim.simulate import Simulation
-    from .uncertainty import check_disjoint, sample_params
 
     config = MC_FULL_CONFIG if full_grid else MC_CONFIG
-    nominal = _with_fade(params, uncertainty.fade)
+    nominal = with_fade(params, uncertainty.fade)
     sim = Simulation(nominal, config)
     batched, draws = sample_params(uncertainty, params, settings.mc_samples, settings.seed, "test")
     if train_draws is not None:
@@ -532,7 +526,7 @@ def monte_carlo(
             part = _chunk(batched, uncertainty.paths, lo, lo + chunk)
             rows.append(jax.tree_util.tree_map(np.asarray, run(getattr(design, "controller", design), part)))
         cat = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
-        samples[name] = {k: cat[k] for k in ("lockup_time_s", "friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")}
+        samples[name] = {k: cat[k] for k in ("engagement_time_s", "friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")}
         histories[name] = {"time_s": cat["time_s"][0], "pressure_Pa": cat["pressure_Pa"][:keep], "slip_rad_s": cat["slip_rad_s"][:keep]}
         log(f"monte carlo {name}: {n} held-out clutches in {time.perf_counter() - t0:.0f} s")
     return samples, histories, draws
@@ -540,7 +534,6 @@ def monte_carlo(
 
 def _chunk(batched, paths, lo, hi):
     """Samples ``lo:hi`` of a batch (its uncertain ``paths`` sliced)."""
-    from ..model.params import get_param, set_param
 
     for path in paths:
         batched = set_param(batched, path, np.asarray(get_param(batched, path))[lo:hi])
@@ -550,7 +543,7 @@ def _chunk(batched, paths, lo, hi):
 def _mc_row(result):
     m, h = result.metrics, result.history
     return {
-        "lockup_time_s": jnp.where(m.locked, m.engagement_time_s, jnp.inf),
+        "engagement_time_s": jnp.where(m.locked, m.engagement_time_s, jnp.inf),
         "friction_work_J": m.friction_work_J,
         "peak_jerk_rad_s3": m.peak_jerk_rad_s3,
         "peak_temperature_C": result.thermal.metrics.peak_temperature_C if result.thermal is not None else jnp.nan * m.friction_work_J,
@@ -560,102 +553,13 @@ def _mc_row(result):
     }
 
 
-def _nominal_row(sim, controller) -> dict:
+def nominal_row(sim, controller) -> dict:
     """The main metrics of ``controller`` on the nominal clutch (plain floats)."""
     r = sim(controller)
     m = r.metrics
     return {
-        "lockup_time_s": float(m.engagement_time_s) if bool(m.locked) else math.inf,
+        "engagement_time_s": float(m.engagement_time_s) if bool(m.locked) else math.inf,
         "friction_work_J": float(m.friction_work_J),
         "peak_jerk_rad_s3": float(m.peak_jerk_rad_s3),
         "peak_temperature_C": float(r.thermal.metrics.peak_temperature_C) if r.thermal is not None else math.nan,
     }
-
-
-def study(
-    params: Params, uncertainty, settings: RobustSettings, controller="slip-pi", robust=True, out=None, restart=False, plots=True, full_grid=False, log=print
-) -> dict:
-    """The whole ``clutchjax optimize --controller NAME [--robust]`` job: the designs
-    (:func:`design_all`), each written to ``out/controller_<design>.json`` (readable by
-    ``clutchjax simulate --controller``), their metrics on the nominal clutch, and with
-    ``robust`` the Monte Carlo on held-out clutches (:func:`monte_carlo`:
-    ``monte_carlo.json``/``.md``, ``distributions.png``, ``histories.png``); then
-    ``summary.json`` and ``summary.md``. Returns the summary (JSON-ready)."""
-    from ..report import control_outputs as co
-    from ..model.control import save_controller, slip_reference_rad_s
-    from ..io.files import atomic_write_text, json_ready
-    from ..sim.simulate import Simulation
-
-    if out is not None:
-        Path(out).mkdir(parents=True, exist_ok=True)
-    designs, train = design_all(params, uncertainty, settings, controller, robust, out, restart, log)
-    nominal_sim = Simulation(_with_fade(params, uncertainty.fade), MC_FULL_CONFIG if full_grid else MC_CONFIG)
-    p_max = float(params.clutch.pressure_max_Pa)
-    summary = {
-        "format": "clutchjax-control-study/1",
-        "controller": controller,
-        "robust": bool(robust),
-        "settings": dataclasses.asdict(settings),
-        "uncertainty": uncertainty.describe(params),
-        "evaluation_grid": "401 x 61, 3 s" if full_grid else "21 x 61, 3 s",
-        "designs": {},
-    }
-    for name, d in designs.items():
-        entry = {"steps": d.steps, "final_loss": d.history[-1] if d.history else None, "nominal": _nominal_row(nominal_sim, d.controller)}
-        if out is not None:
-            path = save_controller(
-                d.controller, Path(out) / f"controller_{name}.json", p_max, note=f"clutchjax optimize --controller {controller}: design {name}"
-            )
-            entry["controller_file"] = str(path)
-        summary["designs"][name] = entry
-    if robust:
-        samples, histories, _ = monte_carlo(params, uncertainty, designs, settings, train, full_grid=full_grid, log=log)
-        table = co.monte_carlo_table(samples, settings.deadline_s, settings.temperature_limit_C)
-        summary["monte_carlo"] = table
-        reference = "open_loop_nominal"
-        summary["vs_open_loop_nominal"] = {
-            name: {
-                "lockup_spread_ratio": co.spread_ratio(table, name, reference),
-                "mean_friction_work_change": table[name]["friction_work_J"]["mean"] / table[reference]["friction_work_J"]["mean"] - 1.0,
-                "p95_peak_temperature_change": table[name]["peak_temperature_C"]["p95"] / table[reference]["peak_temperature_C"]["p95"] - 1.0,
-                "p95_peak_jerk_change": table[name]["peak_jerk_rad_s3"]["p95"] / table[reference]["peak_jerk_rad_s3"]["p95"] - 1.0,
-            }
-            for name in table
-            if name != reference
-        }
-        if out is not None:
-            co.write_monte_carlo(
-                Path(out), table, samples, settings.deadline_s, settings.temperature_limit_C, reference=reference, identity=summary["settings"]
-            )
-            if plots:
-                co.distributions_figure(samples, Path(out) / "distributions.png", settings.deadline_s, settings.temperature_limit_C)
-                ref = None
-                if "closed_loop_robust" in designs:
-                    t = histories["closed_loop_robust"]["time_s"]
-                    ref = (t, np.asarray(slip_reference_rad_s(designs["closed_loop_robust"].controller, params, jnp.asarray(t))))
-                co.histories_figure(histories, Path(out) / "histories.png", reference_slip=ref)
-        summary["markdown"] = co.monte_carlo_markdown(table, settings.deadline_s, settings.temperature_limit_C, reference=reference)
-    summary = json_ready(summary)
-    if out is not None:
-        import json
-
-        atomic_write_text(Path(out) / "summary.json", json.dumps({k: v for k, v in summary.items() if k != "markdown"}, indent=1, allow_nan=False) + "\n")
-        atomic_write_text(Path(out) / "summary.md", _summary_markdown(summary))
-    return summary
-
-
-def _summary_markdown(summary) -> str:
-    lines = [f"# clutchjax optimize --controller {summary['controller']}{' --robust' if summary['robust'] else ''}", ""]
-    lines += ["Uncertainty:", ""] + [f"- {line}" for line in summary["uncertainty"]] + [""]
-    lines += [
-        "| design | steps | final loss | nominal lock-up [s] | nominal W_f [J] | nominal peak jerk [rad/s³] | nominal peak temperature [°C] |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for name, d in summary["designs"].items():
-        n = d["nominal"]
-        loss = "–" if d["final_loss"] is None else f"{d['final_loss']:.5f}"
-        row = [n["lockup_time_s"], n["friction_work_J"], n["peak_jerk_rad_s3"], n["peak_temperature_C"]]
-        lines.append(f"| `{name}` | {d['steps']} | {loss} | " + " | ".join("–" if v is None else f"{v:.4g}" for v in row) + " |")
-    if "markdown" in summary:
-        lines += ["", summary["markdown"]]
-    return "\n".join(lines) + "\n"

@@ -40,8 +40,8 @@ from pathlib import Path
 import numpy as np
 
 from ..model import pressure
-from ..io.files import _data_file_format, _file_message, _read_data_file, load_profile
-from ..model.params import Engine, ParameterError, _show, check_number
+from ..io.files import data_file_format, file_message, read_data_file, load_profile
+from ..model.params import Engine, ParameterError, short_repr, check_number
 
 __all__ = [
     "KINDS",
@@ -99,7 +99,7 @@ def _number(label: str, value, lo: float, hi: float, unit: str, why: str) -> flo
         try:
             float(value)
         except OverflowError:  # check_number itself does not survive an int beyond the float range
-            raise ParameterError(f"{label} = {_show(value)} is too large to be a float; valid range ({lo:g}, {hi:g}] {unit} ({why})") from None
+            raise ParameterError(f"{label} = {short_repr(value)} is too large to be a float; valid range ({lo:g}, {hi:g}] {unit} ({why})") from None
     return float(check_number(label, value, lo, hi, unit, lo_open=True, scalar=True, why=why))
 
 
@@ -117,7 +117,7 @@ def _phase_fields(label: str, kind, duration_s, profile=None, profile_name="", s
     strategy name). ``label`` starts every message ("phase", or "<file>: phase 3"), followed
     by the kind in brackets."""
     if not isinstance(kind, str) or kind not in KINDS:
-        raise ParameterError(f"{label}: kind = {_show(kind)} is not a phase kind; valid kinds: {', '.join(KINDS)}")
+        raise ParameterError(f"{label}: kind = {short_repr(kind)} is not a phase kind; valid kinds: {', '.join(KINDS)}")
     label = f"{label} ({kind})"
     hi, why = _DURATION[kind]
     duration_s = _number(f"{label}: duration_s", duration_s, 0.0, hi, "s", why)
@@ -127,7 +127,7 @@ def _phase_fields(label: str, kind, duration_s, profile=None, profile_name="", s
         if isinstance(profile, str):
             if profile not in pressure.STRATEGIES:
                 raise ParameterError(
-                    f"{label}: profile = {_show(profile)} is not a strategy; choose one of {_STRATEGIES}, "
+                    f"{label}: profile = {short_repr(profile)} is not a strategy; choose one of {_STRATEGIES}, "
                     "or load a profile file with clutchjax.load_profile and give its path as profile_name"
                 )
             profile_name = profile_name or profile
@@ -136,11 +136,11 @@ def _phase_fields(label: str, kind, duration_s, profile=None, profile_name="", s
             try:
                 profile = pressure.as_profile(profile)
             except ParameterError as e:
-                raise ParameterError(f"{label}: profile = {_show(profile)}: {e}") from None
+                raise ParameterError(f"{label}: profile = {short_repr(profile)}: {e}") from None
         if isinstance(profile_name, os.PathLike):
             profile_name = os.fspath(profile_name)
         if not isinstance(profile_name, str):
-            raise ParameterError(f"{label}: profile_name = {_show(profile_name)} must be a string (the strategy name or the profile file's path)")
+            raise ParameterError(f"{label}: profile_name = {short_repr(profile_name)} must be a string (the strategy name or the profile file's path)")
         # a default strategy names itself, so that tables and schedule_to_toml can show it
         profile_name = profile_name or _strategy_name(profile)
         if speed_rpm is not None:
@@ -149,15 +149,15 @@ def _phase_fields(label: str, kind, duration_s, profile=None, profile_name="", s
         given = {"profile": profile is not None, "profile_name": profile_name != "", "speed_rpm": speed_rpm is not None}
         for field, value in (("profile", profile), ("profile_name", profile_name), ("speed_rpm", speed_rpm)):
             if given[field]:
-                raise ParameterError(f"{label}: {field} = {_show(value)} is for engage phases only; a {kind} phase has none")
+                raise ParameterError(f"{label}: {field} = {short_repr(value)} is for engage phases only; a {kind} phase has none")
     if kind == "release":
         ramp_s = _number(f"{label}: ramp_s", ramp_s, 0.0, duration_s, "s", "the pressure falls to zero within the release's duration_s")
     if not isinstance(note, str):
-        raise ParameterError(f"{label}: note = {_show(note)} must be a string")
+        raise ParameterError(f"{label}: note = {short_repr(note)} must be a string")
     try:
         note.encode("utf-8")
     except UnicodeEncodeError:  # a lone surrogate: no file could hold it
-        raise ParameterError(f"{label}: note = {_show(note)} is not valid Unicode text (it holds a lone surrogate)") from None
+        raise ParameterError(f"{label}: note = {short_repr(note)} is not valid Unicode text (it holds a lone surrogate)") from None
     return dict(kind=kind, duration_s=duration_s, profile=profile, profile_name=profile_name, speed_rpm=speed_rpm, ramp_s=ramp_s, note=note)
 
 
@@ -243,23 +243,23 @@ class Schedule:
 
     def __post_init__(self):
         if not isinstance(self.source, str):
-            raise ParameterError(f"schedule: source = {_show(self.source)} must be a string (a file name, for messages)")
+            raise ParameterError(f"schedule: source = {short_repr(self.source)} must be a string (a file name, for messages)")
         src = self.source
         phases = self.phases
         if isinstance(phases, list):
             phases = tuple(phases)
             object.__setattr__(self, "phases", phases)
         if not isinstance(phases, tuple):
-            raise ParameterError(f"{src}: phases = {_show(phases)} must be a tuple of Phase objects")
+            raise ParameterError(f"{src}: phases = {short_repr(phases)} must be a tuple of Phase objects")
         if not phases:
             raise ParameterError(f"{src}: no phases; a schedule needs at least one, with at least one engage")
         if len(phases) > MAX_PHASES:
             raise ParameterError(f"{src}: {len(phases)} phases; the limit is {MAX_PHASES}")
         for i, phase in enumerate(phases, 1):
             if not isinstance(phase, Phase):
-                raise ParameterError(f"{src}: phase {i} = {_show(phase)} is a {type(phase).__name__}, not a Phase")
+                raise ParameterError(f"{src}: phase {i} = {short_repr(phase)} is a {type(phase).__name__}, not a Phase")
         if not isinstance(self.fade, (bool, np.bool_)):
-            raise ParameterError(f"{src}: fade = {_show(self.fade)} must be true or false")
+            raise ParameterError(f"{src}: fade = {short_repr(self.fade)} must be true or false")
         object.__setattr__(self, "fade", bool(self.fade))
         if not any(p.kind == "engage" for p in phases):
             raise ParameterError(f"{src}: no engage phase (kinds: {', '.join(sorted({p.kind for p in phases}))}); a duty cycle needs at least one engagement")
@@ -299,7 +299,7 @@ def _engage_profile(label: str, entry: dict, base_dir: Path | None, cache: dict)
     has_strategy, has_profile = "strategy" in entry, "profile" in entry
     if has_strategy and has_profile:
         raise ParameterError(
-            f"{label}: both strategy = {_show(entry['strategy'])} and profile = {_show(entry['profile'])} are given; an engage phase takes exactly one of them"
+            f"{label}: both strategy = {short_repr(entry['strategy'])} and profile = {short_repr(entry['profile'])} are given; an engage phase takes exactly one of them"
         )
     if not (has_strategy or has_profile):
         raise ParameterError(
@@ -309,18 +309,18 @@ def _engage_profile(label: str, entry: dict, base_dir: Path | None, cache: dict)
     if has_strategy:
         name = entry["strategy"]
         if not isinstance(name, str) or name not in pressure.STRATEGIES:
-            raise ParameterError(f"{label}: strategy = {_show(name)} is not a strategy; choose one of {_STRATEGIES} (or give profile = a profile file)")
+            raise ParameterError(f"{label}: strategy = {short_repr(name)} is not a strategy; choose one of {_STRATEGIES} (or give profile = a profile file)")
         return pressure.strategy(name), name
     given = entry["profile"]
     if not isinstance(given, str) or not given.strip():
-        raise ParameterError(f"{label}: profile = {_show(given)} must be the path of a profile file (a non-empty string, relative to the schedule's folder)")
+        raise ParameterError(f"{label}: profile = {short_repr(given)} must be the path of a profile file (a non-empty string, relative to the schedule's folder)")
     path = Path(base_dir) / given if base_dir is not None else Path(given)
     key = os.path.abspath(path)
     if key not in cache:
         try:
             cache[key] = load_profile(path)
         except ParameterError as e:
-            raise ParameterError(f"{label}: profile = {_show(given)}: {e}") from None
+            raise ParameterError(f"{label}: profile = {short_repr(given)}: {e}") from None
     return cache[key], given
 
 
@@ -334,18 +334,18 @@ def schedule_from_dict(data: dict, source: str = "schedule", base_dir=None) -> S
     for key in data:
         if key not in TOP_KEYS:
             raise ParameterError(
-                f"{source}: unknown top-level key {key} = {_show(data[key])}; valid keys: {', '.join(TOP_KEYS)} (a phase's keys go under [[phase]])"
+                f"{source}: unknown top-level key {key} = {short_repr(data[key])}; valid keys: {', '.join(TOP_KEYS)} (a phase's keys go under [[phase]])"
             )
     fade = data.get("fade", True)
     if not isinstance(fade, bool):
-        raise ParameterError(f"{source}: fade = {_show(fade)} must be true or false")
+        raise ParameterError(f"{source}: fade = {short_repr(fade)} must be true or false")
     if "phase" not in data:
         raise ParameterError(f"{source}: no phases; a schedule needs at least one [[phase]] table, with at least one engage")
     tables = data["phase"]
     if isinstance(tables, dict):
         raise ParameterError(f"{source}: phase is a single table ([phase]); write each phase under its own [[phase]] header (an array of tables)")
     if not isinstance(tables, list):
-        raise ParameterError(f"{source}: phase = {_show(tables)} must be an array of tables ([[phase]] headers)")
+        raise ParameterError(f"{source}: phase = {short_repr(tables)} must be an array of tables ([[phase]] headers)")
     # before any phase is built: the limit is what keeps a huge file from costing minutes
     if len(tables) > MAX_PHASES:
         raise ParameterError(f"{source}: {len(tables)} phases; the limit is {MAX_PHASES}")
@@ -353,17 +353,17 @@ def schedule_from_dict(data: dict, source: str = "schedule", base_dir=None) -> S
     for i, entry in enumerate(tables, 1):
         label = f"{source}: phase {i}"
         if not isinstance(entry, dict):
-            raise ParameterError(f"{label}: must be a table of keys (a [[phase]] header), not {_show(entry)}")
+            raise ParameterError(f"{label}: must be a table of keys (a [[phase]] header), not {short_repr(entry)}")
         if "kind" not in entry:
             raise ParameterError(f"{label}: kind is missing; every phase needs kind = one of {', '.join(KINDS)}")
         kind = entry["kind"]
         if not isinstance(kind, str) or kind not in KINDS:
-            raise ParameterError(f"{label}: kind = {_show(kind)} is not a phase kind; valid kinds: {', '.join(KINDS)}")
+            raise ParameterError(f"{label}: kind = {short_repr(kind)} is not a phase kind; valid kinds: {', '.join(KINDS)}")
         for key in entry:
             if key not in KEYS[kind]:
                 others = [k for k in KINDS if key in KEYS[k]]
                 hint = f" ({key} belongs to {' and '.join(others)} phases)" if others else ""
-                raise ParameterError(f"{label} ({kind}): unknown key {key} = {_show(entry[key])}{hint}; valid keys here: {', '.join(KEYS[kind])}")
+                raise ParameterError(f"{label} ({kind}): unknown key {key} = {short_repr(entry[key])}{hint}; valid keys here: {', '.join(KEYS[kind])}")
         if "duration_s" not in entry:
             hi, _ = _DURATION[kind]
             raise ParameterError(f"{label} ({kind}): duration_s is missing; every phase needs its length in s, in (0, {hi:g}]")
@@ -383,13 +383,13 @@ def load_schedule(path: str | os.PathLike) -> Schedule:
     that names the file. The file is read with the guards of parameter files (size,
     nesting, integer digits, duplicate keys)."""
     path = Path(path)
-    _data_file_format(path, "schedule file", ("toml",), "a schedule is a .toml file")
+    data_file_format(path, "schedule file", ("toml",), "a schedule is a .toml file")
     # three levels: the file, the array of phases, a phase's table
-    data = _read_data_file(path, "schedule file", "toml", needs=3)
+    data = read_data_file(path, "schedule file", "toml", needs=3)
     try:
         return schedule_from_dict(data, source=str(path), base_dir=path.parent)
     except ParameterError as e:
-        raise ParameterError(_file_message(str(e), str(path))) from None
+        raise ParameterError(file_message(str(e), str(path))) from None
 
 
 def example_schedule() -> Schedule:
@@ -434,7 +434,7 @@ def schedule_to_toml(schedule: Schedule) -> str:
                 lines.append(f"profile = {_toml_string(p.profile_name)}")
             else:
                 raise ParameterError(
-                    f"{schedule.source}: phase {i} (engage): profile = {_show(p.profile)} (profile_name = {p.profile_name!r}) "
+                    f"{schedule.source}: phase {i} (engage): profile = {short_repr(p.profile)} (profile_name = {p.profile_name!r}) "
                     "cannot be written to a schedule file: a file names a strategy with its default coefficients or a profile file; "
                     "save the profile with clutchjax.save_profile and give its path as profile_name"
                 )

@@ -42,11 +42,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..io.batch import metric_unit
+from ..sim.metric_table import metric_unit
 from ..model.params import ParameterError, Params, get_param, parameter_ranges, set_param, validate
 from ..sim.results import COUNT_FIELDS, Metrics, ThermalMetrics
+from ..io.files import data_file_format, read_data_file, load_profile
+from ..model.pressure import STRATEGIES, strategy
 
 __all__ = [
+    "with_free",
     "TARGET_METRICS",
     "DRIVELINE_METRICS",
     "THERMAL_METRICS",
@@ -219,8 +222,6 @@ def _overrides(table, base: Params, where: str) -> tuple:
 
 
 def _profile(spec: dict, base_dir: Path, where: str):
-    from ..io.files import load_profile
-    from ..model.pressure import STRATEGIES, strategy
 
     if ("strategy" in spec) == ("profile" in spec):
         raise ParameterError(f"{where}: give exactly one of strategy (one of {', '.join(STRATEGIES)}) and profile (a profile file)")
@@ -363,9 +364,15 @@ def targets_from_dict(data: dict, base: Params, base_dir: str | os.PathLike = ".
 def load_targets(path: str | os.PathLike, base: Params) -> tuple[Targets, list]:
     """Read a targets file (``.toml`` or ``.json``; see the module docstring): ``(targets,
     free specs)``, every entry checked against ``base`` (the parameter set of the fit)."""
-    from ..io.files import _data_file_format, _read_data_file
 
     path = Path(path)
-    fmt = _data_file_format(path, "targets file", ("toml", "json"), "a targets file is .toml or .json")
-    data = _read_data_file(path, "targets file", fmt, needs=5)
+    fmt = data_file_format(path, "targets file", ("toml", "json"), "a targets file is .toml or .json")
+    data = read_data_file(path, "targets file", fmt, needs=5)
     return targets_from_dict(data, base, path.parent, f"targets file {str(path)!r}")
+
+
+def with_free(base, free, theta):
+    """``base`` with each of the ``free`` parameters set to its value in ``theta``."""
+    for i, f in enumerate(free):
+        base = set_param(base, f.path, theta[i])
+    return base

@@ -61,7 +61,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.params import ParameterError, Params, get_param, is_real_number, parameter_ranges, set_param, validate
+from ..model.params import ParameterError, Params, default_params, get_param, is_real_number, parameter_ranges, set_param, validate
+from ..io.files import data_file_format, file_message, read_data_file
 
 __all__ = [
     "UNCERTAINTY_FORMAT",
@@ -161,7 +162,6 @@ class Uncertainty:
         """One human line per parameter, with the nominal from ``params`` (default: the
         built-in parameter set), e.g. ``"clutch.mu_static: uniform ±15 % of 0.308 (group
         friction, rho 1)"``."""
-        from ..model.params import default_params
 
         params = params if params is not None else default_params()
         ranges = parameter_ranges()
@@ -207,7 +207,7 @@ def _check_keys(table: dict, allowed: set, what: str) -> None:
         raise ParameterError(f"{what}: unknown key {unknown[0]!r}; valid keys: {', '.join(sorted(allowed))}")
 
 
-def _range_text(r: dict) -> str:
+def range_text(r: dict) -> str:
     unit = "" if r["unit"] in ("", "-") else f" {r['unit']}"
     return f"{'(' if r['lo_open'] else '['}{r['lo']:g}, {r['hi']:g}{')' if r['hi_open'] else ']'}{unit}"
 
@@ -256,13 +256,13 @@ def _spread(spec, index: int, source: str) -> Spread:
             raise ParameterError(f"{where}: distribution = {dist!r} with range = [low, high]: a range gives a uniform's bounds; give a normal a spread")
         rng = spec["range"]
         if not isinstance(rng, list) or len(rng) != 2:
-            raise ParameterError(f"{where}: range = {rng!r} must be [low, high]; valid range {_range_text(r)}")
+            raise ParameterError(f"{where}: range = {rng!r} must be [low, high]; valid range {range_text(r)}")
         low, high = (_number(v, f"{where}: range[{i}]") for i, v in enumerate(rng))
         if not low < high:
             raise ParameterError(f"{where}: range = [{low:g}, {high:g}] must be increasing (low < high)")
         for name, v in (("low", low), ("high", high)):
             if not _inside(v, r):
-                raise ParameterError(f"{where}: range {name} = {v:g} is outside the valid range {_range_text(r)}")
+                raise ParameterError(f"{where}: range {name} = {v:g} is outside the valid range {range_text(r)}")
         return Spread(path, dist, "range", 0.0, low, high, group)
     kind = spec.get("kind", "relative")
     if kind not in ("relative", "absolute"):
@@ -348,15 +348,14 @@ def uncertainty_from_dict(data: dict, source: str = "uncertainty") -> Uncertaint
 def load_uncertainty(path: str | os.PathLike) -> Uncertainty:
     """Read an uncertainty file (``.toml`` or ``.json``; see the module docstring). A missing
     file, a syntax error or a bad entry is a one-line :class:`ParameterError` naming the file."""
-    from ..io.files import _data_file_format, _file_message, _read_data_file
 
     path = Path(path)
-    fmt = _data_file_format(path, "uncertainty file", ("toml", "json"), "an uncertainty file is .toml or .json")
-    data = _read_data_file(path, "uncertainty file", fmt, needs=4)
+    fmt = data_file_format(path, "uncertainty file", ("toml", "json"), "an uncertainty file is .toml or .json")
+    data = read_data_file(path, "uncertainty file", fmt, needs=4)
     try:
         return uncertainty_from_dict(data, f"uncertainty file {str(path)!r}")
     except ParameterError as e:
-        raise ParameterError(_file_message(str(e), str(path))) from None
+        raise ParameterError(file_message(str(e), str(path))) from None
 
 
 def default_uncertainty() -> Uncertainty:

@@ -17,8 +17,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from . import paper
-from ..report import plots
+from ..studies import paper
+from . import plots
 from ..model.config import SimConfig
 from ..model.driveline import check_step
 from ..io.files import atomic_write_text, output_folder, rename_into_place, track_inflight, untrack_inflight

@@ -1,0 +1,104 @@
+"""Controller files: a controller (:mod:`clutchjax.model.control`) as JSON, validated on the
+way in (format ``clutchjax-controller/1``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..model.control import CONTROLLER_FORMAT, CONTROLLERS, Actuator, OpenLoop, SlipPI, check_controller
+from ..model.params import ParameterError
+from .files import atomic_write_text, json_ready, profile_from_dict, profile_to_dict
+
+__all__ = ["controller_to_dict", "controller_from_dict", "save_controller", "load_controller"]
+
+
+def controller_to_dict(controller, pressure_max_Pa=None, note: str = "", **extra) -> dict:
+    """A JSON-ready description of ``controller`` (readable by :func:`controller_from_dict`)."""
+    check_controller(controller)
+    act = controller.actuator
+    out = {
+        "format": CONTROLLER_FORMAT,
+        "controller": controller.name,
+        "actuator": {"time_constant_s": float(act.time_constant_s), "rate_limit_Pa_s": float(act.rate_limit_Pa_s)},
+    }
+    if isinstance(controller, OpenLoop):
+        out["profile"] = profile_to_dict(controller.profile, pressure_max_Pa)
+    else:
+        out["feedforward"] = profile_to_dict(controller.feedforward, pressure_max_Pa)
+        out["gain_Pa_s_rad"] = float(controller.gain_Pa_s_rad)
+        out["integral_gain_Pa_rad"] = float(controller.integral_gain_Pa_rad)
+        out["reference"] = [float(x) for x in np.ravel(controller.reference)]
+        out["lockup_time_s"] = float(controller.lockup_time_s)
+        out["reference_start"] = float(controller.reference_start)
+    if note:
+        out["note"] = note
+    out.update(extra)
+    return json_ready(out)
+
+
+def _number(data, key, source):
+    v = data.get(key)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ParameterError(f"{source}: '{key}' = {v!r} must be a number")
+    return float(v)
+
+
+def controller_from_dict(data: dict, source: str = "controller"):
+    """The controller a :func:`controller_to_dict` dictionary describes (validated)."""
+    if not isinstance(data, dict):
+        raise ParameterError(f"{source}: a controller file must hold a JSON object, got {type(data).__name__}")
+    if data.get("format") != CONTROLLER_FORMAT:
+        raise ParameterError(f"{source}: 'format' = {data.get('format')!r}; valid: {CONTROLLER_FORMAT!r}")
+    kind = data.get("controller")
+    if kind not in CONTROLLERS:
+        raise ParameterError(f"{source}: 'controller' = {kind!r} must be one of {', '.join(CONTROLLERS)}")
+    act = data.get("actuator")
+    if not isinstance(act, dict):
+        raise ParameterError(f"{source}: 'actuator' must be an object with time_constant_s and rate_limit_Pa_s")
+    # no rate limit is written as null (JSON has no infinity)
+    rate = math.inf if act.get("rate_limit_Pa_s", 0.0) is None else _number(act, "rate_limit_Pa_s", source)
+    actuator = Actuator(_number(act, "time_constant_s", source), rate)
+    if kind == "open-loop":
+        controller = OpenLoop(profile_from_dict(data.get("profile"), f"{source}: profile"), actuator)
+    else:
+        ref = data.get("reference")
+        if not isinstance(ref, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in ref):
+            raise ParameterError(f"{source}: 'reference' = {ref!r} must be a list of numbers in [0, 1]")
+        controller = SlipPI(
+            profile_from_dict(data.get("feedforward"), f"{source}: feedforward"),
+            _number(data, "gain_Pa_s_rad", source),
+            _number(data, "integral_gain_Pa_rad", source),
+            np.asarray(ref, dtype=float),
+            _number(data, "lockup_time_s", source),
+            actuator,
+            _number(data, "reference_start", source) if "reference_start" in data else 0.0,
+        )
+    check_controller(controller, source)
+    return controller
+
+
+def save_controller(controller, path: str | os.PathLike, pressure_max_Pa=None, note: str = "", **extra) -> Path:
+    """Write ``controller`` to a JSON controller file, atomically."""
+    return atomic_write_text(path, json.dumps(controller_to_dict(controller, pressure_max_Pa, note, **extra), indent=1) + "\n")
+
+
+def load_controller(path: str | os.PathLike):
+    """Read a JSON controller file written by :func:`save_controller` (or by hand).
+
+    Raises:
+        ParameterError: a missing or unreadable file, or invalid content (naming the file
+            and the field)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ParameterError(f"controller file {str(path)!r}: no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ParameterError(f"controller file {str(path)!r}: not a readable JSON file ({e})") from None
+    return controller_from_dict(data, source=f"controller file {str(path)!r}")
