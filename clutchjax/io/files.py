@@ -527,8 +527,8 @@ def remove_stale_temporaries(folder: str | os.PathLike) -> int:
     return len(stale)
 
 
-def output_folder(out, force: bool, prefix: str, exists_hint: str = "use --force to write into it", *, empty_ok: bool = False) -> Path:
-    """Check an output folder given on the command line (``--out``): ``None`` means a new
+def output_folder(out, force: bool, prefix: str, exists_hint: str = "force=True writes into it", *, empty_ok: bool = False, option: str = "out") -> Path:
+    """Check an output folder (named ``option`` in the messages): ``None`` means a new
     ``<prefix>-<time>`` folder; an existing folder needs ``force`` (with ``empty_ok``, only
     a non-empty one); a file, a missing parent or a read-only folder are errors
     (``exists_hint`` says how to use an existing one). Nothing is created here."""
@@ -536,17 +536,17 @@ def output_folder(out, force: bool, prefix: str, exists_hint: str = "use --force
 
     out = Path(out) if out else Path(f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}")
     if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
+        raise ParameterError(f"{option} {str(out)!r} exists and is not a folder")
     if out.exists() and not force:
         if not empty_ok:
-            raise ParameterError(f"--out {str(out)!r} already exists; {exists_hint}")
+            raise ParameterError(f"{option} {str(out)!r} already exists; {exists_hint}")
         if any(out.iterdir()):
-            raise ParameterError(f"--out {str(out)!r} already exists and is not empty; {exists_hint}")
+            raise ParameterError(f"{option} {str(out)!r} already exists and is not empty; {exists_hint}")
     parent = out.resolve().parent
     if not parent.is_dir():
-        raise ParameterError(f"--out {str(out)!r}: the parent folder {str(parent)!r} does not exist")
+        raise ParameterError(f"{option} {str(out)!r}: the parent folder {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
-        raise ParameterError(f"--out {str(out)!r} is not writable")
+        raise ParameterError(f"{option} {str(out)!r} is not writable")
     return out
 
 

@@ -528,28 +528,7 @@ def fit_targets(
     theta0 = np.array([float(get_param(base, f.path)) for f in free])
     u = _u_of(theta0, free)
     fit = AdamFit(u, opt.init(u), u)
-    ckpt, since_best = None, 0
-    if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        remove_stale_temporaries(out)
-        ident = run_identity(
-            kind="targets",
-            free=[dataclasses.asdict(f) for f in free],
-            lr=lr,
-            base=base,
-            config=config,
-            values=np.asarray(values),
-            sigmas=np.asarray(sigmas),
-            cases=[(c.label, c.source, c.speed_rpm, c.overrides, [np.asarray(x) for x in jax.tree_util.tree_leaves(c.profile)]) for c in targets.cases],
-            metrics=[(m.case, m.metric) for m in targets.measured],
-        )
-        ckpt = Checkpoint(
-            out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)"
-        )
-        data = resume_fit(fit, ckpt, restart, log, "chi2", ".6g")
-        if data is not None:
-            since_best = int(data["since_best"])
+    ckpt, since_best = _targets_checkpoint(fit, out, restart, log, free, lr, base, config, targets, values, sigmas)
 
     def step(u):
         loss, grad = chi2_grad(u, values, sigmas)
@@ -565,9 +544,46 @@ def fit_targets(
     n_data = len(targets.measured)
     analysis = laplace(jac, r, theta, free, n_data)
     fitted = with_free(base, free, [float(t) for t in theta])
+    rows = _target_rows(targets, values, sigmas, r)
+    summary = {k: analysis[k] for k in ("chi2", "dof", "condition_number", "identifiable", "singular_values")} | {
+        "targets": targets.source,
+        "n_targets": n_data,
+    }
+    posterior = Posterior(free, theta, analysis["cov"], fitted, summary)
+    return TargetFit(fitted, posterior, analysis, rows, fit.history + lm_history, fit.step, lm_run, targets, free)
+
+
+def _targets_checkpoint(fit, out, restart, log, free, lr, base, config, targets, values, sigmas):
+    """The checkpoint of a targets fit in ``out`` (None without ``out``), with ``fit``
+    restored from it when it holds this run; returns ``(checkpoint, steps since the best)``.
+    Its identity holds every input but the step count and the patience."""
+    if out is None:
+        return None, 0
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out)
+    ident = run_identity(
+        kind="targets",
+        free=[dataclasses.asdict(f) for f in free],
+        lr=lr,
+        base=base,
+        config=config,
+        values=np.asarray(values),
+        sigmas=np.asarray(sigmas),
+        cases=[(c.label, c.source, c.speed_rpm, c.overrides, [np.asarray(x) for x in jax.tree_util.tree_leaves(c.profile)]) for c in targets.cases],
+        metrics=[(m.case, m.metric) for m in targets.measured],
+    )
+    ckpt = Checkpoint(out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)")
+    data = resume_fit(fit, ckpt, restart, log, "chi2", ".6g")
+    return ckpt, 0 if data is None else int(data["since_best"])
+
+
+def _target_rows(targets, values, sigmas, r) -> list[dict]:
+    """One row per measured target: its value, σ, the model's value and the normalised residual."""
+    n_data = len(targets.measured)
     model = np.asarray(values) + np.asarray(r[:n_data]) * np.asarray(sigmas)
     names = targets.names()
-    rows = [
+    return [
         {
             "target": names[i],
             "case": targets.cases[m.case].label,
@@ -581,12 +597,6 @@ def fit_targets(
         }
         for i, m in enumerate(targets.measured)
     ]
-    summary = {k: analysis[k] for k in ("chi2", "dof", "condition_number", "identifiable", "singular_values")} | {
-        "targets": targets.source,
-        "n_targets": n_data,
-    }
-    posterior = Posterior(free, theta, analysis["cov"], fitted, summary)
-    return TargetFit(fitted, posterior, analysis, rows, fit.history + lm_history, fit.step, lm_run, targets, free)
 
 
 def check_cases(base, targets, config) -> None:
@@ -655,7 +665,7 @@ class CompiledFit:
                 except ParameterError as e:
                     moved = ", ".join(f"{f.path} = {float(t):.6g}" for f, t in zip(self.free, np.asarray(theta)))
                     raise ParameterError(
-                        f"the fit reached {moved}, where case {case.label!r} cannot run at this step ({e}); give a smaller --dt or tighter bounds"
+                        f"the fit reached {moved}, where case {case.label!r} cannot run at this step ({e}); give a smaller time step (dt_s) or tighter bounds"
                     ) from None
         if all(p is None for p in self.plans):
             return False

@@ -124,28 +124,27 @@ class Settings:
     checkpoint_every: int = 10
 
 
-def validate_settings(s: Settings) -> Settings:
-    """Clear errors before any computation (the option, its value, the valid range)."""
+def validate_settings(s: Settings, names: dict | None = None) -> Settings:
+    """Clear errors before any computation: the setting, its value, the valid range. A
+    setting is named by its field (``knots``), or by ``names[field]`` where given (the
+    command line passes its options' names)."""
+    label = (lambda field: names.get(field, field)) if names else (lambda field: field)
     if s.family not in FAMILIES:
-        raise ParameterError(f"--family = {s.family!r} must be one of {', '.join(FAMILIES)}")
+        raise ParameterError(f"{label('family')} = {s.family!r} must be one of {', '.join(FAMILIES)}")
     if s.optimizer not in ("adam", "lbfgs"):
-        raise ParameterError(f"--optimizer = {s.optimizer!r} must be adam or lbfgs")
-    checks = [
-        ("--knots", s.knots, 2, 64),
-        ("--steps", s.steps, 1, 100000),
-        ("--patience", s.patience, 1, 100000),
-        ("--checkpoint-every", s.checkpoint_every, 1, 100000),
-    ]
-    for name, v, lo, hi in checks:
+        raise ParameterError(f"{label('optimizer')} = {s.optimizer!r} must be adam or lbfgs")
+    for field, lo, hi in (("knots", 2, 64), ("steps", 1, 100000), ("patience", 1, 100000), ("checkpoint_every", 1, 100000)):
+        v = getattr(s, field)
         if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            raise ParameterError(f"{name} = {v!r} must be a whole number in [{lo}, {hi}]")
-    ranges = [("--lr", s.lr, 0.0, 10.0), ("--temperature-limit", s.temperature_limit_C, 30.0, 2000.0), ("--span-factor", s.span_factor, 0.5, 3.0)]
-    for name, v, lo, hi in ranges:
+            raise ParameterError(f"{label(field)} = {v!r} must be a whole number in [{lo}, {hi}]")
+    for field, lo, hi in (("lr", 0.0, 10.0), ("temperature_limit_C", 30.0, 2000.0), ("span_factor", 0.5, 3.0)):
+        v = getattr(s, field)
         if not (math.isfinite(v) and lo < v <= hi):
-            raise ParameterError(f"{name} = {v:g} is outside the valid range ({lo:g}, {hi:g}]")
-    for name, v in (("--torque-cap", s.torque_cap_Nm), ("--rate-limit", s.rate_limit_Pa_s)):
+            raise ParameterError(f"{label(field)} = {v:g} is outside the valid range ({lo:g}, {hi:g}]")
+    for field in ("torque_cap_Nm", "rate_limit_Pa_s"):
+        v = getattr(s, field)
         if math.isnan(v) or v <= 0:
-            raise ParameterError(f"{name} = {v:g} must be a number > 0")
+            raise ParameterError(f"{label(field)} = {v:g} must be a number > 0")
     return s
 
 

@@ -146,52 +146,59 @@ class RobustSettings:
         return Actuator(self.actuator_time_constant_s, self.actuator_rate_limit_Pa_s)
 
 
-def validate_robust_settings(s: RobustSettings) -> RobustSettings:
-    """Clear errors before any computation (the option, its value, the valid range)."""
+_WHOLE = (  # field, lower, upper
+    ("samples", 1, 4096),
+    ("mc_samples", 2, 100000),
+    ("seed", 0, 2**32 - 1),
+    ("steps", 0, 100000),
+    ("knots", 2, 64),
+    ("reference_knots", 1, 32),
+    ("patience", 1, 100000),
+    ("checkpoint_every", 1, 100000),
+)
+_RANGES = (  # field, lower, upper, upper end open
+    ("kappa", 0.0, 10.0, False),
+    ("cvar_level", 0.0, 1.0, True),
+    ("quantile", 0.5, 1.0, False),
+    ("deadline_s", 0.3, 10.0, False),
+    ("temperature_limit_C", 30.0, 2000.0, False),
+    ("lr", 0.0, 10.0, True),
+    ("span_s", 0.1, 10.0, False),
+    ("work_weight", 0.0, 100.0, False),
+    ("jerk_weight", 0.0, 100.0, False),
+    ("spread_weight", 0.0, 100.0, False),
+    ("temperature_weight", 0.0, 100.0, False),
+)
+_OPEN_LOW = ("lr", "cvar_level", "span_s", "deadline_s", "temperature_limit_C")
+
+
+def validate_robust_settings(s: RobustSettings, names: dict | None = None) -> RobustSettings:
+    """Clear errors before any computation: the setting, its value, the valid range. A
+    setting is named by its field (``mc_samples``), or by ``names[field]`` where given (the
+    command line passes its options' names)."""
+    label = (lambda field: names.get(field, field)) if names else (lambda field: field)
     if s.statistic not in STATISTICS:
-        raise ParameterError(f"--statistic = {s.statistic!r} must be one of {', '.join(STATISTICS)}")
-    whole = [
-        ("--samples", s.samples, 1, 4096),
-        ("--mc-samples", s.mc_samples, 2, 100000),
-        ("--seed", s.seed, 0, 2**32 - 1),
-        ("--steps", s.steps, 0, 100000),
-        ("--knots", s.knots, 2, 64),
-        ("--reference-knots", s.reference_knots, 1, 32),
-        ("--patience", s.patience, 1, 100000),
-        ("--checkpoint-every", s.checkpoint_every, 1, 100000),
-    ]
-    for name, v, lo, hi in whole:
+        raise ParameterError(f"{label('statistic')} = {s.statistic!r} must be one of {', '.join(STATISTICS)}")
+    for field, lo, hi in _WHOLE:
+        v = getattr(s, field)
         if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            raise ParameterError(f"--{name.lstrip('-')} = {v!r} must be a whole number in [{lo}, {hi}]")
-    ranges = [
-        ("--kappa", s.kappa, 0.0, 10.0, False),
-        ("--cvar-level", s.cvar_level, 0.0, 1.0, True),
-        ("--quantile", s.quantile, 0.5, 1.0, False),
-        ("--deadline", s.deadline_s, 0.3, 10.0, False),
-        ("--temperature-limit", s.temperature_limit_C, 30.0, 2000.0, False),
-        ("--lr", s.lr, 0.0, 10.0, True),
-        ("--span", s.span_s, 0.1, 10.0, False),
-        ("--work-weight", s.work_weight, 0.0, 100.0, False),
-        ("--jerk-weight", s.jerk_weight, 0.0, 100.0, False),
-        ("--spread-weight", s.spread_weight, 0.0, 100.0, False),
-        ("--temperature-weight", s.temperature_weight, 0.0, 100.0, False),
-    ]
-    open_lo = ("--lr", "--cvar-level", "--span", "--deadline", "--temperature-limit")
-    for name, v, lo, hi, open_hi in ranges:
+            raise ParameterError(f"{label(field)} = {v!r} must be a whole number in [{lo}, {hi}]")
+    for field, lo, hi, open_hi in _RANGES:
+        v = getattr(s, field)
         ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and lo <= v and (v < hi if open_hi else v <= hi)
-        if name in open_lo and ok:
+        if field in _OPEN_LOW and ok:
             ok = v > lo
         if not ok:
-            left = "(" if name in open_lo else "["
-            raise ParameterError(f"{name} = {v!r} is outside the valid range {left}{lo:g}, {hi:g}{')' if open_hi else ']'}")
+            left = "(" if field in _OPEN_LOW else "["
+            raise ParameterError(f"{label(field)} = {v!r} is outside the valid range {left}{lo:g}, {hi:g}{')' if open_hi else ']'}")
     tau = s.actuator_time_constant_s
     if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0.0 <= tau <= 1.0:
-        raise ParameterError(f"--actuator-tau = {tau!r} s is outside the valid range [0, 1] s")
+        raise ParameterError(f"{label('actuator_time_constant_s')} = {tau!r} s is outside the valid range [0, 1] s")
     rate = s.actuator_rate_limit_Pa_s
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or math.isnan(rate) or rate < 1e3:
-        raise ParameterError(f"--actuator-rate = {rate!r} Pa/s is outside the valid range [1000, inf] Pa/s (inf: no rate limit)")
+        raise ParameterError(f"{label('actuator_rate_limit_Pa_s')} = {rate!r} Pa/s is outside the valid range [1000, inf] Pa/s (inf: no rate limit)")
     if s.deadline_s <= LOCKUP_BOX_S[0]:
-        raise ParameterError(f"--deadline = {s.deadline_s:g} s must exceed {LOCKUP_BOX_S[0]:g} s")
+        raise ParameterError(f"{label('deadline_s')} = {s.deadline_s:g} s must exceed {LOCKUP_BOX_S[0]:g} s")
     return s
 
 
@@ -368,7 +375,7 @@ def optimise_design(
         (value, obj), grad = value_and_grad(u, batched)
         value = float(value)
         if not math.isfinite(value) or not np.all(np.isfinite(np.asarray(grad))):
-            raise ParameterError(f"design {name}: the loss or its gradient became non-finite at step {search.step}; try a smaller --lr")
+            raise ParameterError(f"design {name}: the loss or its gradient became non-finite at step {search.step}; try a smaller learning rate (lr)")
         t = np.asarray(obj.engagement_time_s)
         return value, grad, f"  lock-up {np.mean(t):.3f} ± {np.std(t):.3f} s  W_f {np.mean(np.asarray(obj.friction_work_J)) / 1e3:.2f} kJ"
 
