@@ -33,9 +33,23 @@ import jax
 import numpy as np
 
 from ..model.config import SimConfig
-from .files import atomic_save_npz, atomic_write, atomic_write_text, json_ready, remove_stale_temporaries, save_params, save_profile
 from ..model.params import ParameterError, Params, validate
+from ..model.pressure import as_profile
+from ..model.state import State
 from ..sim.results import HISTORY_FIELDS, THERMAL_ARRAYS, THERMAL_HISTORY_FIELDS, VARIABLE_UNITS, Result
+from .files import (
+    atomic_save_npz,
+    atomic_write,
+    atomic_write_text,
+    json_ready,
+    load_params,
+    load_profile,
+    remove_stale_temporaries,
+    save_params,
+    save_profile,
+)
+from .state_files import load_state, save_state
+from .version import package_version
 
 __all__ = ["write_run", "load_run", "plottable", "Run", "RUN_FORMAT", "RUN_FILES", "LINE_VARIABLES"]
 
@@ -168,9 +182,27 @@ def write_run(
         ParameterError: a bad argument (named), an existing non-empty folder without
             ``force``, a batched result, before anything is written.
     """
-    from ..model.pressure import as_profile
-    from ..model.state import State, save_state
+    data, metadata_text = _checked_run(result, params, config, initial_state, metadata)
+    # a strategy name is written as its profile; a callable is kept as given (as_profile would
+    # warn that it recompiles, which is no concern here: it is only recorded as not writable)
+    profile = as_profile(profile) if isinstance(profile, str) else profile
 
+    out = Path(out_dir)
+    _prepare_folder(out, force)
+    written, variables = _write_results(out, data)
+    inputs, profile_note = _write_inputs(out, params, profile, config, initial_state)
+    written += inputs
+    if mat:
+        written.append(_write_mat(out, data))
+    _remove_stale(out, written)
+    manifest = _run_manifest(data, written, variables, profile_note, initial_state is not None, metadata_text)
+    written.append(atomic_write_text(out / "run.json", json.dumps(manifest, indent=1, allow_nan=False) + "\n"))
+    return written
+
+
+def _checked_run(result, params, config, initial_state, metadata) -> tuple[dict, str]:
+    """The checks of :func:`write_run`'s arguments, before anything is written: returns
+    ``(result.to_dict(), metadata as JSON text)``; raises :class:`ParameterError`."""
     if not isinstance(result, Result):
         raise ParameterError(f"result must be a clutchjax.Result, got {type(result).__name__}")
     if not isinstance(config, SimConfig):
@@ -190,34 +222,46 @@ def write_run(
         metadata_text = json.dumps(json_ready(metadata or {}), allow_nan=False)
     except (TypeError, ValueError) as e:
         raise ParameterError(f"metadata must be JSON-ready: {e}") from None
-    # a strategy name is written as its profile; a callable is kept as given (as_profile would
-    # warn that it recompiles, which is no concern here: it is only recorded as not writable)
-    profile = as_profile(profile) if isinstance(profile, str) else profile
+    return data, metadata_text
 
-    out = Path(out_dir)
-    _prepare_folder(out, force)
+
+def _series(data: dict) -> dict:
+    """The histories at the saved times: the driveline's and, with the thermal field, its
+    scalar histories (the lines go to ``thermal.npz``)."""
+    series = dict(data["history"])
+    thermal = data["thermal"]
+    if thermal is not None:
+        series.update({k: thermal[k] for k in THERMAL_HISTORY_FIELDS if k not in LINE_VARIABLES})
+    return series
+
+
+def _write_results(out: Path, data: dict) -> tuple[list[Path], dict[str, dict]]:
+    """Write the results (``history.csv``, ``history.npz``; with the thermal field
+    ``thermal_lines.csv``, ``thermal.npz``; ``metrics.json``), in that order. Returns the
+    paths written and the manifest's entry of every variable (unit, shape, file, dtype)."""
     written: list[Path] = []
     variables: dict[str, dict] = {}
     thermal = data["thermal"]
-
-    # histories: the driveline's and the thermal scalars, at the saved times
-    series = dict(data["history"])
-    if thermal is not None:
-        series.update({k: thermal[k] for k in THERMAL_HISTORY_FIELDS if k not in LINE_VARIABLES})
+    series = _series(data)
     written.append(atomic_write_text(out / "history.csv", _csv(series)))
     written.append(atomic_save_npz(out / "history.npz", **series))
     for name, v in series.items():
         variables[name] = {"unit": VARIABLE_UNITS[name], "shape": list(v.shape), "file": "history.npz", "dtype": v.dtype.name}
     if thermal is not None:
         arrays = {k: thermal[k] for k in (*LINE_VARIABLES, *THERMAL_ARRAYS) if k in thermal}
-        written.append(atomic_write_text(out / "thermal_lines.csv", _lines_csv(thermal, time_s)))
+        written.append(atomic_write_text(out / "thermal_lines.csv", _lines_csv(thermal, data["history"]["time_s"])))
         written.append(atomic_save_npz(out / "thermal.npz", **arrays))
         for name, v in arrays.items():
             variables[name] = {"unit": VARIABLE_UNITS[name], "shape": list(v.shape), "file": "thermal.npz", "dtype": v.dtype.name}
     written.append(atomic_write_text(out / "metrics.json", json.dumps(data["metrics"], indent=1, allow_nan=False) + "\n"))
+    return written, variables
 
-    # the exact inputs
-    written.append(save_params(params, out / "params.toml"))
+
+def _write_inputs(out: Path, params: Params, profile, config: SimConfig, initial_state) -> tuple[list[Path], dict]:
+    """Write the run's exact inputs (``params.toml``, ``profile.json`` when the profile can
+    be written, ``config.json``, ``initial_state.npz`` when given), in that order. Returns
+    the paths written and the manifest's note on the profile (saved or why not)."""
+    written = [save_params(params, out / "params.toml")]
     profile_note = {"saved": True, "type": type(profile).__name__}
     try:
         written.append(save_profile(profile, out / "profile.json", pressure_max_Pa=float(params.clutch.pressure_max_Pa)))
@@ -226,42 +270,49 @@ def write_run(
     written.append(atomic_write_text(out / "config.json", json.dumps(_config_dict(config), indent=1, allow_nan=False) + "\n"))
     if initial_state is not None:
         written.append(save_state(initial_state, out / "initial_state.npz"))
+    return written, profile_note
 
-    if mat:
-        from scipy.io import savemat  # scipy comes with jax; only a MATLAB export needs it
 
-        contents = {**series, **({k: thermal[k] for k in (*LINE_VARIABLES, *THERMAL_ARRAYS) if k in thermal} if thermal else {})}
-        contents["metrics"] = {k: _matlab(v) for k, v in data["metrics"].items()}
-        contents["units"] = {k: VARIABLE_UNITS[k] for k in contents if k in VARIABLE_UNITS}
-        written.append(atomic_write(out / "run.mat", lambda fh: savemat(fh, contents, oned_as="column")))
+def _write_mat(out: Path, data: dict) -> Path:
+    """Write ``run.mat``: the histories and thermal arrays, a ``metrics`` struct and the units."""
+    from scipy.io import savemat  # scipy comes with jax; only a MATLAB export needs it
 
-    # a file of an earlier run in this folder that this run did not write would not be this run's
+    thermal = data["thermal"]
+    contents = {**_series(data), **({k: thermal[k] for k in (*LINE_VARIABLES, *THERMAL_ARRAYS) if k in thermal} if thermal else {})}
+    contents["metrics"] = {k: _matlab(v) for k, v in data["metrics"].items()}
+    contents["units"] = {k: VARIABLE_UNITS[k] for k in contents if k in VARIABLE_UNITS}
+    return atomic_write(out / "run.mat", lambda fh: savemat(fh, contents, oned_as="column"))
+
+
+def _remove_stale(out: Path, written: list[Path]) -> None:
+    """Remove the run files of an earlier run in this folder that this run did not write
+    (they would not be this run's); ``run.json`` is written next."""
     names = {p.name for p in written}
     for stale in RUN_FILES:
         if stale not in names and stale != "run.json":
             (out / stale).unlink(missing_ok=True)
 
-    from .version import package_version
 
+def _run_manifest(data: dict, written: list[Path], variables: dict, profile_note: dict, initial_state: bool, metadata_text: str) -> dict:
+    """The contents of ``run.json``: the format, the versions, the time, every file written
+    with its SHA-256 and size, every variable with its unit, shape and file, the metadata."""
     version = package_version()
-
-    manifest = {
+    time_s = data["history"]["time_s"]
+    return {
         "format": RUN_FORMAT,
         "clutchjax_version": version,
         "jax_version": jax.__version__,
         "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "dtype": time_s.dtype.name,
-        "thermal": thermal is not None,
+        "thermal": data["thermal"] is not None,
         "n_saved": int(time_s.shape[0]),
         "profile": profile_note,
-        "initial_state": initial_state is not None,
+        "initial_state": initial_state,
         "files": {p.name: {"sha256": _sha256(p), "bytes": p.stat().st_size} for p in written},
         "variables": variables,
         "units": {name: v["unit"] for name, v in variables.items()},
         "metadata": json.loads(metadata_text),
     }
-    written.append(atomic_write_text(out / "run.json", json.dumps(manifest, indent=1, allow_nan=False) + "\n"))
-    return written
 
 
 @dataclasses.dataclass(frozen=True)
@@ -288,15 +339,11 @@ class Run:
     @property
     def params(self) -> Params:
         """The run's parameters (``params.toml``)."""
-        from .files import load_params
-
         return load_params(self.path / "params.toml")
 
     @property
     def profile(self):
         """The run's profile (``profile.json``); ParameterError when it was not saved."""
-        from .files import load_profile
-
         if not self.manifest["profile"]["saved"]:
             raise ParameterError(f"{self.path}: the profile ({self.manifest['profile']['type']}) was not saved: {self.manifest['profile'].get('reason', '')}")
         return load_profile(self.path / "profile.json")
@@ -309,8 +356,6 @@ class Run:
     @property
     def initial_state(self):
         """The run's initial state (``initial_state.npz``), or None (the default start)."""
-        from ..model.state import load_state
-
         return load_state(self.path / "initial_state.npz") if self.manifest.get("initial_state") else None
 
 

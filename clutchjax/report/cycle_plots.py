@@ -177,26 +177,49 @@ def temperature_envelope(result, path) -> Path:
     t_end = float(ph["start"][-1] + ph["duration"][-1]) if len(ph["start"]) else float(t[-1])
     pressed = float(np.sum(ph["duration"][ph["kind"] != 3]))
     zoom = _pick(len(groups), _MAX_ZOOMS) if (groups and t_end > _ZOOM_RATIO * pressed) else []
-    n_zoom = len(zoom)
+    fig, top, bottom, zgs = _envelope_figure(field, len(zoom))
+
+    for ax in (top, bottom):
+        _shade(ax, ph)
+        ax.grid(alpha=0.3)
+    peaks = _peaks(result, ph, groups)
+    _overview_temperatures(top, t, h, ph, peaks, field)
+    _overview_speeds(bottom, t, h, t_end)
+    if zoom:
+        for col, k in enumerate(zoom):
+            _zoom_engagement(fig, zgs, col, len(zoom), k, t, h, ph, groups[k], peaks[k], field)
+        shown = "all engagements" if len(zoom) == len(groups) else f"engagements {', '.join(str(k + 1) for k in zoom)} of {len(groups)}"
+        fig.supxlabel(f"(c) zoomed: {shown} (engage, hold and release; the cycle is {t_end / pressed:.0f}× its pressed time)", fontsize=9)
+    fig.suptitle(f"Duty cycle: {len(groups)} engagement{'s' if len(groups) != 1 else ''} in {t_end:.1f} s")
+    return _save(fig, path)
+
+
+def _envelope_figure(field: bool, n_zoom: int):
+    """The figure of :func:`temperature_envelope`: ``(fig, top, bottom, zgs)``, the
+    temperature axes over the speed axes (sharing the time axis) and, with ``n_zoom``
+    zoomed engagements, the nested grid of their rows and columns below (else None)."""
     zoom_rows = ([1.9, 1.6] if field else [1.6]) if n_zoom else []
     rows = [3.0 if field else 1.0, 2.2] + ([sum(zoom_rows) + 0.3] if n_zoom else [])
     fig = plt.figure(figsize=(13, 1.2 * sum(rows) + 0.8))
     gs = fig.add_gridspec(len(rows), 1, height_ratios=rows)
     top = fig.add_subplot(gs[0])
     bottom = fig.add_subplot(gs[1], sharex=top)
+    zgs = None
     if n_zoom:
         # nested, so that tight_layout spaces the three blocks and the zoom rows stay close
         zgs = gs[2].subgridspec(len(zoom_rows), n_zoom, height_ratios=zoom_rows, hspace=0.12, wspace=0.3)
+    return fig, top, bottom, zgs
 
-    for ax in (top, bottom):
-        _shade(ax, ph)
-        ax.grid(alpha=0.3)
-    peaks = _peaks(result, ph, groups)
+
+def _overview_temperatures(top, t, h, ph, peaks, field: bool) -> None:
+    """Panel (a) of :func:`temperature_envelope`: the hottest node, the mean and the coldest
+    node over the cycle with each engagement's peak marked (labelled up to 12 engagements),
+    or a note that the run had no temperature field; the legend of the phase shading."""
     if field:
         _plot_temperatures(top, t, h)
         ok = np.isfinite(peaks[:, 1])
         top.plot(peaks[ok, 0], peaks[ok, 1], "o", color="darkred", ms=5, zorder=5, label="engagement peak")
-        if len(groups) <= 12:
+        if len(peaks) <= 12:
             for k, (tp, Tp) in enumerate(peaks, 1):
                 if np.isfinite(Tp):
                     top.annotate(f"{k}: {Tp:.0f} °C", (tp, Tp), xytext=(4, 4), textcoords="offset points", fontsize=7, color="darkred")
@@ -211,6 +234,10 @@ def temperature_envelope(result, path) -> Path:
     top.set_title("(a) disc temperature over the cycle: hottest node, mean and coldest node")
     plt.setp(top.get_xticklabels(), visible=False)
 
+
+def _overview_speeds(bottom, t, h, t_end: float) -> None:
+    """Panel (b) of :func:`temperature_envelope`: the speeds and, on the right axis, the
+    pressure over the whole cycle."""
     twin = _plot_speeds(bottom, t, h)
     bottom.set(xlabel="time in the cycle [s]", ylabel="speed [r/min]", title="(b) speeds and engagement pressure")
     bottom.set_xlim(0.0, t_end)
@@ -220,50 +247,47 @@ def temperature_envelope(result, path) -> Path:
     handles = bottom.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
     bottom.legend(handles=handles, loc="center right", fontsize=7)
 
-    if n_zoom:
-        t_all_lo = np.inf
-        for col, k in enumerate(zoom):
-            g = groups[k]
-            g0 = float(ph["start"][g[0]])
-            g1 = float(ph["start"][g[-1]] + ph["duration"][g[-1]])
-            pad = 0.05 * (g1 - g0)
-            lo_t, hi_t = g0 - pad, g1 + pad
-            sel = (t >= lo_t) & (t <= hi_t)
-            ts = t[sel] - g0
-            t_all_lo = min(t_all_lo, -pad)
-            sub = _Rows(h, sel)
-            axes = []
-            if field:
-                za = fig.add_subplot(zgs[0, col])
-                _shade(za, ph, lo_t, hi_t, g0)
-                _plot_temperatures(za, ts, sub)
-                tp, Tp = peaks[k]
-                if np.isfinite(Tp):
-                    za.plot([tp - g0], [Tp], "o", color="darkred", ms=4, zorder=5)
-                za.set_title(f"engagement {k + 1} (from t = {g0:.1f} s)", fontsize=8)
-                za.set_ylabel("temperature [°C]" if col == 0 else "", fontsize=8)
-                plt.setp(za.get_xticklabels(), visible=False)
-                axes.append(za)
-            zb = fig.add_subplot(zgs[-1, col], sharex=axes[0] if axes else None)
-            _shade(zb, ph, lo_t, hi_t, g0)
-            zt = _plot_speeds(zb, ts, sub, lw=1.0)
-            zb.set_ylim(bottom=0.0)
-            zt.set_ylim(bottom=0.0)
-            zb.set_xlim(-pad, g1 - g0 + pad)
-            zb.set_xlabel("time from engage start [s]", fontsize=8)
-            zb.set_ylabel("speed [r/min]" if col == 0 else "", fontsize=8)
-            zt.set_ylabel("pressure [MPa]" if col == n_zoom - 1 else "", fontsize=8)
-            if not field:
-                zb.set_title(f"engagement {k + 1} (from t = {g0:.1f} s)", fontsize=8)
-            axes.append(zb)
-            for a in (*axes, zt):
-                a.tick_params(labelsize=7)
-            for a in axes:
-                a.grid(alpha=0.3)
-        shown = "all engagements" if n_zoom == len(groups) else f"engagements {', '.join(str(k + 1) for k in zoom)} of {len(groups)}"
-        fig.supxlabel(f"(c) zoomed: {shown} (engage, hold and release; the cycle is {t_end / pressed:.0f}× its pressed time)", fontsize=9)
-    fig.suptitle(f"Duty cycle: {len(groups)} engagement{'s' if len(groups) != 1 else ''} in {t_end:.1f} s")
-    return _save(fig, path)
+
+def _zoom_engagement(fig, zgs, col: int, n_zoom: int, k: int, t, h, ph, g, peak, field: bool) -> None:
+    """Column ``col`` of the zoom rows of :func:`temperature_envelope`: engagement ``k``
+    (its phases ``g``, its ``peak`` (time, temperature)) from 5 % before its engage phase to
+    5 % after its last release, on a time axis from its start: the temperatures (with the
+    field) above the speeds and pressure."""
+    g0 = float(ph["start"][g[0]])
+    g1 = float(ph["start"][g[-1]] + ph["duration"][g[-1]])
+    pad = 0.05 * (g1 - g0)
+    lo_t, hi_t = g0 - pad, g1 + pad
+    sel = (t >= lo_t) & (t <= hi_t)
+    ts = t[sel] - g0
+    sub = _Rows(h, sel)
+    axes = []
+    if field:
+        za = fig.add_subplot(zgs[0, col])
+        _shade(za, ph, lo_t, hi_t, g0)
+        _plot_temperatures(za, ts, sub)
+        tp, Tp = peak
+        if np.isfinite(Tp):
+            za.plot([tp - g0], [Tp], "o", color="darkred", ms=4, zorder=5)
+        za.set_title(f"engagement {k + 1} (from t = {g0:.1f} s)", fontsize=8)
+        za.set_ylabel("temperature [°C]" if col == 0 else "", fontsize=8)
+        plt.setp(za.get_xticklabels(), visible=False)
+        axes.append(za)
+    zb = fig.add_subplot(zgs[-1, col], sharex=axes[0] if axes else None)
+    _shade(zb, ph, lo_t, hi_t, g0)
+    zt = _plot_speeds(zb, ts, sub, lw=1.0)
+    zb.set_ylim(bottom=0.0)
+    zt.set_ylim(bottom=0.0)
+    zb.set_xlim(-pad, g1 - g0 + pad)
+    zb.set_xlabel("time from engage start [s]", fontsize=8)
+    zb.set_ylabel("speed [r/min]" if col == 0 else "", fontsize=8)
+    zt.set_ylabel("pressure [MPa]" if col == n_zoom - 1 else "", fontsize=8)
+    if not field:
+        zb.set_title(f"engagement {k + 1} (from t = {g0:.1f} s)", fontsize=8)
+    axes.append(zb)
+    for a in (*axes, zt):
+        a.tick_params(labelsize=7)
+    for a in axes:
+        a.grid(alpha=0.3)
 
 
 class _Rows:

@@ -22,6 +22,7 @@ import json
 import math
 import time
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -34,10 +35,10 @@ from ..model.params import ParameterError, Params, validate
 from ..model.pressure import as_profile
 from ..studies.sensitivity import (
     MAIN_METRICS,
-    _check_spread,
-    _elasticities,
     check_metrics,
     check_ranges,
+    check_spread,
+    elasticity_pass,
     relative_ranges,
     scalar_parameter_paths,
     sobol_budget,
@@ -193,21 +194,44 @@ def run_sensitivity(
         ``sobol_wall_s``, ``warnings`` and ``files`` (the names written).
     """
     say = progress or (lambda m: None)
-    # ---- every check before any work
     if force and resume:
         raise ParameterError("force and resume exclude each other: force recomputes everything, resume reuses what is stored")
+    run = _checked_run(params, profile, config, out, samples=samples, spread=spread, ranges=ranges, case=case, metrics=metrics, chunk_size=chunk_size)
+    record = _prepare_folder(run.out, force)
+    say(f"case: {run.text}")
+    values, table, reused, elasticity_s = _write_elasticities(run, params, config, record, resume, say)
+    study, sobol_s = _write_sobol(run, params, config, samples, seed, chunk_size, say)
+    return _summary(run, values, table, reused, elasticity_s, study, sobol_s)
+
+
+class _Checked(NamedTuple):
+    """The inputs of :func:`run_sensitivity` once checked, and what they determine."""
+
+    profile: Any  #: the profile pytree
+    case: Any  #: the case as given (checked to be JSON-ready)
+    metrics: tuple  #: the metric names
+    ranges: dict  #: the Sobol' ranges {path: (lo, hi, why)}
+    runs: int  #: the Sobol' runs, N·(d + 2)
+    paths: list  #: the scalar parameter paths of the elasticities
+    ident: Any  #: the identity of the elasticity record
+    out: Path  #: the output folder
+    text: str  #: the case's line (:func:`case_text`)
+
+
+def _checked_run(params, profile, config, out, *, samples, spread, ranges, case, metrics, chunk_size) -> _Checked:
+    """Every check of :func:`run_sensitivity` (its arguments, the ranges, the metrics, the
+    Sobol' budget, the output folder) before any work; raises :class:`ParameterError`."""
     if not isinstance(config, SimConfig):
         raise ParameterError(f"config = {config!r} must be a clutchjax.SimConfig")
     validate(params)
     check_step(params, config)
     profile = as_profile(profile)
     case = _check_case(case)
-    spread = _check_spread(spread)
+    spread = check_spread(spread)
     metrics = check_metrics(metrics, config)
     ranges = relative_ranges(params, spread) if ranges is None else ranges
     ranges = check_ranges(params, ranges, profile, config)
     budget = sobol_budget(params, config, samples, ranges, chunk_size, runs_option="samples", chunk_option=f"the Sobol' chunk ({chunk_size} runs)")
-    runs = budget["runs"]
     plan = thermal_plan(params, config)
     paths = scalar_parameter_paths(params)
     try:
@@ -218,8 +242,13 @@ def run_sensitivity(
     if out.exists() and not out.is_dir():
         raise ParameterError(f"out {str(out)!r} exists and is not a folder")
     text = case_text(case, params, profile, config)
+    return _Checked(profile, case, metrics, ranges, budget["runs"], paths, ident, out, text)
 
-    # ---- the folder: finished outputs go (rewritten at the end), stored results only with force
+
+def _prepare_folder(out: Path, force: bool) -> Path:
+    """Create the folder ``out`` and remove its finished outputs (rewritten at the end) and
+    any stale temporary; with ``force`` also the stored results (the elasticity record and
+    the Sobol' chunks). Returns the path of the elasticity record."""
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(out)  # left by a run that was killed while writing
     for name in OUTPUT_FILES:
@@ -228,46 +257,60 @@ def run_sensitivity(
     if force:
         record.unlink(missing_ok=True)
         clear_chunks(out / "chunks")
-    say(f"case: {text}")
+    return record
 
-    # ---- elasticities: one reverse pass, or this run's stored record
+
+def _write_elasticities(run: _Checked, params, config, record: Path, resume: bool, say):
+    """The elasticities (one reverse pass, or with ``resume`` this run's stored record,
+    which a new pass is saved as) and their files ``elasticities.md``, ``.json``, ``.png``.
+    Returns ``(values, table, reused, wall time [s])``."""
     t0 = time.perf_counter()
-    stored = _load_elasticities(record, ident, metrics, paths, say) if resume else None
+    stored = _load_elasticities(record, run.ident, run.metrics, run.paths, say) if resume else None
     reused = stored is not None
     if reused:
         values, table = stored
     else:
-        values, table, _ = _elasticities(params, profile, config, metrics, say)
-        matrix = np.array([[table[m][p] for p in paths] for m in metrics])
-        save_record(record, ELASTICITY_KIND, ident, elasticities=matrix, values=np.array([values[m] for m in metrics]))
+        values, table, _ = elasticity_pass(params, run.profile, config, run.metrics, say)
+        matrix = np.array([[table[m][p] for p in run.paths] for m in run.metrics])
+        save_record(record, ELASTICITY_KIND, run.ident, elasticities=matrix, values=np.array([values[m] for m in run.metrics]))
     elasticity_s = time.perf_counter() - t0
-    atomic_write_text(out / "elasticities.md", _elasticities_md(table, values, text))
-    el_json = {"case": case, "case_text": text, "base_values": values, "elasticities": table}
-    atomic_write_text(out / "elasticities.json", json.dumps(json_ready(el_json), indent=2) + "\n")
-    sensitivity_plots.elasticity_bars(table, out / "elasticities.png", title=f"Elasticities ∂ln m/∂ln p: {text}")
+    atomic_write_text(run.out / "elasticities.md", _elasticities_md(table, values, run.text))
+    el_json = {"case": run.case, "case_text": run.text, "base_values": values, "elasticities": table}
+    atomic_write_text(run.out / "elasticities.json", json.dumps(json_ready(el_json), indent=2) + "\n")
+    sensitivity_plots.elasticity_bars(table, run.out / "elasticities.png", title=f"Elasticities ∂ln m/∂ln p: {run.text}")
+    return values, table, reused, elasticity_s
 
-    # ---- Sobol' indices
-    d = len(ranges)
-    say(f"Sobol': {samples} base samples x {d + 2} = {runs} runs over {d} inputs")
+
+def _write_sobol(run: _Checked, params, config, samples, seed, chunk_size, say):
+    """The Sobol' study (its runs stored as chunks in ``chunks/``) and its files
+    ``sobol.json``, ``sobol.md``, ``sobol.png``, ``sobol_convergence.png``. Returns
+    ``(study with the case, wall time [s])``."""
+    out, text = run.out, run.text
+    d = len(run.ranges)
+    say(f"Sobol': {samples} base samples x {d + 2} = {run.runs} runs over {d} inputs")
     t0 = time.perf_counter()
-    kw = dict(n=samples, ranges=ranges, metrics=metrics, seed=seed, chunk_size=chunk_size, progress=say, out=out / "chunks", runs_option="samples")
-    study = sobol_study(params, profile, config, **kw)  # its warnings also go through warnings.warn (one line each on the command line)
+    kw = dict(n=samples, ranges=run.ranges, metrics=run.metrics, seed=seed, chunk_size=chunk_size, progress=say, out=out / "chunks", runs_option="samples")
+    study = sobol_study(params, run.profile, config, **kw)  # its warnings also go through warnings.warn (one line each on the command line)
     sobol_s = time.perf_counter() - t0
-    study = {**study, "case": case, "case_text": text}
+    study = {**study, "case": run.case, "case_text": text}
     atomic_write_text(out / "sobol.json", json.dumps(json_ready(study), indent=2) + "\n")
     atomic_write_text(out / "sobol.md", _sobol_md(study, text))
     sensitivity_plots.sobol_bars(study, out / "sobol.png")
     sensitivity_plots.sobol_convergence(study, out / "sobol_convergence.png")
+    return study, sobol_s
 
+
+def _summary(run: _Checked, values, table, reused, elasticity_s, study, sobol_s) -> dict:
+    """The JSON-ready summary that :func:`run_sensitivity` returns."""
     indices = {
         name: {p: {k: s[k][j] for k in ("first", "first_ci", "total", "total_ci")} for j, p in enumerate(study["parameters"])}
         for name, s in study["metrics"].items()
     }
     sobol = {k: study[k] for k in ("n", "runs", "seed", "sampling", "confidence", "resamples", "ranges")}
     summary = {
-        "case": case,
-        "case_text": text,
-        "out": str(out),
+        "case": run.case,
+        "case_text": run.text,
+        "out": str(run.out),
         "elasticities": table,
         "base_values": values,
         "elasticities_reused": reused,

@@ -42,6 +42,7 @@ import numpy as np
 
 from ..sim import limits
 from ..io.batch import METRIC_NAMES, get_leaf, run_batch, set_leaf
+from ..io.files import data_file_format, file_message, read_data_file
 from ..model.config import SimConfig
 from ..model.driveline import check_step
 from ..model.params import SUBSYSTEMS, ParameterError, Params, parameter_ranges, validate
@@ -100,7 +101,9 @@ class SobolAccuracyWarning(UserWarning):
 # ---- ranges --------------------------------------------------------------------------------
 
 
-def _check_spread(spread, name="spread"):
+def check_spread(spread, name="spread"):
+    """``spread`` as a float, checked to be a relative spread in (0, 1) (``name`` is what
+    the :class:`ParameterError` calls it)."""
     if isinstance(spread, bool) or not isinstance(spread, (int, float, np.integer, np.floating)) or not (0 < float(spread) < 1):
         raise ParameterError(f"{name} = {spread!r} must be a relative spread in (0, 1), e.g. 0.1 for ±10 %")
     return float(spread)
@@ -117,7 +120,7 @@ def _valid_range(path: str, where: str) -> dict:
     return r
 
 
-def _range_text(r) -> str:
+def range_text(r) -> str:
     return f"{'(' if r['lo_open'] else '['}{r['lo']:g}, {r['hi']:g}{')' if r['hi_open'] else ']'}"
 
 
@@ -140,7 +143,7 @@ def relative_ranges(params: Params, spread: float = 0.1, paths=DEFAULT_SOBOL_PAT
     """``{path: (lo, hi, why)}``: ``value × (1 ∓ spread)`` around the values in ``params``
     (the input speed ``engine.speed_rpm`` included), clipped to each parameter's valid range
     (:func:`clutchjax.model.params.parameter_ranges`; ``why`` says when it was)."""
-    spread = _check_spread(spread)
+    spread = check_spread(spread)
     validate(params)
     if isinstance(paths, str) or not paths:
         raise ParameterError(f"paths = {paths!r} must be a non-empty sequence of 'subsystem.field' paths")
@@ -155,9 +158,9 @@ def relative_ranges(params: Params, spread: float = 0.1, paths=DEFAULT_SOBOL_PAT
         unit = "" if r["unit"] == "-" else f" {r['unit']}"
         why = f"±{100 * spread:g} % of {value:g}{unit}"
         if (clo, chi) != (lo, hi):
-            why += f", clipped to the valid range {_range_text(r)}"
+            why += f", clipped to the valid range {range_text(r)}"
         if not clo < chi:
-            raise ParameterError(f"{path} = {value:g}: ±{100 * spread:g} % leaves nothing inside the valid range {_range_text(r)}")
+            raise ParameterError(f"{path} = {value:g}: ±{100 * spread:g} % leaves nothing inside the valid range {range_text(r)}")
         out[path] = (clo, chi, why)
     return out
 
@@ -173,15 +176,13 @@ def load_ranges(path: str | os.PathLike, params: Params) -> dict:
     values in ``params``. An unknown path, a bad key, ``lo >= hi``, a bound outside the
     parameter's valid range or a spread outside (0, 1) is a :class:`ParameterError` that
     names the file and the entry."""
-    from ..io.files import _data_file_format, _file_message, _read_data_file
-
     path = Path(path)
     name = str(path)
-    _data_file_format(path, "ranges file", ("toml",), "use .toml")
-    data = _read_data_file(path, "ranges file", "toml", needs=2)
+    data_file_format(path, "ranges file", ("toml",), "use .toml")
+    data = read_data_file(path, "ranges file", "toml", needs=2)
 
     def fail(what):
-        return ParameterError(_file_message(what, name))
+        return ParameterError(file_message(what, name))
 
     extra = sorted(set(data) - {"ranges"})
     if extra:
@@ -208,7 +209,7 @@ def load_ranges(path: str | os.PathLike, params: Params) -> dict:
                 raise fail(f"{where}.{k} = {v!r} must be a finite number")
         if keys == {"rel"}:
             try:
-                _check_spread(entry["rel"], f"{where}.rel")
+                check_spread(entry["rel"], f"{where}.rel")
             except ParameterError as e:
                 raise fail(str(e)) from None
             try:
@@ -222,7 +223,7 @@ def load_ranges(path: str | os.PathLike, params: Params) -> dict:
             raise fail(f"{where}: lo = {lo:g} must be below hi = {hi:g}")
         for k, v in (("lo", lo), ("hi", hi)):
             if not _inside(v, r):
-                raise fail(f"{where}.{k} = {v:g} is outside the valid range {_range_text(r)} of {key} ({r['unit']})")
+                raise fail(f"{where}.{k} = {v:g} is outside the valid range {range_text(r)} of {key} ({r['unit']})")
         out[key] = (lo, hi, why or f"{lo:g} to {hi:g} (from {name})")
     return out
 
@@ -271,7 +272,8 @@ def scalar_parameter_paths(params: Params) -> list[str]:
 # ---- local: elasticities -------------------------------------------------------------------
 
 
-def _metric(result, name):
+def metric_value(result, name):
+    """The metric ``name`` of a rollout ``result``: a driveline metric, else a thermal one."""
     if hasattr(result.metrics, name):
         return getattr(result.metrics, name)
     return getattr(result.thermal.metrics, name)
@@ -292,8 +294,10 @@ def check_metrics(metrics, config: SimConfig) -> tuple:
     return metrics
 
 
-def _elasticities(params, profile, config, metrics, progress=None):
-    """(values {metric: value}, table {metric: {path: elasticity}}, {"compile_s", "run_s"})."""
+def elasticity_pass(params, profile, config, metrics, progress=None):
+    """The one reverse-mode pass behind :func:`elasticities`, with what it also measures:
+    ``(values {metric: value at the base point}, table {metric: {path: elasticity}},
+    {"compile_s", "run_s"})``."""
     config = config or SimConfig(snapshot_times_s=())
     validate(params)
     check_step(params, config)
@@ -306,7 +310,7 @@ def _elasticities(params, profile, config, metrics, progress=None):
 
     def vector(p):
         r = rollout(p, profile, config, plan)
-        v = jnp.stack([jnp.asarray(_metric(r, name), dtype=jnp.result_type(float)) for name in metrics])
+        v = jnp.stack([jnp.asarray(metric_value(r, name), dtype=jnp.result_type(float)) for name in metrics])
         return v, v
 
     say(f"elasticities: compiling one reverse pass over {len(metrics)} metrics")
@@ -337,7 +341,7 @@ def elasticities(params: Params, profile="sigmoid", config: SimConfig | None = N
     metrics (``jax.jacrev``); ``progress`` receives a line before the compilation and one
     with the timings. A parameter that is zero has elasticity 0 (its relative change is
     undefined)."""
-    return _elasticities(params, profile, config, metrics, progress)[1]
+    return elasticity_pass(params, profile, config, metrics, progress)[1]
 
 
 # ---- global: Sobol' indices ----------------------------------------------------------------
@@ -447,7 +451,10 @@ def _flagged(kind, parameters, values, ci):
     return wide, outside
 
 
-def _accuracy_warnings(metric, parameters, n, first, first_ci, total, total_ci, confidence):
+def accuracy_warnings(metric, parameters, n, first, first_ci, total, total_ci, confidence):
+    """The warning (a list of at most one line) that the Sobol' indices of ``metric`` cannot
+    be read at ``n`` base samples: an interval wider than its index, an index outside [0, 1]
+    beyond its interval, or an output that does not vary; ``[]`` when they can be read."""
     if not np.all(np.isfinite(first)):
         return [f"{metric}: the output does not vary over the ranges; its Sobol' indices are undefined"]
     w1, o1 = _flagged("S", parameters, first, first_ci)
@@ -501,7 +508,7 @@ def sobol_estimates(y, parameters, n: int, *, metric: str = "output", resamples:
     entry = {k: conv[n][k] for k in ("first", "total", "first_ci", "total_ci")}
     entry["convergence"] = conv
     first, total = np.array(entry["first"]), np.array(entry["total"])
-    notes = _accuracy_warnings(metric, list(parameters), n, first, entry["first_ci"], total, entry["total_ci"], confidence)
+    notes = accuracy_warnings(metric, list(parameters), n, first, entry["first_ci"], total, entry["total_ci"], confidence)
     return entry, notes
 
 
