@@ -64,12 +64,12 @@ print(json.dumps({"source": cj.__file__, "elasticities": table, "elasticity_s": 
 
 def per_metric_elasticities(params, profile, config, metrics):
     """The former code: one ``jax.value_and_grad`` (reverse pass) per metric."""
-    from clutchjax.studies.sensitivity import _metric
+    from clutchjax.studies.sensitivity import metric_value
 
     plan = cj.thermal_plan(params, config)
     out = {}
     for name in metrics:
-        value, grads = jax.value_and_grad(lambda p, name=name: _metric(cj.rollout(p, profile, config, plan), name))(params)
+        value, grads = jax.value_and_grad(lambda p, name=name: metric_value(cj.rollout(p, profile, config, plan), name))(params)
         value = float(value)
         out[name] = {path: float(get_leaf(grads, profile, path)) * float(get_leaf(params, profile, path)) / value for path in scalar_parameter_paths(params)}
     return out
