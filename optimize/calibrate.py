@@ -3,7 +3,7 @@ the committed results' folder as its default output.
 
     python -m optimize.calibrate [--out DIR] [--steps N] [--lr LR] [--restart] [--params FILE] [--dt SECONDS]
 
-fits the 13 parameters the paper does not state (:data:`clutchjax.studies.calibration.PAPER_FREE`,
+fits the 13 parameters the paper does not state (:data:`clutchjax.studies.paper.PAPER_FREE`,
 bounded to the friction material's published ranges) to every number the paper reports
 (:data:`clutchjax.studies.paper.TARGETS`; weight 0: shown, not fitted), by gradient descent through
 the coupled model over the sigmoid case and the four strategies at 6000 r/min. The engine is

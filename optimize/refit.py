@@ -3,7 +3,7 @@ calibration fitted to the paper's numbers by χ² in σ units, with the Laplace 
 
     python -m optimize.refit [--out DIR] [--steps N] [--lm N] [--restart] [--posterior-only] [--report-only]
 
-fits :func:`clutchjax.studies.paper.paper_free` (the bounds of :data:`clutchjax.studies.calibration.PAPER_FREE`)
+fits :func:`clutchjax.studies.paper.paper_free` (the bounds of :data:`clutchjax.studies.paper.PAPER_FREE`)
 to :func:`clutchjax.studies.paper.paper_targets` (every reported number with a σ from
 :data:`clutchjax.studies.paper.PAPER_SIGMA`: printed digits and a model-form floor in quadrature,
 "about" wider, undefined, contradicted, redundant and piecewise-constant numbers shown, not

@@ -39,6 +39,13 @@ __all__ = [
     "profile_from_dict",
     "save_profile",
     "load_profile",
+    "read_data_file",
+    "data_file_format",
+    "file_message",
+    "remove_stale_temporaries",
+    "rename_into_place",
+    "track_inflight",
+    "untrack_inflight",
 ]
 
 

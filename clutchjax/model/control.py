@@ -29,10 +29,7 @@ actuator constants); nothing branches on them inside a run.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-from pathlib import Path
 from typing import Any
 
 import jax.numpy as jnp

@@ -16,8 +16,6 @@ validates one against a grid before a run, with errors that name the field.
 from __future__ import annotations
 
 import dataclasses
-import os
-from pathlib import Path
 from typing import Any
 
 import jax.numpy as jnp

@@ -1,4 +1,4 @@
-"""Figures like the paper's Figures 6–11, from :class:`~clutchjax.sim.simulate.Result` objects.
+"""Figures like the paper's Figures 6–11, from :class:`~clutchjax.sim.results.Result` objects.
 
 Every function writes one PNG atomically (a temporary file, then a rename) and returns its
 path; with ``path=None`` it returns the matplotlib Figure instead, unsaved (the caller

@@ -107,7 +107,7 @@ def _hours(s):
 
 def check_grid(config, *, grid_option="config.n_radial", duration_option="config.t_end_s") -> int:
     """One run of ``config`` must fit in memory; returns :func:`run_bytes`. Call it before
-    :func:`~clutchjax.model.config.thermal_plan` (which builds the grid). Raises
+    :func:`~clutchjax.model.thermal.thermal_plan` (which builds the grid). Raises
     :class:`ParameterError` naming the option that is too large and the largest value that
     fits (the estimate is linear in each of them)."""
     budget = _budget_bytes()
@@ -222,7 +222,7 @@ def with_step(config, dt_s: float):
 
 def choose_step(params, dt_s=None, *, option="--dt", default_s: float = SimConfig.dt_s):
     """The driveline step for ``params``: ``dt_s`` when given (checked against the set's
-    shaft periods and dampers by :func:`~clutchjax.model.config.check_step`), else the default
+    shaft periods and dampers by :func:`~clutchjax.model.driveline.check_step`), else the default
     ``default_s`` when it resolves the set with at least 30 steps per shortest period, else
     the largest of ``default_s/k`` (k = 2, 4, 5, 10, 20, 25, 50, ...) that does. Returns
     ``(dt_s, note)``: ``note`` says why a step other than the default was chosen (or ``""``)."""

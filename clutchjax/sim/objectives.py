@@ -88,7 +88,7 @@ def objectives(result, params, profile=None, config=None) -> Objectives:
     """The :class:`Objectives` of one simulated engagement.
 
     Args:
-        result: a :class:`~clutchjax.sim.simulate.Result` from ``rollout``/``simulate``.
+        result: a :class:`~clutchjax.sim.results.Result` from ``rollout``/``simulate``.
         params: the :class:`~clutchjax.model.params.Params` it was run with.
         profile: the pressure profile (for ``max_rate_Pa_s``; optional).
         config: the :class:`~clutchjax.model.config.SimConfig` it was run with (for ``t_end``;

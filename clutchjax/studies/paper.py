@@ -3,7 +3,7 @@
 The numbers are those of the paper's prose (docs/MODEL.md §8), shipped with the package as
 ``data/reported_values.json`` (a copy; nothing here reads ../shared at run time). Each
 :class:`Target` says which case it belongs to, how we compute it from a
-:class:`~clutchjax.sim.simulate.Result`, and whether the calibration fits it (``weight > 0``) or
+:class:`~clutchjax.sim.results.Result`, and whether the calibration fits it (``weight > 0``) or
 only shows it beside ours, with the reason.
 
 The standard uncertainty σ of every reported number (:data:`PAPER_SIGMA`, used by

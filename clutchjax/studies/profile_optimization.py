@@ -17,17 +17,14 @@ onto their box, or L-BFGS), on the reduced grid :data:`OPT_CONFIG`; every report
 re-simulated on the default grid (401 × 61, 3 s). :func:`optimise` runs any batch of such
 problems (the Pareto study passes its own, with the plain weighted sum as the loss).
 
-Outputs in the output folder (each written atomically): ``checkpoint.npz`` every few steps
-(a rerun with the same settings resumes from it), ``profile_<strategy>.json`` (files that
-``clutchjax simulate --profile`` reads), ``summary.json`` and ``summary.md`` (each strategy
-beside its optimised profile, margins), ``profiles.png`` (the curves and the driven-disc
-speeds) and ``progress.png`` (the loss per step).
+:func:`optimise` writes ``checkpoint.npz`` into its output folder every few steps (a rerun
+with the same settings resumes from it). What the command leaves beside it (the profile
+files, the summary and the figures) is written by :mod:`clutchjax.report.profile_summary`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 from pathlib import Path
@@ -43,7 +40,7 @@ from ..model.pressure import strategy
 from ..model.thermal import thermal_plan
 from ..sim.simulate import rollout
 from ..io.checkpoint import CHECKPOINT_FILE, Checkpoint, run_identity
-from ..io.files import atomic_write_text, remove_stale_temporaries, save_profile
+from ..io.files import remove_stale_temporaries
 from ..sim.objectives import MAIN_OBJECTIVES, Constraints, objectives, penalty
 from .optim import DOMINANCE_WEIGHT, MEAN_WEIGHT, cosine_adam, dominance_loss, project, projected_step
 from ..model.params import ParameterError
