@@ -241,3 +241,16 @@ def test_nothing_outside_the_package_imports_a_private_name():
         tree_imports += [m.group(0) for m in _PRIVATE_IMPORT.finditer(text) if path.suffix == ".ipynb"]
         found += [f"{path.relative_to(ROOT)}: {name}" for name in tree_imports]
     assert not found, "\n".join(found)
+
+
+def test_numbers_in_files_are_checked_by_the_one_checker():
+    """Every file reader checks a number through clutchjax.model.params.check_number (or its
+    scalar form check_scalar): no module keeps a number checker of its own."""
+    own = []
+    for module, path in package_modules():
+        if module == "clutchjax.model.params":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef) and re.fullmatch(r"_?(check_)?(number|scalar|float)s?", node.name):
+                own.append(f"{module}.{node.name}")
+    assert not own, own

@@ -200,9 +200,10 @@ def test_a_profile_with_the_old_method_name_is_refused():
 
 def test_an_integer_beyond_the_float_range_is_refused_naming_the_field():
     # 10**400 does not convert to a float: it was an OverflowError, not a ParameterError
-    with pytest.raises(cj.ParameterError, match=r"Sigmoid.rate_per_s = inf is not finite; valid range \(0, 100000\]"):
+    # (one checker for every reader: check_number names the integer, shortened, not its float)
+    with pytest.raises(cj.ParameterError, match=r"Sigmoid.rate_per_s = 1000000000\d+\.\.\. is too large to be a float; valid range \(0, 100000\]"):
         cj.Sigmoid(rate_per_s=10**400)
-    with pytest.raises(cj.ParameterError, match=r"config.dt_s = -inf is not finite"):
+    with pytest.raises(cj.ParameterError, match=r"config.dt_s = -1000000000\d+\.\.\. is too large to be a float"):
         cj.SimConfig(dt_s=-(10**400))
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.control import CONTROLLER_FORMAT, CONTROLLERS, Actuator, OpenLoop, SlipPI, check_controller
-from ..model.params import ParameterError
+from ..model.params import ParameterError, check_scalar
 from .files import atomic_write_text, json_ready, profile_from_dict, profile_to_dict
 
 __all__ = ["controller_to_dict", "controller_from_dict", "save_controller", "load_controller"]
@@ -42,13 +42,6 @@ def controller_to_dict(controller, pressure_max_Pa=None, note: str = "", **extra
     return json_ready(out)
 
 
-def _number(data, key, source):
-    v = data.get(key)
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ParameterError(f"{source}: '{key}' = {v!r} must be a number")
-    return float(v)
-
-
 def controller_from_dict(data: dict, source: str = "controller"):
     """The controller a :func:`controller_to_dict` dictionary describes (validated)."""
     if not isinstance(data, dict):
@@ -62,8 +55,8 @@ def controller_from_dict(data: dict, source: str = "controller"):
     if not isinstance(act, dict):
         raise ParameterError(f"{source}: 'actuator' must be an object with time_constant_s and rate_limit_Pa_s")
     # no rate limit is written as null (JSON has no infinity)
-    rate = math.inf if act.get("rate_limit_Pa_s", 0.0) is None else _number(act, "rate_limit_Pa_s", source)
-    actuator = Actuator(_number(act, "time_constant_s", source), rate)
+    rate = math.inf if act.get("rate_limit_Pa_s", 0.0) is None else check_scalar(f"{source}: 'rate_limit_Pa_s'", act.get("rate_limit_Pa_s"))
+    actuator = Actuator(check_scalar(f"{source}: 'time_constant_s'", act.get("time_constant_s")), rate)
     if kind == "open-loop":
         controller = OpenLoop(profile_from_dict(data.get("profile"), f"{source}: profile"), actuator)
     else:
@@ -72,12 +65,12 @@ def controller_from_dict(data: dict, source: str = "controller"):
             raise ParameterError(f"{source}: 'reference' = {ref!r} must be a list of numbers in [0, 1]")
         controller = SlipPI(
             profile_from_dict(data.get("feedforward"), f"{source}: feedforward"),
-            _number(data, "gain_Pa_s_rad", source),
-            _number(data, "integral_gain_Pa_rad", source),
+            check_scalar(f"{source}: 'gain_Pa_s_rad'", data.get("gain_Pa_s_rad")),
+            check_scalar(f"{source}: 'integral_gain_Pa_rad'", data.get("integral_gain_Pa_rad")),
             np.asarray(ref, dtype=float),
-            _number(data, "lockup_time_s", source),
+            check_scalar(f"{source}: 'lockup_time_s'", data.get("lockup_time_s")),
             actuator,
-            _number(data, "reference_start", source) if "reference_start" in data else 0.0,
+            check_scalar(f"{source}: 'reference_start'", data.get("reference_start")) if "reference_start" in data else 0.0,
         )
     check_controller(controller, source)
     return controller

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import numbers
 from typing import Any
 
@@ -43,6 +44,7 @@ __all__ = [
     "rpm_to_rad_s",
     "is_real_number",
     "check_number",
+    "check_scalar",
     "ENGINE_MODELS",
     "RENAMED_KEYS",
 ]
@@ -208,9 +210,20 @@ def _numbers(x, sequence=False):
     raise TypeError(type(x).__name__)
 
 
+def _unbounded(rng) -> bool:
+    return rng["lo"] == -math.inf and rng["hi"] == math.inf
+
+
+def _valid_text(rng, why="") -> str:
+    """"; valid range [lo, hi] unit (why)", or just the reason for a range without bounds."""
+    if _unbounded(rng):
+        return why
+    return f"; valid range {range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
+
+
 def _not_a_number(label, value, rng, what="a number", why="") -> str:
     flag = isinstance(value, (bool, np.bool_)) or (isinstance(value, (np.ndarray, jax.Array)) and value.dtype == bool)
-    return f"{label} = {short_repr(value)} must be {what}{', not a bool' if flag else ''}; valid range {range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
+    return f"{label} = {short_repr(value)} must be {what}{', not a bool' if flag else ''}{_valid_text(rng, why)}"
 
 
 def _check_elements(label, arr, rng, *, whole=False, why=""):
@@ -226,6 +239,8 @@ def _check_elements(label, arr, rng, *, whole=False, why=""):
         return
     v = flat[int(np.argmin(ok))]
     where = f"valid range {range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
+    if not np.isfinite(v) and _unbounded(rng):
+        raise ParameterError(f"{label} = {v} must be a finite number{why}")
     if not np.isfinite(v):
         raise ParameterError(f"{label} = {v} is not finite; {where}")
     if not _in_range(float(v), rng):
@@ -249,6 +264,8 @@ def check_number(label, value, lo, hi, unit, *, lo_open=False, hi_open=False, wh
     """
     rng = dict(lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open, unit=unit)
     why = f" ({why})" if why else ""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > sys.float_info.max:
+        raise ParameterError(f"{label} = {short_repr(value)} is too large to be a float{_valid_text(rng, why)}")
     try:
         if scalar and not is_real_number(value):
             raise TypeError(type(value).__name__)
@@ -261,6 +278,13 @@ def check_number(label, value, lo, hi, unit, *, lo_open=False, hi_open=False, wh
     value = _plain(value)
     return int(value) if whole and is_real_number(value) else value
 
+
+
+def check_scalar(label, value, lo=-math.inf, hi=math.inf, unit="", **kw) -> float:
+    """One real number read from a file or given by a caller, checked by :func:`check_number`
+    (``scalar=True``; ``kw`` as there), as a Python float. With no bounds given it must be
+    finite: what a file reader needs before its own rules."""
+    return float(check_number(label, value, lo, hi, unit, scalar=True, **kw))
 
 @pytree_dataclass
 class Engine:

@@ -92,7 +92,7 @@ def load_phases(folder, ident: str, n_phases: int, log=print) -> list:
     return done
 
 
-def _number(x):
+def _float_or_none(x):
     v = float(np.asarray(x))
     return None if math.isnan(v) else v
 
@@ -105,14 +105,14 @@ def summary_dict(result: CycleResult, schedule) -> dict:
         row.update({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in e.items() if k not in ("index",)})
         row["locked"] = bool(row["locked"])
         engagements.append(row)
-    energy = {f.name: _number(getattr(result.energy, f.name)) for f in dataclasses.fields(result.energy)}
+    energy = {f.name: _float_or_none(getattr(result.energy, f.name)) for f in dataclasses.fields(result.energy)}
     limit = float(np.asarray(result.engagements_to_wear_limit))
     return {
         "engagements": engagements,
-        "wear_depth_max_m": _number(result.wear_depth_m[-1]),
+        "wear_depth_max_m": _float_or_none(result.wear_depth_m[-1]),
         "engagements_to_wear_limit": None if math.isinf(limit) else limit,
-        "peak_temperature_C": _number(result.peak_temperature_C),
-        "duration_s": _number(jnp.sum(result.phases.duration_s)),
+        "peak_temperature_C": _float_or_none(result.peak_temperature_C),
+        "duration_s": _float_or_none(jnp.sum(result.phases.duration_s)),
         "fade": bool(schedule.fade) and result.final_state.field_C is not None,  # the fade reads the field
         "phases": len(schedule.phases),
         "energy": energy,
@@ -150,7 +150,7 @@ def _phase_rows(result: CycleResult, schedule) -> list[dict]:
         for name in PHASE_FIELDS:
             if name in ("index", "kind_code"):
                 continue
-            row[name] = _number(getattr(result.phases, name)[i])
+            row[name] = _float_or_none(getattr(result.phases, name)[i])
         rows.append(row)
     return rows
 

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..model import pressure
 from ..io.files import data_file_format, file_message, read_data_file, load_profile
-from ..model.params import Engine, ParameterError, short_repr, check_number
+from ..model.params import Engine, ParameterError, check_scalar, short_repr
 
 __all__ = [
     "KINDS",
@@ -92,17 +92,6 @@ _STRATEGIES = ", ".join(pressure.STRATEGIES)  # for messages
 _SPEED = next(f.metadata for f in dataclasses.fields(Engine) if f.name == "speed_rpm")
 
 
-def _number(label: str, value, lo: float, hi: float, unit: str, why: str) -> float:
-    """``value`` checked by :func:`~clutchjax.model.params.check_number` (one real number in
-    (lo, hi]), as a Python float."""
-    if isinstance(value, int) and not isinstance(value, bool):
-        try:
-            float(value)
-        except OverflowError:  # check_number itself does not survive an int beyond the float range
-            raise ParameterError(f"{label} = {short_repr(value)} is too large to be a float; valid range ({lo:g}, {hi:g}] {unit} ({why})") from None
-    return float(check_number(label, value, lo, hi, unit, lo_open=True, scalar=True, why=why))
-
-
 def _strategy_name(profile) -> str:
     """The name of the paper strategy ``profile`` is, with its default coefficients ("" when
     it is none of them: a strategy with other coefficients is not what its name says)."""
@@ -120,7 +109,7 @@ def _phase_fields(label: str, kind, duration_s, profile=None, profile_name="", s
         raise ParameterError(f"{label}: kind = {short_repr(kind)} is not a phase kind; valid kinds: {', '.join(KINDS)}")
     label = f"{label} ({kind})"
     hi, why = _DURATION[kind]
-    duration_s = _number(f"{label}: duration_s", duration_s, 0.0, hi, "s", why)
+    duration_s = check_scalar(f"{label}: duration_s", duration_s, 0.0, hi, "s", lo_open=True, why=why)
     if kind == "engage":
         if profile is None:
             raise ParameterError(f"{label}: profile is missing; an engage phase needs a profile (a strategy name, one of {_STRATEGIES}, or a profile object)")
@@ -144,14 +133,14 @@ def _phase_fields(label: str, kind, duration_s, profile=None, profile_name="", s
         # a default strategy names itself, so that tables and schedule_to_toml can show it
         profile_name = profile_name or _strategy_name(profile)
         if speed_rpm is not None:
-            speed_rpm = _number(f"{label}: speed_rpm", speed_rpm, _SPEED["lo"], _SPEED["hi"], _SPEED["unit"], _SPEED["why"])
+            speed_rpm = check_scalar(f"{label}: speed_rpm", speed_rpm, _SPEED["lo"], _SPEED["hi"], _SPEED["unit"], lo_open=True, why=_SPEED["why"])
     else:
         given = {"profile": profile is not None, "profile_name": profile_name != "", "speed_rpm": speed_rpm is not None}
         for field, value in (("profile", profile), ("profile_name", profile_name), ("speed_rpm", speed_rpm)):
             if given[field]:
                 raise ParameterError(f"{label}: {field} = {short_repr(value)} is for engage phases only; a {kind} phase has none")
     if kind == "release":
-        ramp_s = _number(f"{label}: ramp_s", ramp_s, 0.0, duration_s, "s", "the pressure falls to zero within the release's duration_s")
+        ramp_s = check_scalar(f"{label}: ramp_s", ramp_s, 0.0, duration_s, "s", lo_open=True, why="the pressure falls to zero within the release's duration_s")
     if not isinstance(note, str):
         raise ParameterError(f"{label}: note = {short_repr(note)} must be a string")
     try:
@@ -370,7 +359,7 @@ def schedule_from_dict(data: dict, source: str = "schedule", base_dir=None) -> S
         extra = {}
         if kind == "engage":
             # the duration first, so that its error comes before a profile file is read
-            _number(f"{label} ({kind}): duration_s", entry["duration_s"], 0.0, _DURATION[kind][0], "s", _DURATION[kind][1])
+            check_scalar(f"{label} ({kind}): duration_s", entry["duration_s"], 0.0, _DURATION[kind][0], "s", lo_open=True, why=_DURATION[kind][1])
             extra["profile"], extra["profile_name"] = _engage_profile(f"{label} ({kind})", entry, base_dir, cache)
         extra.update((k, entry[k]) for k in ("speed_rpm", "ramp_s", "note") if k in entry)
         phases.append(Phase(**_phase_fields(label, kind, entry["duration_s"], **extra)))

@@ -36,14 +36,13 @@ and the target, before anything is computed.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from ..sim.metric_table import metric_unit
-from ..model.params import ParameterError, Params, get_param, parameter_ranges, set_param, validate
+from ..model.params import ParameterError, Params, check_scalar, get_param, parameter_ranges, set_param, validate
 from ..sim.results import COUNT_FIELDS, Metrics, ThermalMetrics
 from ..io.files import data_file_format, read_data_file, load_profile
 from ..model.pressure import STRATEGIES, strategy
@@ -160,12 +159,6 @@ def case_params(params: Params, case: Case) -> Params:
     return params
 
 
-def _number(v, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ParameterError(f"{what} = {v!r} must be a finite number")
-    return float(v)
-
-
 def _check_keys(table: dict, allowed: set, what: str) -> None:
     unknown = sorted(set(table) - allowed)
     if unknown:
@@ -182,15 +175,15 @@ def _target(name: str, spec, case_index: int, where: str) -> Measured:
     _check_keys(spec, {"value", "sigma", "rel_sigma", "note"}, what)
     if "value" not in spec:
         raise ParameterError(f"{what}: no value")
-    value = _number(spec["value"], f"{what}: value")
+    value = check_scalar(f"{what}: value", spec["value"], what="a finite number")
     if ("sigma" in spec) == ("rel_sigma" in spec):
         raise ParameterError(f"{what}: give exactly one of sigma (absolute, {TARGET_METRICS[name]}) and rel_sigma (relative to the value)")
     if "sigma" in spec:
-        sigma = _number(spec["sigma"], f"{what}: sigma")
+        sigma = check_scalar(f"{what}: sigma", spec["sigma"], what="a finite number")
         if not sigma > 0:
             raise ParameterError(f"{what}: sigma = {sigma:g} is outside the valid range (0, inf)")
     else:
-        rel = _number(spec["rel_sigma"], f"{what}: rel_sigma")
+        rel = check_scalar(f"{what}: rel_sigma", spec["rel_sigma"], what="a finite number")
         if not rel > 0:
             raise ParameterError(f"{what}: rel_sigma = {rel:g} is outside the valid range (0, inf)")
         if value == 0:
@@ -217,7 +210,7 @@ def _overrides(table, base: Params, where: str) -> tuple:
         elif ranges[path]["kind"] == "table":
             raise ParameterError(f"{where}: params: {path} is a table; override it in a parameter file (--params) instead")
         else:
-            out.append((path, _number(v, f"{where}: params: {path}")))
+            out.append((path, check_scalar(f"{where}: params: {path}", v, what="a finite number")))
     return tuple(out)
 
 
@@ -248,7 +241,7 @@ def _case(spec, index: int, base: Params, base_dir: Path, source: str) -> tuple[
     profile, src = _profile(spec, base_dir, where)
     speed = None
     if "speed_rpm" in spec:
-        speed = _number(spec["speed_rpm"], f"{where}: speed_rpm")
+        speed = check_scalar(f"{where}: speed_rpm", spec["speed_rpm"], what="a finite number")
     label = spec.get("label", f"{src} @ {speed if speed is not None else float(base.engine.speed_rpm):g} r/min")
     if not isinstance(label, str) or not label:
         raise ParameterError(f"{where}: label = {label!r} must be non-empty text")
@@ -299,8 +292,8 @@ def free_parameters(names, params: Params, specs=(), source: str = "free paramet
         if names.count(name) > 1:
             raise ParameterError(f"{what}: named twice")
         spec = by_name.get(name, {})
-        lo = _number(spec.get("lower", r["lo"]), f"{what}: lower")
-        hi = _number(spec.get("upper", r["hi"]), f"{what}: upper")
+        lo = check_scalar(f"{what}: lower", spec.get("lower", r["lo"]), what="a finite number")
+        hi = check_scalar(f"{what}: upper", spec.get("upper", r["hi"]), what="a finite number")
         if not (r["lo"] <= lo < hi <= r["hi"]):
             raise ParameterError(f"{what}: bounds [{lo:g}, {hi:g}] must be increasing and within the valid range [{r['lo']:g}, {r['hi']:g}] {r['unit']}")
         value = float(get_param(params, name))
@@ -310,7 +303,7 @@ def free_parameters(names, params: Params, specs=(), source: str = "free paramet
         if (pm is None) != (ps is None):
             raise ParameterError(f"{what}: give both prior_mean and prior_sigma, or neither")
         if pm is not None:
-            pm, ps = _number(pm, f"{what}: prior_mean"), _number(ps, f"{what}: prior_sigma")
+            pm, ps = check_scalar(f"{what}: prior_mean", pm, what="a finite number"), check_scalar(f"{what}: prior_sigma", ps, what="a finite number")
             if not ps > 0:
                 raise ParameterError(f"{what}: prior_sigma = {ps:g} is outside the valid range (0, inf)")
             if not lo <= pm <= hi:

@@ -55,13 +55,12 @@ valid range, before anything is sampled.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from pathlib import Path
 
 import numpy as np
 
-from ..model.params import ParameterError, Params, default_params, get_param, is_real_number, parameter_ranges, set_param, validate
+from ..model.params import ParameterError, Params, check_scalar, default_params, get_param, is_real_number, parameter_ranges, set_param, validate
 from ..io.files import data_file_format, file_message, read_data_file
 
 __all__ = [
@@ -189,18 +188,6 @@ class Uncertainty:
 # ---- reading --------------------------------------------------------------------------------
 
 
-def _number(v, what: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ParameterError(f"{what} = {v!r} must be a number{', not a bool' if isinstance(v, bool) else ''}")
-    try:
-        v = float(v)
-    except OverflowError:
-        raise ParameterError(f"{what} is too large to be a float") from None
-    if not math.isfinite(v):
-        raise ParameterError(f"{what} = {v!r} must be a finite number")
-    return v
-
-
 def _check_keys(table: dict, allowed: set, what: str) -> None:
     unknown = sorted(set(table) - allowed)
     if unknown:
@@ -257,7 +244,7 @@ def _spread(spec, index: int, source: str) -> Spread:
         rng = spec["range"]
         if not isinstance(rng, list) or len(rng) != 2:
             raise ParameterError(f"{where}: range = {rng!r} must be [low, high]; valid range {range_text(r)}")
-        low, high = (_number(v, f"{where}: range[{i}]") for i, v in enumerate(rng))
+        low, high = (check_scalar(f"{where}: range[{i}]", v, what="a number") for i, v in enumerate(rng))
         if not low < high:
             raise ParameterError(f"{where}: range = [{low:g}, {high:g}] must be increasing (low < high)")
         for name, v in (("low", low), ("high", high)):
@@ -267,7 +254,7 @@ def _spread(spec, index: int, source: str) -> Spread:
     kind = spec.get("kind", "relative")
     if kind not in ("relative", "absolute"):
         raise ParameterError(f"{where}: kind = {kind!r} must be relative or absolute (or give range = [low, high] instead of spread)")
-    spread = _number(spec["spread"], f"{where}: spread")
+    spread = check_scalar(f"{where}: spread", spec["spread"], what="a number")
     if kind == "relative" and not 0 < spread <= 1:
         raise ParameterError(f"{where}: spread = {spread:g} is outside the valid range (0, 1] for a relative spread (a fraction of the nominal)")
     if kind == "absolute" and not spread > 0:
@@ -299,7 +286,7 @@ def _correlations(entries, parameters: tuple, source: str) -> tuple:
             raise ParameterError(f"{where}: group = {group!r} is used by {len(used)} parameter(s); a correlated group needs at least 2")
         if "rho" not in spec:
             raise ParameterError(f"{where}: no rho; give rho in [-1, 1]")
-        rho = _number(spec["rho"], f"{where}: rho")
+        rho = check_scalar(f"{where}: rho", spec["rho"], what="a number")
         if not -1 <= rho <= 1:
             raise ParameterError(f"{where}: rho = {rho:g} is outside the valid range [-1, 1]")
         k = len(used)
