@@ -33,7 +33,7 @@ COMMAND = ["simulate", "--strategy", "sigmoid", "--json"]
 TARGET_WARM_COMPILE_S = 1.0
 
 # In a fresh process: the CLI's inputs for COMMAND, then Simulation.lower and .compile timed
-# apart (what cli._cmd_simulate times together as compile_time_s), with or without the cache.
+# apart (what clutchjax.cli.simulate.run times together as compile_time_s), with or without the cache.
 SPLIT = """
 import json, sys, time
 t0 = time.perf_counter()
@@ -44,8 +44,8 @@ cli.enable_x64()
 folder = sys.argv[1]
 if folder:
     assert enable_compilation_cache(folder) is not None
-args = cli._build_parser().parse_args(sys.argv[2:])
-params, config, profile, start = cli._simulate_inputs(args)
+args = cli.build_parser().parse_args(sys.argv[2:])
+params, config, profile, start = cli.simulate_inputs(args)
 sim = Simulation(params, config)
 t1 = time.perf_counter()
 lowered = sim.lower(profile, initial_state=start)

@@ -14,7 +14,7 @@ import pytest
 from cli_helpers import assert_one_line_error, run
 
 import clutchjax as cj
-from clutchjax import cli
+from clutchjax.cli import doctor
 
 PARAM_FILES = [
     # unknown keys
@@ -238,7 +238,7 @@ def test_doctor_reports_versions_devices_precision_and_passes_its_self_check(cap
 
 
 def test_doctor_fails_when_the_self_check_disagrees(capsys, monkeypatch):
-    monkeypatch.setitem(cli._SELF_CHECK, "friction_work_J", 1.0)
+    monkeypatch.setitem(doctor.SELF_CHECK, "friction_work_J", 1.0)
     rc, out, err = run(capsys, "doctor")
     assert rc == 1 and "MISMATCH" in out and "friction_work_J" in err
 

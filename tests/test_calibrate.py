@@ -72,10 +72,10 @@ def test_the_start_is_package_data():
 def test_the_paper_study_writes_into_its_committed_results_by_default(capsys, tmp_path):
     from optimize import calibrate as study
 
-    args = cli._build_parser({"calibrate": {"out": study.RESULTS}}).parse_args(["calibrate"])
+    args = cli.build_parser({"calibrate": {"out": study.RESULTS}}).parse_args(["calibrate"])
     assert args.out == study.RESULTS and study.RESULTS.parts[-3:] == ("optimize", "results", "calibration")
     # the command's own default, resolved by the command: the paper fit and a fit to targets write apart
-    assert cli._build_parser().parse_args(["calibrate"]).out is None
+    assert cli.build_parser().parse_args(["calibrate"]).out is None
     assert (cal.DEFAULT_OUT, cal.TARGETS_OUT) == ("clutchjax-calibrate", "clutchjax-calibrate-targets")
     assert study.main(["--steps", "0"]) == 2
     assert "--steps = 0 must be at least 1" in capsys.readouterr().err

@@ -180,11 +180,29 @@ def test_one_error_handler_for_every_entry_point(capsys):
 
 def test_x64_is_switched_on_once_in_main_not_per_command():
     """cli.main switches float64 on (once, before dispatch); no command does it itself."""
+    import importlib
     import inspect
+    import pkgutil
 
-    source = inspect.getsource(cli)
+    from clutchjax.cli.commands import COMMANDS
+
+    modules = [importlib.import_module(f"clutchjax.cli.{m.name}") for m in pkgutil.iter_modules(cli.__path__) if m.name != "__main__"]
+    source = "".join(inspect.getsource(m) for m in modules)
     assert source.count('jax.config.update("jax_enable_x64", True)') == 1  # in enable_x64
     assert "enable_x64()" in inspect.getsource(cli.main)
-    for name, fn in vars(cli).items():
-        if name.startswith("_cmd_"):
-            assert 'jax.config.update("jax_enable_x64"' not in inspect.getsource(fn), name
+    for name, command in COMMANDS.items():
+        assert 'jax.config.update("jax_enable_x64"' not in inspect.getsource(command), name
+
+
+def test_the_command_line_modules_import_no_jax():
+    """Importing the command line, every one of its modules, loads no JAX (the commands
+    import the library when they run)."""
+    code = (
+        "import importlib, pkgutil, sys\n"
+        "import clutchjax.cli as cli\n"
+        "for m in pkgutil.iter_modules(cli.__path__):\n"
+        "    m.name == '__main__' or importlib.import_module('clutchjax.cli.' + m.name)\n"
+        "assert 'jax' not in sys.modules, sorted(m for m in sys.modules if m.startswith('jax'))[:5]\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]

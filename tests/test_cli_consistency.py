@@ -20,7 +20,7 @@ TINY = ["--no-thermal", "--t-end", "0.5"]
 
 
 def _subparsers():
-    parser = cli._build_parser()
+    parser = cli.build_parser()
     action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     return parser, action.choices
 
@@ -93,16 +93,16 @@ def test_one_default_strategy_sigmoid_shown_in_help(command):
     sub = commands[command]
     strategy = next(a for a in sub._actions if "--strategy" in a.option_strings)
     assert "(default sigmoid)" in strategy.help
-    args = cli._build_parser().parse_args([command, *PROFILE_COMMANDS[command]])
-    assert args.profile is None and isinstance(cli._run_profile(args), cj.Sigmoid)
-    assert cli._profile_label(args) == "strategy sigmoid"
+    args = cli.build_parser().parse_args([command, *PROFILE_COMMANDS[command]])
+    assert args.profile is None and isinstance(cli.run_profile(args), cj.Sigmoid)
+    assert cli.profile_label(args) == "strategy sigmoid"
 
 
 def test_a_profile_file_is_what_runs(tmp_path):
     profile = tmp_path / "p.json"
     cj.save_profile(cj.strategy("linear"), profile)
-    args = cli._build_parser().parse_args(["sweep", "--speed-rpm", "1000:2000:500", "--profile", str(profile)])
-    assert isinstance(cli._run_profile(args), cj.Linear) and cli._profile_label(args) == f"profile {profile}"
+    args = cli.build_parser().parse_args(["sweep", "--speed-rpm", "1000:2000:500", "--profile", str(profile)])
+    assert isinstance(cli.run_profile(args), cj.Linear) and cli.profile_label(args) == f"profile {profile}"
 
 
 # ---- the run options -------------------------------------------------------------------------
@@ -133,14 +133,14 @@ def test_the_run_options_mean_the_same_on_every_command(tmp_path):
     base = cj.SimConfig(snapshot_times_s=())
     seen = []
     for command, extra in (("simulate", ["--speed-rpm", "3000"]), ("sweep", ["--speed-rpm", "1000:2000:500"]), ("sensitivity", ["--speed-rpm", "3000"])):
-        args = cli._build_parser().parse_args([command, *extra, *common])
-        params = cli._run_params(args)
-        config = cli._run_config(args, base, params)
+        args = cli.build_parser().parse_args([command, *extra, *common])
+        params = cli.run_params(args)
+        config = cli.run_config(args, base, params)
         assert params.engine.model == "ideal" and params.fan.inertia_kg_m2 == 0.7
         assert (config.dt_s, config.t_end_s, config.n_radial, config.n_axial) == (5e-5, 0.5, 31, 9)
         seen.append((config, params.fan, params.engine.model))
     assert seen[0] == seen[1] == seen[2]
-    assert cli._run_params(cli._build_parser().parse_args(["simulate", "--speed-rpm", "3000"])).engine.speed_rpm == 3000.0
+    assert cli.run_params(cli.build_parser().parse_args(["simulate", "--speed-rpm", "3000"])).engine.speed_rpm == 3000.0
 
 
 def test_sensitivity_grid_defaults_to_its_reduced_grid_and_says_so():
@@ -193,7 +193,7 @@ def test_no_command_keeps_the_plain_prefix(capsys):
 def test_json_values_counts_as_integers_nan_as_null():
     import numpy as np
 
-    got = cli._json_value(
+    got = cli.json_value(
         {"thermal_steps": 15000.0, "thermal_node_updates": np.float64(3.0e6), "runs": 8.0, "friction_work_J": 2.0, "x": [float("nan"), np.int64(3)], "n": 2.5}
     )
     assert json.dumps(got) == '{"thermal_steps": 15000, "thermal_node_updates": 3000000, "runs": 8, "friction_work_J": 2.0, "x": [null, 3], "n": 2.5}'
@@ -256,7 +256,7 @@ def test_simulate_out_calls_write_run_with_the_run(capsys, tmp_path, monkeypatch
         calls.append((out_dir, result, kw))
         return out_dir
 
-    _fake_module(monkeypatch, "export", write_run=write_run)
+    _fake_module(monkeypatch, "io.export", write_run=write_run)
     full = tmp_path / "run"
     full.mkdir()
     (full / "old.txt").write_text("old")
@@ -292,8 +292,9 @@ def test_simulate_out_writes_a_run_and_plot_lists_and_plots_it(capsys, tmp_path)
 
 def test_plot_sorts_runs_from_variables_and_names_the_default_png(capsys, tmp_path, monkeypatch):
     calls = []
-    _fake_module(monkeypatch, "export", plottable=lambda run: {"time_s": "s", "friction_work_J": "J"})
-    _fake_module(monkeypatch, "run_plots", plot_variables=lambda runs, names, png: calls.append((runs, names, png)) or png)  # it returns the path written
+    _fake_module(monkeypatch, "io.export", plottable=lambda run: {"time_s": "s", "friction_work_J": "J"})
+    # plot_variables returns the path written
+    _fake_module(monkeypatch, "report.run_plots", plot_variables=lambda runs, names, png: calls.append((runs, names, png)) or png)
     runs = []
     for name in ("a", "b"):
         (tmp_path / name).mkdir()
@@ -329,7 +330,7 @@ def test_sensitivity_is_a_thin_call_with_every_option(capsys, tmp_path, monkeypa
             },
         }
 
-    _fake_module(monkeypatch, "sensitivity_outputs", run_sensitivity=run_sensitivity)
+    _fake_module(monkeypatch, "report.sensitivity_outputs", run_sensitivity=run_sensitivity)
     out = tmp_path / "s"
     argv = ["sensitivity", "--samples", "8", "--spread", "0.2", "--strategy", "linear", "--speed-rpm", "5000", "--t-end", "0.5", "--out", out]
     rc, text, err = run(capsys, *argv)
@@ -347,7 +348,7 @@ def test_sensitivity_is_a_thin_call_with_every_option(capsys, tmp_path, monkeypa
     # the default spread, --force, and the library's form of the indices ({metric: {parameter: {...}}})
     calls.clear()
     per_path = {"clutch.mu_static": {"total": 0.3, "total_ci": [0.2, 0.4]}, "fan.inertia_kg_m2": {"total": 0.7}, "x": {"total": None}}
-    _fake_module(monkeypatch, "sensitivity_outputs", run_sensitivity=lambda *a, **kw: calls.append(kw) or {"sobol": {"metrics": {"jerk": per_path}}})
+    _fake_module(monkeypatch, "report.sensitivity_outputs", run_sensitivity=lambda *a, **kw: calls.append(kw) or {"sobol": {"metrics": {"jerk": per_path}}})
     rc, text, err = run(capsys, "sensitivity", "--samples", "8", "--out", out, "--force", "--n-radial", "11", "--n-axial", "5")
     assert rc == 0, err
     assert calls[-1]["force"] is True and calls[-1]["spread"] == 0.1 and calls[-1]["case"]["n_axial"] == 5
@@ -360,7 +361,7 @@ def test_sensitivity_ranges_file_goes_through_load_ranges(capsys, tmp_path, monk
     seen = []
     ranges = {"clutch.mu_static": (0.28, 0.33, "")}
     monkeypatch.setattr(sensitivity, "load_ranges", lambda path, params: seen.append(path) or ranges, raising=False)
-    _fake_module(monkeypatch, "sensitivity_outputs", run_sensitivity=lambda *a, **kw: seen.append(kw["ranges"]) or {})
+    _fake_module(monkeypatch, "report.sensitivity_outputs", run_sensitivity=lambda *a, **kw: seen.append(kw["ranges"]) or {})
     path = tmp_path / "r.toml"
     path.write_text("")
     rc, _, err = run(capsys, "sensitivity", "--samples", "8", "--ranges", path, "--out", tmp_path / "s")

@@ -210,7 +210,7 @@ _REQUIRED = {"sweep": ["--speed-rpm", "1000:2000:500"]}
 
 @pytest.mark.parametrize("command", ["params", "simulate", "cycle", "reproduce", "calibrate", "optimize", "sweep", "doctor", "sensitivity"])
 def test_every_command_accepts_no_cache(command):
-    parser = cli._build_parser()
+    parser = cli.build_parser()
     extra = _REQUIRED.get(command, [])
     assert parser.parse_args([command, *extra]).no_cache is False
     assert parser.parse_args([command, *extra, "--no-cache"]).no_cache is True
@@ -230,5 +230,5 @@ def test_library_import_leaves_jax_settings_alone():
 
 
 def test_interrupt_note_finds_the_command_after_no_cache():
-    assert cli.interrupt_note(cli._command_name(["--no-cache", "sweep", "--speed-rpm", "1000:2000:500"])) == cli.interrupt_note("sweep")
-    assert cli._command_name([]) == ""
+    assert cli.interrupt_note(cli.command_name(["--no-cache", "sweep", "--speed-rpm", "1000:2000:500"])) == cli.interrupt_note("sweep")
+    assert cli.command_name([]) == ""

@@ -27,6 +27,7 @@ Validation only: nothing is simulated.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import functools
 import math
@@ -42,6 +43,8 @@ import pytest
 import clutchjax as cj
 import clutchjax.studies.profile_optimization as po
 from clutchjax import cli
+from clutchjax.cli import calibrate as cli_calibrate
+from clutchjax.cli import optimize as cli_optimize
 from clutchjax.model import pressure
 from clutchjax.sim import limits
 from clutchjax.studies import robust
@@ -558,7 +561,7 @@ def test_check_step_range_at_its_bounds(params):
 
 @functools.lru_cache(maxsize=1)
 def _parser():
-    return cli._build_parser()
+    return cli.build_parser()
 
 
 def _text(value) -> str:
@@ -571,7 +574,7 @@ def _option(command, option, *extra):
 
 
 def _simulate_speed(value, end):
-    cli._simulate_inputs(_parser().parse_args(["simulate", f"--speed-rpm={_text(value)}", "--no-thermal"]))
+    cli.simulate_inputs(_parser().parse_args(["simulate", f"--speed-rpm={_text(value)}", "--no-thermal"]))
 
 
 class _Reached(Exception):
@@ -583,19 +586,19 @@ def _calibrate(option):
         args = _parser().parse_args(["calibrate", f"{option}={_text(value)}", "--out", str(Path(tempfile.gettempdir()) / "clutchjax-ranges-never-written")])
         with mock.patch("clutchjax.studies.calibration.calibrate", side_effect=_Reached):
             try:
-                cli._cmd_calibrate(args)
+                cli_calibrate.run(args)
             except _Reached:
                 return
 
     return build
 
 
-def _settings(field):
-    return lambda value, end: po.validate_settings(dataclasses.replace(po.Settings(), **{field: value}))
+def _settings(field):  # named as the command line names them
+    return lambda value, end: po.validate_settings(dataclasses.replace(po.Settings(), **{field: value}), names=cli_optimize.SETTING_OPTIONS)
 
 
 def _robust(field):
-    return lambda value, end: robust.validate_robust_settings(dataclasses.replace(robust.RobustSettings(), **{field: value}))
+    return lambda value, end: robust.validate_robust_settings(dataclasses.replace(robust.RobustSettings(), **{field: value}), names=cli_optimize.ROBUST_OPTIONS)
 
 
 _MAX_RPM = _SPEED["hi"]
@@ -611,7 +614,7 @@ CLI = [
         _MAX_RPM,
         True,
         False,
-        lambda v, end: cli._speed_range(f"{_text(v)}:{_text(v)}:1"),
+        lambda v, end: cli.speed_range(f"{_text(v)}:{_text(v)}:1"),
         shows=f"(0, {_MAX_RPM:g}] r/min",
         strict=False,
         context="sweep",
@@ -654,7 +657,7 @@ CLI = [
         strict=False,
         context="calibrate",
     ),
-    # optimize: po.validate_settings, which _cmd_optimize calls before any work
+    # optimize: po.validate_settings, which clutchjax.cli.optimize.run calls before any work
     Range("--knots", 2, 64, False, False, _settings("knots"), whole=True, shows="[2, 64]"),
     Range("--steps", 1, 100000, False, False, _settings("steps"), whole=True, shows="[1, 100000]"),
     Range("--patience", 1, 100000, False, False, _settings("patience"), whole=True, shows="[1, 100000]"),
@@ -664,7 +667,7 @@ CLI = [
     Range("--span-factor", 0.5, 3.0, True, False, _settings("span_factor"), shows="(0.5, 3]"),
     Range("--torque-cap", 0.0, math.inf, True, False, _settings("torque_cap_Nm"), shows="must be a number > 0"),  # inf: no cap
     Range("--rate-limit", 0.0, math.inf, True, False, _settings("rate_limit_Pa_s"), shows="must be a number > 0"),  # inf: no limit
-    # optimize --controller: robust.validate_robust_settings, which _cmd_control calls before any work
+    # optimize --controller: robust.validate_robust_settings, which clutchjax.cli.optimize.run calls before any work
     Range("--samples", 1, 4096, False, False, _robust("samples"), whole=True, shows="[1, 4096]", context="optimize"),
     Range("--mc-samples", 2, 100000, False, False, _robust("mc_samples"), whole=True, shows="[2, 100000]"),
     Range("--seed", 0, 2**32 - 1, False, False, _robust("seed"), whole=True, shows="[0, 4294967295]", context="optimize"),
@@ -686,7 +689,7 @@ REUSED_OPTIONS = {"--n-radial": "config.n_radial", "--n-axial": "config.n_axial"
 
 
 def test_every_numeric_command_line_option_has_its_range_tested():
-    subparsers = next(a for a in _parser()._actions if isinstance(a, cli.argparse._SubParsersAction))
+    subparsers = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
     options = {
         (command, o)
         for command, sub in subparsers.choices.items()
