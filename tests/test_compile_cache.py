@@ -76,7 +76,7 @@ def test_second_run_from_the_cache_gives_identical_metrics(tmp_path):
     rc, first, err = _finish(_start(SIMULATE, env))
     assert rc == 0, err
     stored = _entries(folder)
-    assert any(name.startswith("jit__rollout-") and name.endswith("-cache") for name in stored), stored
+    assert any(name.startswith("jit_rollout_unchecked-") and name.endswith("-cache") for name in stored), stored
     rc, second, err = _finish(_start(SIMULATE, env))
     assert rc == 0, err
     assert "warning" not in err, err

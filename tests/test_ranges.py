@@ -664,7 +664,7 @@ CLI = [
     Range("--checkpoint-every", 1, 100000, False, False, _settings("checkpoint_every"), whole=True, shows="[1, 100000]"),
     Range("--lr", 0.0, 10.0, True, False, _settings("lr"), shows="(0, 10]"),
     Range("--temperature-limit", 30.0, 2000.0, True, False, _settings("temperature_limit_C"), shows="(30, 2000]"),
-    Range("--span-factor", 0.5, 3.0, True, False, _settings("span_factor"), shows="(0.5, 3]"),
+    Range("span_factor", 0.5, 3.0, True, False, _settings("span_factor"), shows="(0.5, 3]"),  # a setting without an option: named as the setting
     Range("--torque-cap", 0.0, math.inf, True, False, _settings("torque_cap_Nm"), shows="must be a number > 0"),  # inf: no cap
     Range("--rate-limit", 0.0, math.inf, True, False, _settings("rate_limit_Pa_s"), shows="must be a number > 0"),  # inf: no limit
     # optimize --controller: robust.validate_robust_settings, which clutchjax.cli.optimize.run calls before any work
@@ -698,8 +698,8 @@ def test_every_numeric_command_line_option_has_its_range_tested():
         for o in action.option_strings
     }
     covered = {r.label for r in CLI} | set(REUSED_OPTIONS)
-    # --span-factor: a setting that validate_settings names like an option, though the command line has none
-    assert {o for _, o in options} == covered - {"--span-factor"}
+    # span_factor: a setting of validate_settings that the command line has no option for
+    assert {o for _, o in options} == covered - {"span_factor"}
     assert set(REUSED_OPTIONS.values()) <= {r.label for r in CONFIG}
 
 

@@ -33,32 +33,43 @@ def add_parser(sub):
     return s
 
 
-_TABLE = [
-    ("engagement_time_s", "engagement (lock-up) time", "s", "{:.4f}"),
-    ("response_time_s", "response time (driven disc at 10 % speed)", "s", "{:.4f}"),
-    ("initial_torque_Nm", "initial clutch torque", "N·m", "{:.2f}"),
-    ("peak_torque_Nm", "peak transmitted torque", "N·m", "{:.2f}"),
-    ("peak_torque_time_s", "  at", "s", "{:.4f}"),
-    ("friction_work_J", "friction work W_f", "J", "{:.1f}"),
-    ("peak_jerk_rad_s3", "peak jerk (sensor-filtered)", "rad/s³", "{:.4g}"),
-    ("peak_jerk_time_s", "  at", "s", "{:.4f}"),
-    ("final_fan_speed_rad_s", "final fan speed", "rad/s", "{:.3f}"),
-    ("min_engine_speed_rad_s", "lowest engine speed", "rad/s", "{:.3f}"),
-    ("energy_residual_J", "energy balance residual", "J", "{:.3g}"),
-]
+# The result table: which metrics, in which order (labels, units and formats from the one
+# metric table, clutchjax.sim.metric_table); a time printed right after its metric reads "  at".
+_TABLE = (
+    "engagement_time_s",
+    "response_time_s",
+    "initial_torque_Nm",
+    "peak_torque_Nm",
+    "peak_torque_time_s",
+    "friction_work_J",
+    "peak_jerk_rad_s3",
+    "peak_jerk_time_s",
+    "final_fan_speed_rad_s",
+    "min_engine_speed_rad_s",
+    "energy_residual_J",
+)
+_THERMAL_TABLE = (
+    "peak_temperature_C",
+    "peak_temperature_time_s",
+    "max_axial_delta_C",
+    "max_axial_delta_time_s",
+    "max_radial_delta_C",
+    "max_radial_delta_time_s",
+    "uniformity_radial_max",
+    "uniformity_axial_max",
+    "final_peak_temperature_C",
+    "thermal_node_updates",
+)
 
-_THERMAL_TABLE = [
-    ("peak_temperature_C", "peak temperature", "°C", "{:.3f}"),
-    ("peak_temperature_time_s", "  at", "s", "{:.4f}"),
-    ("max_axial_delta_C", "largest axial temperature difference", "°C", "{:.3f}"),
-    ("max_axial_delta_time_s", "  at", "s", "{:.4f}"),
-    ("max_radial_delta_C", "largest radial temperature difference", "°C", "{:.3f}"),
-    ("max_radial_delta_time_s", "  at", "s", "{:.4f}"),
-    ("uniformity_radial_max", "radial uniformity coefficient U_T, max", "-", "{:.4f}"),
-    ("uniformity_axial_max", "axial uniformity coefficient U_T, max", "-", "{:.4f}"),
-    ("final_peak_temperature_C", "peak temperature at the end", "°C", "{:.3f}"),
-    ("thermal_node_updates", "thermal node updates", "-", "{:.4g}"),
-]
+
+def _table_rows(names):
+    """``(name, label, unit, format)`` per metric, the times of a peak as "  at"."""
+    from ..sim.metric_table import table_rows
+
+    def at(i, n):
+        return i > 0 and n.endswith("_time_s") and names[i - 1].startswith(n[: -len("_time_s")] + "_")
+
+    return [(n, "  at" if at(i, n) else label, unit, fmt) for i, (n, label, unit, fmt) in enumerate(table_rows(names))]
 
 
 def simulate_inputs(args):
@@ -102,7 +113,7 @@ def _print_simulate(args, out, config, plan):
         f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
     )
     print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")
-    for key, label, unit, fmt in _TABLE + (_THERMAL_TABLE if config.thermal else []):
+    for key, label, unit, fmt in _table_rows(_TABLE + (_THERMAL_TABLE if config.thermal else ())):
         value = out[key]
         shown = "n/a" if value is None else fmt.format(value)
         print(f"  {label:<44} {shown:>14} {unit}")
