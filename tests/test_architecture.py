@@ -254,3 +254,20 @@ def test_numbers_in_files_are_checked_by_the_one_checker():
             if isinstance(node, ast.FunctionDef) and re.fullmatch(r"_(check_)?(number|float)", node.name):
                 own.append(f"{module}.{node.name}")
     assert not own, own
+
+
+def test_an_old_flat_path_still_imports_the_same_module_and_warns():
+    import importlib
+    import sys
+
+    import clutchjax
+
+    sys.modules.pop("clutchjax.batch", None)
+    vars(clutchjax).pop("batch", None)
+    with pytest.warns(DeprecationWarning, match=r"clutchjax\.batch moved to clutchjax\.io\.batch"):
+        old = importlib.import_module("clutchjax.batch")
+    assert old is importlib.import_module("clutchjax.io.batch")
+    with pytest.warns(DeprecationWarning, match=r"clutchjax\.params moved to clutchjax\.model\.params"):
+        sys.modules.pop("clutchjax.params", None)
+        vars(clutchjax).pop("params", None)
+        assert clutchjax.params.default_params is clutchjax.default_params

@@ -28,17 +28,18 @@ TINY = cj.SimConfig(n_radial=5, n_axial=11, t_end_s=1.0, save_dt_s=1e-2, snapsho
 @pytest.mark.parametrize(
     "kw, message",
     [
-        ({"family": "cubic"}, "--family = 'cubic' must be one of"),
-        ({"optimizer": "sgd"}, "--optimizer = 'sgd'"),
-        ({"knots": 1}, r"--knots = 1 must be a whole number in \[2, 64\]"),
-        ({"steps": 0}, r"--steps = 0 must be a whole number"),
-        ({"lr": -1.0}, r"--lr = -1 is outside the valid range"),
-        ({"temperature_limit_C": float("nan")}, "--temperature-limit"),
-        ({"torque_cap_Nm": -5.0}, "--torque-cap = -5 must be a number > 0"),
-        ({"rate_limit_Pa_s": 0.0}, "--rate-limit = 0 must be a number > 0"),
+        ({"family": "cubic"}, "family = 'cubic' must be one of"),
+        ({"optimizer": "sgd"}, "optimizer = 'sgd'"),
+        ({"knots": 1}, r"knots = 1 must be a whole number in \[2, 64\]"),
+        ({"steps": 0}, r"steps = 0 must be a whole number"),
+        ({"lr": -1.0}, r"lr = -1 is outside the valid range"),
+        ({"temperature_limit_C": float("nan")}, "temperature_limit_C = nan"),
+        ({"torque_cap_Nm": -5.0}, "torque_cap_Nm = -5 must be a number > 0"),
+        ({"rate_limit_Pa_s": 0.0}, "rate_limit_Pa_s = 0 must be a number > 0"),
     ],
 )
 def test_bad_settings_are_clear_errors(kw, message):
+    # the library names the setting (the command line passes its option names: tests/test_ranges.py)
     with pytest.raises(cj.ParameterError, match=message):
         P.validate_settings(P.Settings(**kw))
 

@@ -150,14 +150,15 @@ def _peak_torque_bound(ref, clutch, h):
 
 def test_reference_does_not_import_the_physics_it_checks():
     """The reference must not share the laws under test: parse its imports."""
-    tree = ast.parse((Path(cj.__file__).parent / "reference.py").read_text())
+    tree = ast.parse((Path(cj.__file__).parent / "sim" / "reference.py").read_text())
+    layers = {"model", "sim", "io", "studies", "report", "cli"}  # a layer names no law: the module after it does
     forbidden = {"friction", "fan", "engine", "driveline", "simulate", "metrics", "thermal"}
     imported = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
             module = (node.module or "").split(".")
             if node.level > 0 or module[0] == "clutchjax":
-                parts = module[1:] if module[0] == "clutchjax" else module
+                parts = [p for p in (module[1:] if module[0] == "clutchjax" else module) if p not in layers]
                 imported.update(parts[:1])
                 if not parts or parts == [""]:  # "from . import x" or "from clutchjax import x"
                     imported.update(a.name for a in node.names)
@@ -165,7 +166,7 @@ def test_reference_does_not_import_the_physics_it_checks():
             for a in node.names:
                 parts = a.name.split(".")
                 if parts[0] == "clutchjax":
-                    imported.update(parts[1:2] or ["clutchjax"])
+                    imported.update([p for p in parts[1:] if p not in layers][:1] or ["clutchjax"])
     assert imported, "no clutchjax import found: the parser missed them"
     assert not imported & forbidden, f"reference.py imports {sorted(imported & forbidden)}"
     assert not imported - {"config", "params", "pressure"}, f"reference.py imports {sorted(imported)}; allowed: config, params, pressure"

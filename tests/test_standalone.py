@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 IMPORT_ALL = """
 import importlib, pkgutil, sys
 import clutchjax, clutchjax.cli
-names = sorted(m.name for m in pkgutil.iter_modules(clutchjax.__path__, "clutchjax."))
+names = sorted(m.name for m in pkgutil.walk_packages(clutchjax.__path__, "clutchjax."))  # every layer and its modules
 for name in names:
     importlib.import_module(name)
 for name in clutchjax.__all__:
@@ -33,7 +33,7 @@ def test_clutchjax_imports_nothing_from_optimize(tmp_path):
     could import ``optimize`` (the repository root on its path) but must not."""
     proc = subprocess.run([sys.executable, "-c", IMPORT_ALL], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert int(proc.stdout) == len(list(pkgutil.iter_modules(clutchjax.__path__))) > 20
+    assert int(proc.stdout) == len(list(pkgutil.walk_packages(clutchjax.__path__, "clutchjax."))) > 60
 
 
 def test_the_cli_reaches_optimize_and_calibrate_without_the_studies(tmp_path):
