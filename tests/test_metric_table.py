@@ -31,3 +31,13 @@ def test_the_monte_carlo_and_the_targets_files_use_the_table():
     assert MC_METRICS["engagement_time_s"] == (metric_label("engagement_time_s", short=True), "s")
     for name, unit in TARGET_METRICS.items():
         assert name in METRICS and unit == METRICS[name].unit, name
+
+
+def test_the_paper_targets_state_a_metric_in_its_unit():
+    """A reported number that is one of our metrics carries the metric's unit (the paper's
+    labels stay the paper's)."""
+    from clutchjax.studies.paper import TARGETS
+
+    for t in TARGETS:
+        if t.key in METRICS:
+            assert t.unit == METRICS[t.key].unit, (t.case, t.key, t.unit)

@@ -24,60 +24,48 @@ from ..model.driveline import check_step
 from ..io.files import atomic_write_text, output_folder, rename_into_place, track_inflight, untrack_inflight
 from ..model.params import ParameterError, Params, default_params, validate
 from ..model.pressure import strategy
+from ..sim.metric_table import METRICS, metric_unit
 from ..sim.simulate import rollout
 from ..model.thermal import thermal_plan
 
 __all__ = ["run_cases", "table2_rows", "target_rows", "error_summary", "reproduce", "write_figures", "TABLE2"]
 
-# (label, unit, where, metric, {case: reported key})
-TABLE2 = (
-    ("engagement time", "s", "metrics", "engagement_time_s", {"sigmoid": "engagement_time_s"}),
+# The paper's Table 2: (its label, our metric, {case: reported key}); the unit and where the
+# metric is computed come from the one metric table (clutchjax.sim.metric_table).
+_TABLE2 = (
+    ("engagement time", "engagement_time_s", {"sigmoid": "engagement_time_s"}),
     (
         "friction work W_f",
-        "J",
-        "metrics",
         "friction_work_J",
         {"linear": "friction_work_J", "sigmoid": "friction_work_J", "exponential": "friction_work_J", "quartic": "friction_work_J_approx"},
     ),
-    ("peak torque", "N·m", "metrics", "peak_torque_Nm", {"sigmoid": "peak_torque_Nm"}),
+    ("peak torque", "peak_torque_Nm", {"sigmoid": "peak_torque_Nm"}),
     (
         "peak jerk",
-        "rad/s³",
-        "metrics",
         "peak_jerk_rad_s3",
         {"linear": "peak_jerk_rad_s3", "sigmoid": "peak_jerk_rad_s3", "exponential": "peak_jerk_rad_s3_approx", "quartic": "peak_jerk_rad_s3"},
     ),
-    (
-        "peak temperature",
-        "°C",
-        "thermal",
-        "peak_temperature_C",
-        {"linear": "peak_temperature_C", "sigmoid": "peak_temperature_C", "exponential": "peak_temperature_C"},
-    ),
+    ("peak temperature", "peak_temperature_C", {"linear": "peak_temperature_C", "sigmoid": "peak_temperature_C", "exponential": "peak_temperature_C"}),
     (
         "peak temperature time",
-        "s",
-        "thermal",
         "peak_temperature_time_s",
         {"sigmoid": "peak_temperature_time_s", "exponential": "peak_temperature_time_s", "quartic": "peak_temperature_time_s"},
     ),
-    ("max axial temperature difference", "°C", "thermal", "max_axial_delta_C", {"linear": "max_axial_delta_C", "sigmoid": "max_axial_delta_C"}),
-    ("max radial temperature difference", "°C", "thermal", "max_radial_delta_C", {"sigmoid": "max_radial_delta_C"}),
+    ("max axial temperature difference", "max_axial_delta_C", {"linear": "max_axial_delta_C", "sigmoid": "max_axial_delta_C"}),
+    ("max radial temperature difference", "max_radial_delta_C", {"sigmoid": "max_radial_delta_C"}),
     (
         "radial uniformity U_Tr, max",
-        "-",
-        "thermal",
         "uniformity_radial_max",
         {"linear": "uniformity_radial_max", "sigmoid": "uniformity_radial_max", "exponential": "uniformity_radial_max"},
     ),
     (
         "axial uniformity U_Tz, max",
-        "-",
-        "thermal",
         "uniformity_axial_max",
         {"linear": "uniformity_axial_max", "sigmoid": "uniformity_axial_max", "exponential": "uniformity_axial_max"},
     ),
 )
+# (label, unit, where, metric, {case: reported key})
+TABLE2 = tuple((label, metric_unit(m), "metrics" if METRICS[m].layer == "driveline" else "thermal", m, rep) for label, m, rep in _TABLE2)
 
 
 def _progress(msg):
