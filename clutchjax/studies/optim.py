@@ -24,9 +24,12 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ..model.params import ParameterError
 from ..sim.objectives import MAIN_OBJECTIVES
 
 __all__ = [
+    "setting_label",
+    "check_whole_settings",
     "MARGIN_PCT",
     "DOMINANCE_WEIGHT",
     "MEAN_WEIGHT",
@@ -150,3 +153,18 @@ def non_dominated(points, keys=MAIN_OBJECTIVES) -> list:
         if not any(all(q[k] <= p[k] for k in keys) and any(q[k] < p[k] for k in keys) for j, q in enumerate(points) if j != i):
             keep.append(i)
     return keep
+
+
+def setting_label(names: dict | None):
+    """How a study's settings are named in its messages: by their field (``knots``), or by
+    ``names[field]`` where given (the command line passes its options' names)."""
+    return (lambda field: names.get(field, field)) if names else (lambda field: field)
+
+
+def check_whole_settings(settings, specs, label) -> None:
+    """Each ``(field, lo, hi)`` of ``specs`` a whole number (not a bool) in [lo, hi] on
+    ``settings``; a :class:`ParameterError` naming ``label(field)``, the value and the range."""
+    for field, lo, hi in specs:
+        v = getattr(settings, field)
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise ParameterError(f"{label(field)} = {v!r} must be a whole number in [{lo}, {hi}]")

@@ -42,7 +42,7 @@ from ..sim.simulate import rollout
 from ..io.checkpoint import CHECKPOINT_FILE, Checkpoint, run_identity
 from ..io.files import remove_stale_temporaries
 from ..sim.objectives import MAIN_OBJECTIVES, Constraints, objectives, penalty
-from .optim import DOMINANCE_WEIGHT, MEAN_WEIGHT, cosine_adam, dominance_loss, project, projected_step
+from .optim import DOMINANCE_WEIGHT, MEAN_WEIGHT, check_whole_settings, cosine_adam, dominance_loss, project, projected_step, setting_label
 from ..model.params import ParameterError
 from ..model.pressure import FAMILIES, Bernstein, Monotone
 
@@ -125,15 +125,12 @@ def validate_settings(s: Settings, names: dict | None = None) -> Settings:
     """Clear errors before any computation: the setting, its value, the valid range. A
     setting is named by its field (``knots``), or by ``names[field]`` where given (the
     command line passes its options' names)."""
-    label = (lambda field: names.get(field, field)) if names else (lambda field: field)
+    label = setting_label(names)
     if s.family not in FAMILIES:
         raise ParameterError(f"{label('family')} = {s.family!r} must be one of {', '.join(FAMILIES)}")
     if s.optimizer not in ("adam", "lbfgs"):
         raise ParameterError(f"{label('optimizer')} = {s.optimizer!r} must be adam or lbfgs")
-    for field, lo, hi in (("knots", 2, 64), ("steps", 1, 100000), ("patience", 1, 100000), ("checkpoint_every", 1, 100000)):
-        v = getattr(s, field)
-        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            raise ParameterError(f"{label(field)} = {v!r} must be a whole number in [{lo}, {hi}]")
+    check_whole_settings(s, (("knots", 2, 64), ("steps", 1, 100000), ("patience", 1, 100000), ("checkpoint_every", 1, 100000)), label)
     for field, lo, hi in (("lr", 0.0, 10.0), ("temperature_limit_C", 30.0, 2000.0), ("span_factor", 0.5, 3.0)):
         v = getattr(s, field)
         if not (math.isfinite(v) and lo < v <= hi):

@@ -52,7 +52,7 @@ from ..model.driveline import check_step
 from ..sim.objectives import objectives
 from ..model.params import ParameterError, Params, get_param, rpm_to_rad_s, set_param
 from ..model.pressure import Bernstein, bernstein_basis
-from .optim import cosine_adam, dominance_loss
+from .optim import check_whole_settings, cosine_adam, dominance_loss, setting_label
 from .adam_fit import AdamFit, adam_steps, resume as resume_fit
 from .uncertainty import check_disjoint, member, sample_params
 from ..sim.simulate import Simulation
@@ -176,13 +176,10 @@ def validate_robust_settings(s: RobustSettings, names: dict | None = None) -> Ro
     """Clear errors before any computation: the setting, its value, the valid range. A
     setting is named by its field (``mc_samples``), or by ``names[field]`` where given (the
     command line passes its options' names)."""
-    label = (lambda field: names.get(field, field)) if names else (lambda field: field)
+    label = setting_label(names)
     if s.statistic not in STATISTICS:
         raise ParameterError(f"{label('statistic')} = {s.statistic!r} must be one of {', '.join(STATISTICS)}")
-    for field, lo, hi in _WHOLE:
-        v = getattr(s, field)
-        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            raise ParameterError(f"{label(field)} = {v!r} must be a whole number in [{lo}, {hi}]")
+    check_whole_settings(s, _WHOLE, label)
     for field, lo, hi, open_hi in _RANGES:
         v = getattr(s, field)
         ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and lo <= v and (v < hi if open_hi else v <= hi)
