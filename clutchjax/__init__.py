@@ -287,12 +287,9 @@ if not any(isinstance(f, _MovedFinder) for f in sys.meta_path):
 
 def __getattr__(name):
     if name == "__version__":
-        from importlib.metadata import PackageNotFoundError, version
+        from .io.version import package_version  # the one source of the version (0.0.0+unknown in a tree that is not installed)
 
-        try:
-            value = version("clutchjax")
-        except PackageNotFoundError:  # running from a source tree that is not installed
-            value = "0.0.0+unknown"
+        value = package_version()
     elif name in _EXPORTS:
         module, attr = _EXPORTS[name]
         value = importlib.import_module(f".{module}", __name__)
