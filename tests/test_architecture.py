@@ -10,9 +10,8 @@ resolved to the module it names. The rules:
 - a module imports only modules of its own layer or of a layer below;
 - nothing inside the package imports the facade ``clutchjax/__init__.py``;
 - no private name (``_x``, a private module included) is imported across subpackages;
-- below the command line, the package's own imports sit at module top level (a lazy
-  import hides a cycle: the command line keeps its lazy imports so that ``--help`` loads
-  no JAX), and the modules of the package import one another without a cycle;
+- the package's own imports sit at module top level (a lazy import hides a cycle), but
+  for the command line's imports of the layers below it (so that ``--help`` loads no JAX), and the modules of the package import one another without a cycle;
 - no test, benchmark, study (``optimize/``) or notebook imports a private name of the
   package.
 
@@ -118,8 +117,8 @@ def violations(module: str, source: str, is_package: bool = False) -> list[str]:
             private = [n for n in names if n.startswith("_")] + [p for p in target.split(".") if p.startswith("_")]
             if private:
                 found.append(f"{where}: imports the private {', '.join(private)} of {target} across layers")
-        if not top and own != "cli":
-            found.append(f"{where}: imports {target} inside a function (only the command line imports lazily)")
+        if not top and (own != "cli" or theirs == "cli"):
+            found.append(f"{where}: imports {target} inside a function (only the command line imports lazily, and only the layers below it)")
     return found
 
 
@@ -133,7 +132,7 @@ def import_graph() -> dict[str, set[str]]:
     for module, path in package_modules():
         deps = set()
         for target, _names, top, _line in imports(module, path.read_text(encoding="utf-8"), path.name == "__init__.py"):
-            if top and target != "clutchjax" and not module.startswith("clutchjax.cli") and target != module:
+            if top and target != "clutchjax" and target != module:
                 deps.add(target)
         graph[module] = deps
     return graph
@@ -209,6 +208,7 @@ def test_the_checker_allows_what_the_rule_allows():
     ok = "from ..model.params import Params\nfrom .results import Result\nfrom . import limits\nimport jax\n"
     assert violations("clutchjax.sim.simulate", ok) == []
     assert violations("clutchjax.cli.main", "def f():\n    from ..studies import robust\n") == []
+    assert any("inside a function" in v for v in violations("clutchjax.cli.parser", "def f():\n    from .commands import COMMANDS\n"))
     assert violations("clutchjax.studies.calibration", "from .adam_fit import _private_but_same_layer\n") == []
 
 

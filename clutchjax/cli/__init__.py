@@ -25,7 +25,8 @@ them imports JAX when imported.
 from .common import enable_cache, enable_x64, json_value, profile_label, run_config, run_params, run_profile
 from .errors import RESUME_FROM_CHECKPOINT, RESUME_FROM_CHUNKS, guarded, interrupt_note
 from .main import command_name, main, run
-from .parser import Parser, UsageError, build_parser
+from .commands import build_parser
+from .parser import Parser, UsageError
 from .sensitivity import SENSITIVITY_GRID
 from .simulate import simulate_inputs
 from .sweep import speed_range

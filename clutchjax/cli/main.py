@@ -10,10 +10,10 @@ import signal
 import sys
 import threading
 
-from .commands import COMMANDS
+from .commands import COMMANDS, build_parser
 from .common import enable_cache, enable_x64
 from .errors import guarded, interrupt_note
-from .parser import UsageError, build_parser
+from .parser import UsageError
 
 __all__ = ["main", "run", "command_name"]
 
@@ -38,7 +38,7 @@ def main(argv=None, defaults=None) -> int:
     """Run ``clutchjax`` with the arguments ``argv`` (default: ``sys.argv[1:]``) in this
     process; returns the exit status (0, 1 for a failed self-check, 2 for bad input, 130
     for an interrupt). ``defaults`` (command -> {option dest: value}) replaces option
-    defaults (see :func:`~clutchjax.cli.parser.build_parser`). float64 is switched on here, once, after the
+    defaults (see :func:`~clutchjax.cli.commands.build_parser`). float64 is switched on here, once, after the
     arguments are parsed and before any command runs, and so is the persistent compilation
     cache (:func:`~clutchjax.cli.common.enable_cache`) for every command that runs the model, unless ``--no-cache``.
     Every bad input, of the parser or of the command, is one line ``clutchjax <command>:

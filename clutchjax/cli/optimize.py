@@ -9,7 +9,7 @@ import functools
 from pathlib import Path
 
 from .common import chosen_step, out_dir, print_json, print_progress, run_params
-from .parser import HelpFormatter, add_run_options, build_parser, count_option, float_option
+from .parser import HelpFormatter, Parser, add_run_options, count_option, float_option
 
 __all__ = ["add_parser", "run", "SETTING_OPTIONS", "ROBUST_OPTIONS"]
 
@@ -194,8 +194,12 @@ _ROBUST_ONLY = ("uncertainty", "samples", "mc_samples", "seed", "statistic", "ka
 
 @functools.lru_cache(maxsize=1)
 def _optimize_defaults() -> dict:
-    """The default of every ``optimize`` option (parsed once, not once per option checked)."""
-    return vars(build_parser().parse_args(["optimize"]))
+    """The default of every ``optimize`` option (parsed once, not once per option checked), from
+    a parser of this command alone (the whole one, :func:`clutchjax.cli.commands.build_parser`,
+    is built from the command modules, this one among them)."""
+    parser = Parser(prog="clutchjax")
+    add_parser(parser.add_subparsers(dest="command", parser_class=Parser))
+    return vars(parser.parse_args(["optimize"]))
 
 
 def _given(args, dest) -> bool:

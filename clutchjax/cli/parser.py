@@ -15,7 +15,6 @@ __all__ = [
     "ParserExit",
     "Parser",
     "HelpFormatter",
-    "build_parser",
     "add_profile_options",
     "add_run_options",
     "add_out_options",
@@ -137,36 +136,6 @@ class HelpFormatter(argparse.HelpFormatter):
 
     def __init__(self, prog):
         super().__init__(prog, max_help_position=32)
-
-
-def _version() -> str:
-    from ..io.version import package_version
-
-    return f"clutchjax {package_version()}"
-
-
-def build_parser(defaults=None):
-    """The ``clutchjax`` parser; ``defaults`` (command -> {option dest: value}) replaces
-    option defaults of subcommands (the ``optimize/`` studies point ``--out`` at their
-    committed results). Each command of :data:`clutchjax.cli.commands.COMMANDS` adds its own
-    options (its ``add_parser``), in that order, and ``--no-cache``."""
-    from .commands import COMMANDS  # here, not at the top: the command modules import this one
-
-    parser = Parser(prog="clutchjax", description="Differentiable dry friction clutch engagement model (JAX).", formatter_class=HelpFormatter)
-    parser.add_argument("--version", action="version", version=_version(), help="print the version (clutchjax X.Y.Z) and exit")
-    parser.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="command")
-    for name, command in COMMANDS.items():
-        parser_of_command = command.add_parser(sub)
-        _add_no_cache(parser_of_command)
-        parser_of_command.set_defaults(**(defaults or {}).get(name, {}))
-    return parser
-
-
-def _add_no_cache(command_parser):
-    """``--no-cache``, which every command accepts, before or after its name (the default
-    SUPPRESS: a command line without it after the name keeps the top level's value)."""
-    command_parser.add_argument("--no-cache", action="store_true", default=argparse.SUPPRESS, help=NO_CACHE_HELP)
 
 
 def add_profile_options(p, controller=False):
