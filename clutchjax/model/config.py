@@ -61,6 +61,12 @@ class SimConfig:
             node nearest r1 + fraction·(r2 − r1); default 398/400.
         radial_line_z_fraction: the radial line (the paper's node (:, 60)) is at the axial
             node nearest fraction·H_f; default 1, the friction face.
+        thermal_solver: ``"modal"`` (exact in time per macro step, in the operator's
+            eigen-modes: :mod:`clutchjax.model.modal`) or ``"explicit"`` (the paper's FTCS
+            stencil, Eq. 16–17, the reference the tests compare with).
+        thermal_modes: radial modes the modal solver keeps (a whole number in
+            [1, n_radial]); ``None`` picks them by the rule of
+            :func:`clutchjax.model.thermal.choose_modes`.
     """
 
     dt_s: float = 1e-4
@@ -78,6 +84,8 @@ class SimConfig:
     jerk_sharpness_s3_rad: float = 1e-2
     axial_line_r_fraction: float = 398 / 400
     radial_line_z_fraction: float = 1.0
+    thermal_solver: str = "explicit"
+    thermal_modes: int | None = None
 
     def __post_init__(self):
         # Every value is checked, and a NumPy scalar (or 0-d array) is stored as the Python
@@ -105,6 +113,14 @@ class SimConfig:
             if not whole or not lo <= value <= hi:
                 raise ParameterError(f"config.{name} = {short_repr(value)} must be an integer in [{lo}, {hi}] (grid nodes)")
             object.__setattr__(self, name, int(value))
+        if not isinstance(self.thermal_solver, str) or self.thermal_solver not in ("modal", "explicit"):
+            raise ParameterError(f"config.thermal_solver = {short_repr(self.thermal_solver)} must be 'modal' or 'explicit'")
+        if self.thermal_modes is not None:
+            value = _plain(self.thermal_modes)
+            whole = is_real_number(value) and (isinstance(value, int) or (math.isfinite(value) and float(value).is_integer()))
+            if not whole or not 1 <= value <= self.n_radial:
+                raise ParameterError(f"config.thermal_modes = {short_repr(value)} must be None or an integer in [1, {self.n_radial}] (radial modes, at most n_radial)")
+            object.__setattr__(self, "thermal_modes", int(value))
         if isinstance(self.thermal, np.bool_):
             object.__setattr__(self, "thermal", bool(self.thermal))
         if not isinstance(self.thermal, bool):

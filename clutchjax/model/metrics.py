@@ -33,6 +33,7 @@ __all__ = [
     "update_driveline_tally",
     "thermal_tally",
     "update_thermal_tally",
+    "update_thermal_tally_rows",
     "uniformity",
     "line_delta",
     "line_indices",
@@ -93,9 +94,11 @@ faces_and_lines.defvjp(_faces_and_lines_fwd, _faces_and_lines_bwd)
 
 def uniformity(values_C):
     """Uniformity coefficient U_T = T_std / T_ave of node temperatures in °C (Eq. 19), with
-    the sample standard deviation (n − 1). Dimensionless; 0 for a uniform line."""
-    mean = jnp.mean(values_C)
-    ss = jnp.sum((values_C - mean) ** 2) / (values_C.shape[0] - 1)
+    the sample standard deviation (n − 1). Dimensionless; 0 for a uniform line. Over the last
+    axis (a stack of lines gives one coefficient each)."""
+    mean = jnp.mean(values_C, axis=-1, keepdims=True)
+    ss = jnp.sum((values_C - mean) ** 2, axis=-1) / (values_C.shape[-1] - 1)
+    mean = mean[..., 0]
     # sqrt has an infinite slope at 0 (a uniform line: no heat yet), which would turn the
     # gradient into NaN; the guarded form has slope 0 there and is exact elsewhere.
     positive = ss > 0
@@ -105,8 +108,8 @@ def uniformity(values_C):
 
 def line_delta(values_C):
     """Largest temperature difference along a line of nodes [K] (the paper's "maximum
-    temperature gradient", quoted in °C)."""
-    return jnp.max(values_C) - jnp.min(values_C)
+    temperature gradient", quoted in °C), over the last axis."""
+    return jnp.max(values_C, axis=-1) - jnp.min(values_C, axis=-1)
 
 
 def line_indices(config):
@@ -141,15 +144,17 @@ class SmoothMax:
     total: Any
 
 
-def smooth_max_update(acc: SmoothMax, values, sharpness) -> SmoothMax:
-    """``acc`` with ``values`` (a scalar or an array) added, at sharpness β."""
+def smooth_max_update(acc: SmoothMax, values, sharpness, copies=1) -> SmoothMax:
+    """``acc`` with ``values`` (a scalar or an array) added, at sharpness β; each value
+    ``copies`` times (the two faces of a symmetric field: one row, counted twice)."""
     # The log-sum-exp does not depend on the shift, so the shift carries no derivative:
     # that saves differentiating a maximum (over the face nodes: a full gather per step).
     scalar = jnp.ndim(values) == 0  # a reduction over no axes is still an op of its own, every step
     largest = values if scalar else jnp.max(values)
     shift = jax.lax.stop_gradient(jnp.maximum(acc.shift, largest))
     terms = jnp.exp(sharpness * (values - shift))
-    total = acc.total * jnp.exp(sharpness * (acc.shift - shift)) + (terms if scalar else jnp.sum(terms))
+    added = terms if scalar else jnp.sum(terms)
+    total = acc.total * jnp.exp(sharpness * (acc.shift - shift)) + (added if copies == 1 else copies * added)
     return SmoothMax(shift, total)
 
 
@@ -255,15 +260,34 @@ def update_thermal_tally(tally: ThermalTally, field_C, lines, heat_in_J, loss_J,
     # the forward pass and more of the backward one.
     face_0, face_1, axial, radial = faces_and_lines(field_C, *lines)
     faces = jnp.concatenate([face_0, face_1])
+    return update_thermal_tally_rows(tally, faces[None], axial[None], radial[None], heat_in_J, loss_J, jnp.reshape(t_end, (1,)), sharpness)
+
+
+def _block_peak(peak: Peak, values, times_s) -> Peak:
+    """:func:`running_peak` over a block of values (B,) seen at ``times_s`` (B,) in order:
+    the first of the block's largest, if it beats the peak so far."""
+    if values.shape[0] == 1:
+        return running_peak(peak, values[0], times_s[0])
+    i = jnp.argmax(values)
+    return running_peak(peak, values[i], times_s[i])
+
+
+def update_thermal_tally_rows(tally: ThermalTally, faces_C, axial_C, radial_C, heat_in_J, loss_J, t_end, sharpness, face_copies=1) -> ThermalTally:
+    """``tally`` after a block of B thermal macro steps ending at ``t_end`` (B,) [s], from
+    the rows the metrics read at the end of each: ``faces_C`` (B, 2·Nr) both friction faces
+    (or (B, Nr) one of two equal faces, with ``face_copies`` = 2), ``axial_C`` (B, Nz) the
+    axial line, ``radial_C`` (B, Nr) the radial line, and the heat in and out during the
+    block [J] (summed)."""
+    hottest = field_max(faces_C) if faces_C.shape[0] == 1 else jnp.max(faces_C, axis=-1)
     return ThermalTally(
-        peak_temperature=running_peak(tally.peak_temperature, field_max(faces), t_end),
-        max_axial_delta=running_peak(tally.max_axial_delta, line_delta(axial), t_end),
-        max_radial_delta=running_peak(tally.max_radial_delta, line_delta(radial), t_end),
-        uniformity_radial_max=running_peak(tally.uniformity_radial_max, uniformity(radial), t_end),
-        uniformity_axial_max=running_peak(tally.uniformity_axial_max, uniformity(axial), t_end),
-        smooth_peak=smooth_max_update(tally.smooth_peak, faces, sharpness),
-        heat_in_J=tally.heat_in_J + heat_in_J,
-        convective_loss_J=tally.convective_loss_J + loss_J,
+        peak_temperature=_block_peak(tally.peak_temperature, jnp.reshape(hottest, (-1,)), t_end),
+        max_axial_delta=_block_peak(tally.max_axial_delta, line_delta(axial_C), t_end),
+        max_radial_delta=_block_peak(tally.max_radial_delta, line_delta(radial_C), t_end),
+        uniformity_radial_max=_block_peak(tally.uniformity_radial_max, uniformity(radial_C), t_end),
+        uniformity_axial_max=_block_peak(tally.uniformity_axial_max, uniformity(axial_C), t_end),
+        smooth_peak=smooth_max_update(tally.smooth_peak, faces_C, sharpness, face_copies),
+        heat_in_J=tally.heat_in_J + jnp.sum(heat_in_J),
+        convective_loss_J=tally.convective_loss_J + jnp.sum(loss_J),
     )
 
 

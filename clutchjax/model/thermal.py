@@ -37,6 +37,7 @@ import math
 from typing import Any
 
 import jax.numpy as jnp
+import numpy as np
 
 from .pytree import pytree_dataclass
 from .params import ParameterError, rpm_to_rad_s
@@ -59,6 +60,9 @@ __all__ = [
     "from_modes",
     "cool",
     "cooling_factors",
+    "choose_modes",
+    "even_axial_modes",
+    "MODE_TOLERANCE_K",
 ]
 
 # Rotating-disc convection, paper Eq. 13 as printed: h = C·(λ_air/r)·Re^m.
@@ -266,24 +270,83 @@ class ThermalPlan:
 
     ``every`` driveline steps make one macro step, in which ``substeps`` thermal steps of
     ``dt_s`` each advance the field with the mean friction power of those driveline steps
-    (so the heat entering the disc is exactly the friction work times the partition)."""
+    (so the heat entering the disc is exactly the friction work times the partition).
+    ``solver`` is ``"explicit"`` (the stencil, :func:`step`) or ``"modal"``
+    (:mod:`clutchjax.model.modal`: one exact step per macro step, ``substeps`` = 1, with
+    ``modes`` radial modes kept)."""
 
     every: int
     substeps: int
     dt_s: float
     stable_dt_s: float
+    solver: str = "explicit"
+    modes: int = 0
 
 
 def thermal_plan(params, config) -> ThermalPlan:
     """Choose the thermal sub-cycling for ``config`` (or check the user's ``thermal_dt_s``);
     without the field (``config.thermal`` false) a plan of no thermal steps.
 
+    With ``config.thermal_solver = "modal"`` the macro steps are the explicit solver's (the
+    metrics are sampled as often), but one exact step each; a ``thermal_dt_s`` above the
+    explicit solver's stable step is then allowed, and the number of radial modes is
+    ``config.thermal_modes`` or :func:`~clutchjax.model.modal.choose_modes`'s.
+
     Raises:
-        ParameterError: when ``config.thermal_dt_s`` exceeds the stable step (Eq. 18), or is
-            neither a whole multiple nor a whole fraction of ``dt_s``.
+        ParameterError: when ``config.thermal_dt_s`` exceeds the stable step (Eq. 18) of the
+            explicit solver, or is neither a whole multiple nor a whole fraction of ``dt_s``.
     """
     if not config.thermal:
         return ThermalPlan(1, 0, config.dt_s, math.inf)
+    plan = _explicit_plan(params, config)
+    if config.thermal_solver != "modal":
+        return plan
+    modes = config.thermal_modes or choose_modes(params, config.n_radial, config.n_axial)
+    if plan.substeps > 1:  # exact for any step: one per driveline step
+        return ThermalPlan(1, 1, config.dt_s, plan.stable_dt_s, "modal", min(modes, config.n_radial))
+    return ThermalPlan(plan.every, 1, plan.dt_s, plan.stable_dt_s, "modal", min(modes, config.n_radial))
+
+
+# The rule for K (choose_modes): the quasi-static share of the dropped radial modes in the face
+# temperature, per kelvin of the face's quasi-static rise, is kept below this.
+MODE_TOLERANCE_K = 1e-6
+
+
+def even_axial_modes(n_axial: int):
+    """Indices of the axial modes even about the mid-plane: ``eigh`` orders a symmetric
+    chain's modes by rate, and their parity alternates (m = 0 is the uniform mode)."""
+    return list(range(0, n_axial, 2))
+
+
+def choose_modes(params, n_radial: int, n_axial: int, tolerance_K: float = MODE_TOLERANCE_K) -> int:
+    """The number K of radial modes to keep (concrete parameters; static).
+
+    The rule: the smallest K (at least 8, at most ``n_radial``) for which every dropped
+    mode's share of the face temperature, in its quasi-static response to the face heat, is
+    below ``tolerance_K`` per kelvin of the face's total quasi-static rise ... see
+    docs/MODEL.md. A dropped mode of rate Λ lags its quasi-static value by about Ṗ/(P·Λ)
+    of it, so its error is a small fraction of a share already below the tolerance."""
+    cool = cooling_operator(params, n_radial, n_axial)
+    grid = make_grid(params.clutch, params.thermal, n_radial, n_axial)
+    even = even_axial_modes(n_axial)
+    from_r, to_r = np.asarray(cool.from_modes_r), np.asarray(cool.to_modes_r)
+    from_z, to_z = np.asarray(cool.from_modes_z)[:, even], np.asarray(cool.to_modes_z)[even, :]
+    rate = np.asarray(cool.rate_r_per_s)[:, None] + np.asarray(cool.rate_z_per_s)[even][None, :]
+    face_z = np.zeros(n_axial)
+    face_z[[0, -1]] = 1.0
+    source = (to_r @ (np.asarray(grid.face_weight) * np.asarray(grid.face_per_J)))[:, None] * (to_z @ face_z)[None, :]
+    safe = np.where(rate > 0, rate, 1.0)
+    qs = np.where(rate > 0, source / safe, 0.0)  # K per W, the zero mode's steady rise is unbounded: left out
+    # each radial mode's largest contribution to a face node
+    share = np.max(np.abs(from_r), axis=0) * np.abs(qs @ from_z[0])
+    total = np.max(np.abs(from_r @ (qs @ from_z[0])))
+    tail = np.cumsum(share[::-1])[::-1]  # tail[i]: the modes from i on
+    small = np.nonzero(tail <= tolerance_K * total)[0]
+    k = int(small[0]) if small.size else n_radial
+    return int(min(n_radial, max(k, min(8, n_radial))))
+
+
+def _explicit_plan(params, config) -> ThermalPlan:
     try:
         stable = stable_step_s(params, config.n_radial, config.n_axial)
         n_pairs = float(params.clutch.n_pairs)
@@ -308,10 +371,10 @@ def thermal_plan(params, config) -> ThermalPlan:
         sub = math.ceil(dt / stable)
         return ThermalPlan(1, sub, dt / sub, stable)
     tdt = config.thermal_dt_s
-    if tdt > stable * (1 + 1e-12):
+    if tdt > stable * (1 + 1e-12) and config.thermal_solver != "modal":
         raise ParameterError(
             f"config.thermal_dt_s = {tdt:g} s exceeds the stable explicit step {stable:.4g} s on the "
-            f"{config.n_radial} x {config.n_axial} grid (Eq. 18); valid: thermal_dt_s <= {stable:.4g} s"
+            f"{config.n_radial} x {config.n_axial} grid (Eq. 18); valid: thermal_dt_s <= {stable:.4g} s (or thermal_solver = 'modal', exact for any step)"
         )
     ratio = tdt / dt
     if abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1:

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..model import control as ctl
 from ..model import driveline as dl
+from ..model import modal
 from ..model import thermal
 from ..model.pytree import pytree_dataclass
 from ..model.config import SimConfig
@@ -50,12 +51,14 @@ from ..model.metrics import (
     field_max,
     line_delta,
     line_indices,
+    running_peak,
     smooth_max_value,
     thermal_tally,
     uniformity,
     update_driveline_tally,
     update_field_peak,
     update_thermal_tally,
+    update_thermal_tally_rows,
 )
 from ..model.params import ParameterError, Params, short_repr, rpm_to_rad_s, validate
 from ..model.pressure import as_profile, pressure_Pa
@@ -74,7 +77,8 @@ class Model:
     the thermal ``grid`` (None without the field), and the static ``config``, thermal
     ``plan`` and ``lines`` (the nodes (j, k) of the axial and the radial line);
     ``start_mean_C``, the disc's mean temperature at the start (None until the start is
-    known, and without the field)."""
+    known, and without the field); for the modal solver its operator ``modal`` and the
+    per-mode factors of one macro step ``modal_factors`` (else None)."""
 
     params: Params
     profile: Any
@@ -83,6 +87,13 @@ class Model:
     plan: ThermalPlan
     lines: tuple
     start_mean_C: Any = None
+    modal: Any = None
+    modal_factors: Any = None
+
+    @property
+    def is_modal(self) -> bool:
+        """Whether the field is solved by the modal solver (its state a ModalState)."""
+        return self.config.thermal and self.plan.solver == "modal"
 
     @property
     def controlled(self) -> bool:
@@ -147,8 +158,12 @@ def _fade(model: Model, field_C):
     th = model.params.thermal
     if not model.thermal_on or th.coupling != "two-way":
         return 1.0
-    dtype = field_C.dtype
-    face_mean = jnp.sum(model.grid.face_weight * field_C[:, -1])
+    if model.is_modal:
+        dtype = field_C.coeffs.dtype
+        face_mean = modal.face_mean_C(model.modal, field_C, model.grid.face_weight, th.ambient_temperature_C)
+    else:
+        dtype = field_C.dtype
+        face_mean = jnp.sum(model.grid.face_weight * field_C[:, -1])
     return jnp.interp(face_mean, jnp.asarray(th.fade_temperatures_C, dtype), jnp.asarray(th.fade_factors, dtype))
 
 
@@ -439,11 +454,20 @@ def _block_step(model: Model, carry, xs):
 
 def _saved_point_field(model: Model, field, ttally, lines, b, slot, snaps):
     """At the end of saved block ``b``: the whole field's peak (from its history row
-    ``lines``) into the tally, and the field into its snapshot slot when one is due."""
+    ``lines``) into the tally, and the field (an array, or for the modal solver its
+    :class:`~clutchjax.model.modal.ModalState`, made a field only when due) into its
+    snapshot slot when one is due."""
     ttally = update_field_peak(ttally, lines.peak_temperature_C, (b + 1) * model.config.save_every * model.config.dt_s)
     if snaps.shape[0]:
-        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
+        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(_field_of(model, field)), lambda s: s, snaps)
     return ttally, snaps
+
+
+def _field_of(model: Model, field):
+    """The field [°C] of the scan's thermal state (the state itself for the explicit solver)."""
+    if model.is_modal:
+        return modal.full_field(model.modal, field, model.params.thermal.ambient_temperature_C)
+    return field
 
 
 def _one_way(model: Model) -> bool:
@@ -493,13 +517,14 @@ def _thermal_block(model: Model, carry, xs):
     return ((field, ttally), snaps), _pack_row(lines)
 
 
-def _one_way_scans(model: Model, carry0: Carry, snaps0, xs, n_blocks, n_tail, scan):
+def _one_way_scans(model: Model, carry0: Carry, snaps0, xs, n_blocks, n_tail, scan, remat):
     """The run with one-way coupling as two scans: the driveline alone, saving the mean
     friction power and the disc speed of every macro step, then the field driven by them.
     The same arithmetic as the coupled scan (:func:`macro_step`); but an objective of the
     driveline alone no longer carries the field through its reverse pass (nothing of the
     field scan reaches it, so its transpose is skipped), and each loop is the simpler one.
-    Returns the final carry and the saved rows, as the coupled scan does."""
+    Returns the final carry and the saved rows, as the coupled scan does (the field's rows
+    unpacked for the modal solver, which saves them by super block)."""
     b, slots = xs
     dcarry0 = Carry(dataclasses.replace(carry0.state, field_C=None), carry0.driveline, None, carry0.recent)
     dcarry, (rows, drive) = scan(functools.partial(_driveline_block, model), dcarry0, b)
@@ -507,12 +532,216 @@ def _one_way_scans(model: Model, carry0: Carry, snaps0, xs, n_blocks, n_tail, sc
     tail_starts = n_blocks * model.config.save_every + model.every * jnp.arange(n_tail, dtype=dtype)
     if n_tail:
         dcarry, drive_tail = jax.lax.scan(functools.partial(_driveline_macro, model), dcarry, tail_starts)
-    tcarry, lines = scan(functools.partial(_thermal_block, model), ((carry0.state.field_C, carry0.thermal), snaps0), (b, slots, drive))
+    tcarry0 = ((carry0.state.field_C, carry0.thermal), snaps0)
+    if model.is_modal:
+        tcarry, lines = _modal_supers(model, functools.partial(_modal_thermal_super, model), tcarry0, (b, slots, drive), n_blocks, remat)
+    else:
+        tcarry, lines = scan(functools.partial(_thermal_block, model), tcarry0, (b, slots, drive))
     (field, ttally), snaps = tcarry
-    if n_tail:
+    if n_tail and model.is_modal:
+        field, ttally = _modal_steps(model, field, ttally, drive_tail, tail_starts)
+    elif n_tail:
         (field, ttally), _ = jax.lax.scan(functools.partial(_thermal_macro, model), (field, ttally), (tail_starts, drive_tail))
     carry = Carry(dataclasses.replace(dcarry.state, field_C=field), dcarry.driveline, ttally, dcarry.recent)
     return carry, snaps, rows, lines
+
+
+# -- The modal solver's scans. Its state is a ModalState in place of the field; each macro
+# step outputs the few numbers from which the rows the metrics read are matrix products,
+# done once per saved block for all its macro steps (update_thermal_tally_rows).
+
+
+def _line_on_face(model: Model) -> bool:
+    return model.lines[1] in (0, model.config.n_axial - 1)
+
+
+def _modal_inputs(model: Model, power_W, speed_rad_s):
+    """The face heat [W] and rim sink gains (:func:`~clutchjax.model.modal.sink_gain`) of
+    macro steps with mean friction power ``power_W`` [W] at disc speed ``speed_rad_s``
+    [rad/s] (scalars or arrays of steps)."""
+    p = model.params
+    c, th = p.clutch, p.thermal
+    h_in = thermal.convection_coefficient(th, speed_rad_s, c.radius_inner_m)
+    h_out = thermal.convection_coefficient(th, speed_rad_s, c.radius_outer_m)
+    return thermal.face_heat_W(p, power_W), modal.sink_gain(model.modal, h_in, h_out)
+
+
+def _modal_features(model: Model, mstate):
+    """What the metrics need of one modal state, as few numbers: the face's and the radial
+    line's features (:func:`~clutchjax.model.modal.face_features`; None when the radial line
+    is a face), the axial line's amplitudes, and the heat convected in the step [J]."""
+    op = model.modal
+    face = modal.face_features(op, mstate, op.from_z[0])
+    line = None if _line_on_face(model) else modal.face_features(op, mstate, op.from_z[model.lines[1]])
+    return face, line, modal.axial_amplitudes(op, mstate), modal.convective_loss_J(op, mstate.rim_sink_K_s, model.plan.dt_s)
+
+
+def _modal_advance(model: Model, mstate, face_heat_W, gain):
+    """The modal state after macro steps with face heat (B,) [W] and sink gains (B, …),
+    and the stacked features (:func:`_modal_features`) after each step."""
+    op, factors = model.modal, model.modal_factors
+    count = face_heat_W.shape[0]
+
+    def body(ms, x):
+        ms = modal.advance(op, factors, ms, *x)
+        return ms, _modal_features(model, ms)
+
+    if count <= _INLINE_STEPS:
+        out = []
+        for i in range(count):
+            mstate, f = body(mstate, (face_heat_W[i], gain[i]))
+            out.append(f)
+        return mstate, jax.tree_util.tree_map(lambda *x: jnp.stack(x), *out)
+    return jax.lax.scan(body, mstate, (face_heat_W, gain), unroll=_unroll(count))
+
+
+def _modal_rows(model: Model, features):
+    """The face, radial-line and axial-line rows [°C] of stacked features (B, …)."""
+    op, ambient = model.modal, model.params.thermal.ambient_temperature_C
+    face, line, axial, _ = features
+    faces = modal.rows_from_features(op.face_weights, face, ambient)
+    radial = faces if line is None else modal.rows_from_features(op.line_weights, line, ambient)
+    return faces, radial, axial @ op.from_z.T + ambient
+
+
+def _modal_tally(model: Model, ttally, features, face_heat_W, t_end, rows=None):
+    """The thermal tally after the macro steps whose stacked ``features`` (B, …) and face
+    heat (B,) [W] end at ``t_end`` (B,) [s]: the rows (:func:`_modal_rows`, unless given)
+    as matrix products for all B at once. The two faces are equal (the field is symmetric
+    about the mid-plane in the even modes), so one is taken, counted twice."""
+    faces, radial, axial = _modal_rows(model, features) if rows is None else rows
+    heat = 2.0 * model.plan.dt_s * face_heat_W
+    return update_thermal_tally_rows(ttally, faces, axial, radial, heat, features[3], t_end, model.config.peak_sharpness_per_K, face_copies=2)
+
+
+def _modal_steps(model: Model, mstate, ttally, drive, starts):
+    """The field's macro steps from step numbers ``starts`` driven by ``drive`` (count, 2)
+    (mean friction power [W], disc speed [rad/s]), and the tally after them."""
+    q, gain = _modal_inputs(model, drive[:, 0], drive[:, 1])
+    mstate, features = _modal_advance(model, mstate, q, gain)
+    return mstate, _modal_tally(model, ttally, features, q, (starts + model.every) * model.config.dt_s)
+
+
+def _modal_block_end(model: Model, mstate, slot, snaps):
+    """At a saved point: the mid-plane row's features, and the field into its snapshot slot
+    when one is due."""
+    op = model.modal
+    if snaps.shape[0]:
+        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(_field_of(model, mstate)), lambda s: s, snaps)
+    return modal.face_features(op, mstate, op.from_z[model.config.n_axial // 2]), snaps
+
+
+def _modal_saved(model: Model, ttally, features, face_heat_W, mids, b):
+    """After the S saved blocks ``b`` (S,) of one super block, whose macro steps' stacked
+    features are ``features`` (S, count, …) with face heat (S, count) [W], and whose
+    mid-plane features at their ends are ``mids`` (S, F): the tally, and the S history rows
+    (a :class:`ThermalHistory` of (S, …) arrays).
+
+    The extremes of a row are over the rows that hold them: the hottest node is on a face and
+    the coolest on the mid-plane (the field is symmetric about it and falls from the heated
+    faces towards it)."""
+    config, every = model.config, model.every
+    n_block, dt = config.save_every, config.dt_s
+    s, count = face_heat_W.shape
+    flat = jax.tree_util.tree_map(lambda x: x.reshape((s * count,) + x.shape[2:]), features)
+    starts = (b[:, None] * n_block + every * jnp.arange(count, dtype=b.dtype)[None, :]).reshape(-1)
+    ttally0 = ttally
+    rows = _modal_rows(model, flat)
+    ttally = _modal_tally(model, ttally, flat, face_heat_W.reshape(-1), (starts + every) * dt, rows)
+    faces, radial, axial = (x.reshape((s, count) + x.shape[1:])[:, -1] for x in rows)
+    mid = modal.rows_from_features(model.modal.mid_weights, mids, model.params.thermal.ambient_temperature_C)
+    rows = jnp.concatenate([faces, radial, mid, axial], axis=-1)
+    net = (2.0 * model.plan.dt_s * face_heat_W - features[3]).sum(axis=1)
+    content = ttally0.heat_in_J - ttally0.convective_loss_J + jnp.cumsum(net)
+    mean = model.start_mean_C + content / jnp.sum(model.grid.capacity_J_K)
+    lines = ThermalHistory(jnp.max(rows, axis=-1), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial), radial, axial, jnp.min(rows, axis=-1), mean)
+    block_end = (b + 1) * (n_block * dt)
+    peak = ttally.peak_temperature
+    best = jnp.argmax(lines.peak_temperature_C)
+    ttally = dataclasses.replace(ttally, peak_temperature=running_peak(peak, lines.peak_temperature_C[best], block_end[best]))
+    return ttally, lines
+
+
+def _modal_thermal_super(model: Model, carry, xs):
+    """S saved blocks of the field driven by the driveline's outputs (one-way coupling):
+    the macro steps block by block (features only), then the rows of all of them."""
+    b, slots, drive = xs
+    (mstate, ttally), snaps = carry
+    q, gain = _modal_inputs(model, drive[..., 0], drive[..., 1])
+
+    def block(c, x):
+        ms, sn = c
+        slot, qb, gb = x
+        ms, features = _modal_advance(model, ms, qb, gb)
+        mid, sn = _modal_block_end(model, ms, slot, sn)
+        return (ms, sn), (features, mid)
+
+    (mstate, snaps), (features, mids) = jax.lax.scan(block, (mstate, snaps), (slots, q, gain))
+    ttally, lines = _modal_saved(model, ttally, features, q, mids, b)
+    return ((mstate, ttally), snaps), lines
+
+
+def _modal_macro(model: Model, carry: Carry, n0):
+    """:func:`macro_step` for the modal solver (two-way coupling): the fade from the modal
+    state's face, the driveline steps, one modal step; outputs the step's face heat [W] and
+    features."""
+    every, dt = model.every, model.config.dt_s
+    mstate = carry.state.field_C
+    y, cs, tally, recent, energy = _driveline_steps(model, carry, n0, _fade(model, mstate))
+    q, gain = _modal_inputs(model, energy / (every * dt), _disc_speed(model, y))
+    mstate = modal.advance(model.modal, model.modal_factors, mstate, q, gain)
+    return Carry(State(y, mstate, carry.state.wear_depth_m, cs), tally, carry.thermal, recent), (q, _modal_features(model, mstate))
+
+
+def _modal_coupled(model: Model, carry: Carry, starts):
+    """The coupled macro steps from step numbers ``starts``: the carry (its tally not yet
+    updated), and the face heat [W] and features of each step."""
+    return _packed_scan(functools.partial(_modal_macro, model), carry, starts, unroll=_unroll(starts.shape[0]))
+
+
+def _modal_coupled_super(model: Model, carry, xs):
+    """S saved blocks of the coupled run (two-way coupling), then the rows of all of them."""
+    b, slots = xs
+    state, snaps = carry
+    n_block, dt = model.config.save_every, model.config.dt_s
+
+    def block(c, x):
+        st, sn = c
+        bb, slot = x
+        st, (q, features) = _modal_coupled(model, st, _macro_starts(model, bb, n_block // model.every))
+        mid, sn = _modal_block_end(model, st.state.field_C, slot, sn)
+        return (st, sn), (_pack_row(_driveline_row(model, st, (bb + 1) * (n_block * dt))), q, features, mid)
+
+    (state, snaps), (rows, q, features, mids) = jax.lax.scan(block, (state, snaps), (b, slots))
+    ttally, lines = _modal_saved(model, state.thermal, features, q, mids, b)
+    return (dataclasses.replace(state, thermal=ttally), snaps), (rows, lines)
+
+
+def _modal_supers(model: Model, body, carry, xs, n_blocks, remat):
+    """``body`` (one super block of S saved blocks) over the run's ``n_blocks`` blocks:
+    a scan over the whole super blocks, then one call for the blocks left over. Outputs
+    one entry per saved block. S is about 200 macro steps' worth: the rows are then one
+    matrix product of a useful size, where one saved block's (5 steps by default) cost
+    more in overhead than in arithmetic."""
+    s = max(1, min(n_blocks, round(_SUPER_STEPS / (model.config.save_every // model.every))))
+    n_full = n_blocks // s
+
+    def split(lo, hi, shape):
+        return jax.tree_util.tree_map(lambda a: a[lo:hi].reshape(shape + a.shape[1:]), xs)
+
+    outs = []
+    if n_full:
+        scan = functools.partial(_checkpointed_scan, n=n_full) if remat else jax.lax.scan
+        carry, ys = scan(body, carry, split(0, n_full * s, (n_full, s)))
+        outs.append(jax.tree_util.tree_map(lambda a: a.reshape((n_full * s,) + a.shape[2:]), ys))
+    if n_blocks > n_full * s:
+        carry, ys = body(carry, split(n_full * s, n_blocks, (n_blocks - n_full * s,)))
+        outs.append(ys)
+    return carry, jax.tree_util.tree_map(lambda *a: jnp.concatenate(a, axis=0), *outs)
+
+
+# Macro steps per super block of the modal solver (_modal_supers).
+_SUPER_STEPS = 200
 
 
 def _start(model: Model, start: State | None, dtype) -> State:
@@ -571,6 +800,9 @@ def rollout_unchecked(params, profile, start, config, plan, remat=False):
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(params))
     grid = make_grid(params.clutch, params.thermal, config.n_radial, config.n_axial) if config.thermal else None
     model = Model(params, profile, grid, config, plan or ThermalPlan(1, 0, config.dt_s, math.inf), line_indices(config))
+    if model.is_modal:
+        op = modal.modal_operator(params, config.n_radial, config.n_axial, plan.modes, model.lines)
+        model = dataclasses.replace(model, modal=op, modal_factors=modal.modal_factors(op, plan.dt_s))
     start = _start(model, start, dtype)
     if config.thermal:
         model = dataclasses.replace(model, start_mean_C=jnp.sum(grid.capacity_J_K * start.field_C) / jnp.sum(grid.capacity_J_K))
@@ -585,14 +817,26 @@ def rollout_unchecked(params, profile, start, config, plan, remat=False):
     xs = (jnp.arange(n_blocks, dtype=dtype), jnp.asarray(slots))
     scan = functools.partial(_checkpointed_scan, n=n_blocks) if remat else jax.lax.scan
     row0, lines0 = observe(model, carry0, jnp.zeros((), dtype))
+    if model.is_modal:
+        ambient = params.thermal.ambient_temperature_C
+        carry0 = dataclasses.replace(carry0, state=dataclasses.replace(start, field_C=modal.initial_modes(model.modal, start.field_C, ambient)))
+    tail_starts = n_blocks * n_block + every * jnp.arange(n_tail, dtype=dtype)
     if _one_way(model):
-        carry, snaps, packed_rows, packed_lines = _one_way_scans(model, carry0, snaps0, xs, n_blocks, n_tail, scan)
-        rows, lines = _unpack_rows(packed_rows, row0), _unpack_rows(packed_lines, lines0)
+        carry, snaps, packed_rows, packed_lines = _one_way_scans(model, carry0, snaps0, xs, n_blocks, n_tail, scan, remat)
+        rows, lines = _unpack_rows(packed_rows, row0), packed_lines if model.is_modal else _unpack_rows(packed_lines, lines0)
+    elif model.is_modal:
+        (carry, snaps), (packed, lines) = _modal_supers(model, functools.partial(_modal_coupled_super, model), (carry0, snaps0), xs, n_blocks, remat)
+        rows = _unpack_rows(packed, row0)
+        if n_tail:
+            carry, (q, features) = _modal_coupled(model, carry, tail_starts)
+            carry = dataclasses.replace(carry, thermal=_modal_tally(model, carry.thermal, features, q, (tail_starts + every) * config.dt_s))
     else:
         (carry, snaps), packed = scan(functools.partial(_block_step, model), (carry0, snaps0), xs)
         if n_tail:
-            carry, _ = jax.lax.scan(functools.partial(_macro_body, model), carry, n_blocks * n_block + every * jnp.arange(n_tail, dtype=dtype))
+            carry, _ = jax.lax.scan(functools.partial(_macro_body, model), carry, tail_starts)
         rows, lines = _unpack_rows(packed, (row0, lines0))
+    if model.is_modal:
+        carry = dataclasses.replace(carry, state=dataclasses.replace(carry.state, field_C=_field_of(model, carry.state.field_C)))
     history = _concat(row0, rows)
     lines = _concat(lines0, lines) if config.thermal else None
     return finalize(model, start, carry, history, lines, (jnp.asarray(snap_times, dtype), snaps))
