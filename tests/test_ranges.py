@@ -344,6 +344,17 @@ CONFIG = [
     _config("radial_line_z_fraction", 0.0, 1.0, "-", lo_open=False, shows=False),
     Range("config.n_radial", 3, 20001, False, False, _config_build("n_radial"), whole=True, shows="must be an integer in [3, 20001]"),
     Range("config.n_axial", 3, 20001, False, False, _config_build("n_axial"), whole=True, shows="must be an integer in [3, 20001]"),
+    # at most n_radial: probed on the largest grid, so that the range is the whole number range
+    Range(
+        "config.thermal_modes",
+        1,
+        20001,
+        False,
+        False,
+        _config_build("thermal_modes", {"lo": dict(n_radial=20001), "hi": dict(n_radial=20001)}),
+        whole=True,
+        shows="must be None or an integer in [1, 20001]",
+    ),
     Range(
         "config.snapshot_times_s",
         0.0,
@@ -358,7 +369,7 @@ CONFIG = [
 
 
 def test_the_config_ranges_cover_every_numeric_field():
-    numeric = {f.name for f in dataclasses.fields(cj.SimConfig)} - {"thermal"}  # a flag
+    numeric = {f.name for f in dataclasses.fields(cj.SimConfig)} - {"thermal", "thermal_solver"}  # a flag, a choice
     assert {r.label.removeprefix("config.") for r in CONFIG} == numeric
     # and they are the ones SimConfig's docstring states ("Valid ranges: dt_s (0, 0.1] s; ...")
     doc = " ".join(cj.SimConfig.__doc__.split())

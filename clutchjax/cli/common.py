@@ -88,12 +88,12 @@ def run_params(args, base=None):
 def run_config(args, base_config, params):
     """``base_config`` (the command's own configuration) with the run options applied, the
     same way on every command: ``--dt`` (or the step ``params`` needs), ``--t-end``,
-    ``--n-radial``, ``--n-axial``, ``--thermal-dt``, ``--no-thermal`` where the command
+    ``--n-radial``, ``--n-axial``, ``--thermal-dt``, ``--thermal-solver``, ``--no-thermal`` where the command
     has them; one run of it checked to fit in memory before the thermal plan builds the grid."""
     from ..sim import limits
 
     dt = chosen_step(params, getattr(args, "dt", None))
-    options = (("t_end_s", "t_end"), ("n_radial", "n_radial"), ("n_axial", "n_axial"), ("thermal_dt_s", "thermal_dt"))
+    options = (("t_end_s", "t_end"), ("n_radial", "n_radial"), ("n_axial", "n_axial"), ("thermal_dt_s", "thermal_dt"), ("thermal_solver", "thermal_solver"))
     overrides = {field: getattr(args, dest) for field, dest in options if getattr(args, dest, None) is not None}
     if getattr(args, "no_thermal", False):
         overrides["thermal"] = False

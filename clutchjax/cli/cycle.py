@@ -85,7 +85,7 @@ def _cycle_config(args, params, schedule):
     from ..model.config import SimConfig
     from ..studies.cycle import CycleConfig
 
-    options = (("n_radial", args.n_radial), ("n_axial", args.n_axial))
+    options = (("n_radial", args.n_radial), ("n_axial", args.n_axial), ("thermal_solver", args.thermal_solver))
     sim = SimConfig(**{k: v for k, v in options if v is not None}, thermal=not args.no_thermal, snapshot_times_s=(), dt_s=chosen_step(params, args.dt))
     for i, phase in enumerate(schedule.phases):
         if phase.kind != "coast":  # each pressed phase is one run of its length: it must fit in memory

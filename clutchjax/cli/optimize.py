@@ -5,6 +5,8 @@ strategies (:mod:`clutchjax.studies.profile_optimization`), or with ``--controll
 
 from __future__ import annotations
 
+import dataclasses
+
 import functools
 from pathlib import Path
 
@@ -174,7 +176,8 @@ def run(args):
     params = run_params(args)
     out = out_dir(args.out if args.out is not None else Path(po.DEFAULT_OUT))
     dt = chosen_step(params, args.dt)
-    opt_config, final_config = with_step(po.OPT_CONFIG, dt), with_step(po.FINAL_CONFIG, dt)
+    solver = {} if args.thermal_solver is None else {"thermal_solver": args.thermal_solver}
+    opt_config, final_config = (dataclasses.replace(with_step(c, dt), **solver) for c in (po.OPT_CONFIG, po.FINAL_CONFIG))
     check_step(params, final_config)
     print_progress("clutchjax optimize: compiling the model and its gradient...")
     best_theta, problem, history = po.optimise(params, settings, out, args.restart, print_progress, config=opt_config)
@@ -258,6 +261,8 @@ def _run_control(args):
     params = run_params(args)
     if args.dt is not None:
         raise ParameterError("--dt: --controller designs on its own grids at the default step; leave --dt out")
+    if args.thermal_solver is not None:
+        raise ParameterError("--thermal-solver: --controller designs with the default (modal) thermal solver; leave --thermal-solver out")
     out = out_dir(args.out if args.out is not None else Path("clutchjax-control"))
     what = "; ".join(uncertainty.describe(params)) if args.robust else "the nominal clutch"
     print_progress(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")

@@ -162,8 +162,8 @@ def add_profile_options(p, controller=False):
 
 def add_run_options(p, *, speed=True, t_end="3", grid="401 x 61", grid_note="", params_help=None):
     """The options that mean the same on every command that runs the model: ``--params``,
-    ``--engine``, ``--dt``, ``--t-end`` (unless ``t_end`` is None: the command's cases fix
-    their length), ``--n-radial``, ``--n-axial`` (unless ``grid`` is None; ``grid`` is the
+    ``--engine``, ``--dt``, ``--thermal-solver``, ``--t-end`` (unless ``t_end`` is None: the
+    command's cases fix their length), ``--n-radial``, ``--n-axial`` (unless ``grid`` is None; ``grid`` is the
     command's default grid, ``grid_note`` what the options do there) and ``--speed-rpm``
     (one input speed, where ``speed``). :func:`~clutchjax.cli.common.run_params` and
     :func:`~clutchjax.cli.common.run_config` read them."""
@@ -180,6 +180,12 @@ def add_run_options(p, *, speed=True, t_end="3", grid="401 x 61", grid_note="", 
         p.add_argument(
             "--t-end", type=positive_float("--t-end"), default=None, metavar="SECONDS", help=f"simulated duration of each run [s] (default {t_end})"
         )
+    p.add_argument(
+        "--thermal-solver",
+        choices=("modal", "explicit"),
+        default=None,
+        help="thermal field solver: modal (exact in time, in the disc's eigen-modes) or explicit (the paper's stencil, the reference) (default: modal)",
+    )
     if grid is not None:
         nr, nz = (g.strip() for g in grid.split("x"))
         note = f"; {grid_note}" if grid_note else ""

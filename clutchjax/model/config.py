@@ -27,7 +27,9 @@ class SimConfig:
     jerk_filter_s (0, 1] s; response_speed_fraction (0, 1]; thermal_dt_s (0, 1] s or None;
     peak_sharpness_per_K (0, 1e6] 1/K; jerk_sharpness_s3_rad (0, 1e3] s³/rad; the two
     line fractions [0, 1]; n_radial and n_axial whole numbers in [3, 20001] (8.0 is taken
-    as 8, 8.5 is refused); snapshot_times_s a tuple of finite times ≥ 0 s.
+    as 8, 8.5 is refused); thermal_modes None or a whole number in [1, 20001], at most
+    n_radial; thermal_solver 'modal' or 'explicit'; snapshot_times_s a tuple of finite
+    times ≥ 0 s.
 
     Attributes:
         dt_s: driveline time step [s]. Must resolve the shortest natural period of the

@@ -63,6 +63,7 @@ __all__ = [
     "choose_modes",
     "even_axial_modes",
     "MODE_TOLERANCE_K",
+    "FASTEST_RISE_S",
 ]
 
 # Rotating-disc convection, paper Eq. 13 as printed: h = C·(λ_air/r)·Re^m.
@@ -307,9 +308,10 @@ def thermal_plan(params, config) -> ThermalPlan:
     return ThermalPlan(plan.every, 1, plan.dt_s, plan.stable_dt_s, "modal", min(modes, config.n_radial))
 
 
-# The rule for K (choose_modes): the quasi-static share of the dropped radial modes in the face
-# temperature, per kelvin of the face's quasi-static rise, is kept below this.
-MODE_TOLERANCE_K = 1e-6
+# The rule for K (choose_modes): the bound on the dropped modes' lag, in kelvin at a face node,
+# for the fastest rise of the face power that the rule assumes (FASTEST_RISE_S).
+MODE_TOLERANCE_K = 1e-4
+FASTEST_RISE_S = 0.1
 
 
 def even_axial_modes(n_axial: int):
@@ -319,15 +321,18 @@ def even_axial_modes(n_axial: int):
 
 
 def choose_modes(params, n_radial: int, n_axial: int, tolerance_K: float = MODE_TOLERANCE_K) -> int:
-    """The number K of radial modes to keep (concrete parameters; static).
+    """The number K of radial modes the modal solver keeps (concrete parameters; static).
 
-    The rule: the smallest K (at least 8, at most ``n_radial``) for which every dropped
-    mode's share of the face temperature, in its quasi-static response to the face heat, is
-    below ``tolerance_K`` per kelvin of the face's total quasi-static rise ... see
-    docs/MODEL.md. A dropped mode of rate Λ lags its quasi-static value by about Ṗ/(P·Λ)
-    of it, so its error is a small fraction of a share already below the tolerance."""
+    A dropped mode (i, m) of rate Λ follows its quasi-static value q(t)·s/Λ with a lag of
+    about q̇·s/Λ² (s its forcing per watt of face heat). The rule bounds the sum of these lags
+    at a face node, Σ_{i≥K, m} max_j |R_ji| · |s_im · Z_0m| / Λ_im² · q̇_max, by
+    ``tolerance_K``, with q̇_max the upper bound of the face heat (full pressure, static
+    friction, full input speed, Eq. 11) reached in :data:`FASTEST_RISE_S`; K is the smallest
+    such number (at least 8, at most ``n_radial``). On the paper case the rule keeps about
+    60 modes and the measured error is about a sixth of the bound (docs/MODEL.md)."""
+    c, th = params.clutch, params.thermal
     cool = cooling_operator(params, n_radial, n_axial)
-    grid = make_grid(params.clutch, params.thermal, n_radial, n_axial)
+    grid = make_grid(c, th, n_radial, n_axial)
     even = even_axial_modes(n_axial)
     from_r, to_r = np.asarray(cool.from_modes_r), np.asarray(cool.to_modes_r)
     from_z, to_z = np.asarray(cool.from_modes_z)[:, even], np.asarray(cool.to_modes_z)[even, :]
@@ -335,13 +340,12 @@ def choose_modes(params, n_radial: int, n_axial: int, tolerance_K: float = MODE_
     face_z = np.zeros(n_axial)
     face_z[[0, -1]] = 1.0
     source = (to_r @ (np.asarray(grid.face_weight) * np.asarray(grid.face_per_J)))[:, None] * (to_z @ face_z)[None, :]
-    safe = np.where(rate > 0, rate, 1.0)
-    qs = np.where(rate > 0, source / safe, 0.0)  # K per W, the zero mode's steady rise is unbounded: left out
-    # each radial mode's largest contribution to a face node
-    share = np.max(np.abs(from_r), axis=0) * np.abs(qs @ from_z[0])
-    total = np.max(np.abs(from_r @ (qs @ from_z[0])))
-    tail = np.cumsum(share[::-1])[::-1]  # tail[i]: the modes from i on
-    small = np.nonzero(tail <= tolerance_K * total)[0]
+    lag = np.abs(source * from_z[0][None, :] / np.where(rate > 0, rate, np.inf) ** 2).sum(axis=1)  # [K per W/s]
+    tail = np.cumsum((np.max(np.abs(from_r), axis=0) * lag)[::-1])[::-1]  # tail[i]: modes i and up
+    r1, r2 = float(c.radius_inner_m), float(c.radius_outer_m)
+    torque_per_Pa = float(c.mu_static) * 2.0 * math.pi * (r2**3 - r1**3) / 3.0  # ∫ μ·r·2πr dr [N·m/Pa]
+    q_max = float(th.heat_partition) / float(c.n_pairs) * float(c.pressure_max_Pa) * torque_per_Pa * float(rpm_to_rad_s(params.engine.speed_rpm))
+    small = np.nonzero(tail * q_max / FASTEST_RISE_S <= tolerance_K)[0]
     k = int(small[0]) if small.size else n_radial
     return int(min(n_radial, max(k, min(8, n_radial))))
 

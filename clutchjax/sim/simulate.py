@@ -723,7 +723,7 @@ def _modal_supers(model: Model, body, carry, xs, n_blocks, remat):
     one entry per saved block. S is about 200 macro steps' worth: the rows are then one
     matrix product of a useful size, where one saved block's (5 steps by default) cost
     more in overhead than in arithmetic."""
-    s = max(1, min(n_blocks, round(_SUPER_STEPS / (model.config.save_every // model.every))))
+    s = _super_size(n_blocks, max(1, round(_SUPER_STEPS / (model.config.save_every // model.every))))
     n_full = n_blocks // s
 
     def split(lo, hi, shape):
@@ -742,6 +742,15 @@ def _modal_supers(model: Model, body, carry, xs, n_blocks, remat):
 
 # Macro steps per super block of the modal solver (_modal_supers).
 _SUPER_STEPS = 200
+
+
+def _super_size(n_blocks: int, target: int) -> int:
+    """Saved blocks per super block: a divisor of ``n_blocks`` near ``target`` (within a
+    factor 2), so that no left-over call compiles the body a second time; else ``target``."""
+    if n_blocks <= target:
+        return n_blocks
+    near = [d for d in range(max(1, target // 2), 2 * target + 1) if n_blocks % d == 0]
+    return min(near, key=lambda d: abs(d - target)) if near else target
 
 
 def _start(model: Model, start: State | None, dtype) -> State:
