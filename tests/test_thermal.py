@@ -294,7 +294,7 @@ def test_two_way_coupling(params):
 def test_sub_cycling_when_the_thermal_step_is_the_smaller(params):
     # 1001 radial nodes make the radial spacing, not the axial one, set the stable step
     # (6.5e-5 s < dt = 1e-4 s); 5 axial nodes keep the run cheap
-    cfg = cj.SimConfig(t_end_s=0.3, n_radial=1001, n_axial=5, save_dt_s=1e-2, snapshot_times_s=())
+    cfg = cj.SimConfig(t_end_s=0.3, n_radial=1001, n_axial=5, save_dt_s=1e-2, snapshot_times_s=(), thermal_solver="explicit")
     plan = thermal_plan(params, cfg)
     assert plan.every == 1 and plan.substeps == 2 and plan.dt_s == pytest.approx(5e-5)
     tm = cj.simulate(params, "sigmoid", cfg).thermal.metrics
@@ -305,7 +305,7 @@ def test_sub_cycling_when_the_thermal_step_is_the_smaller(params):
 def test_unstable_or_misaligned_thermal_step_is_an_error(params):
     stable = th.stable_step_s(params, 401, 61)
     with pytest.raises(cj.ParameterError, match="exceeds the stable explicit step"):
-        cj.simulate(params, "sigmoid", cj.SimConfig(thermal_dt_s=4e-4))
+        cj.simulate(params, "sigmoid", cj.SimConfig(thermal_dt_s=4e-4, thermal_solver="explicit"))
     assert stable < 4e-4
     with pytest.raises(cj.ParameterError, match="whole multiple or a whole fraction"):
         cj.simulate(params, "sigmoid", cj.SimConfig(thermal_dt_s=1.5e-4))

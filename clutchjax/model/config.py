@@ -63,9 +63,9 @@ class SimConfig:
             node nearest r1 + fraction·(r2 − r1); default 398/400.
         radial_line_z_fraction: the radial line (the paper's node (:, 60)) is at the axial
             node nearest fraction·H_f; default 1, the friction face.
-        thermal_solver: ``"modal"`` (exact in time per macro step, in the operator's
-            eigen-modes: :mod:`clutchjax.model.modal`) or ``"explicit"`` (the paper's FTCS
-            stencil, Eq. 16–17, the reference the tests compare with).
+        thermal_solver: ``"modal"`` (the default: exact in time per macro step, in the
+            operator's eigen-modes, :mod:`clutchjax.model.modal`) or ``"explicit"`` (the
+            paper's FTCS stencil, Eq. 16–17, the reference the tests compare with).
         thermal_modes: radial modes the modal solver keeps (a whole number in
             [1, n_radial]); ``None`` picks them by the rule of
             :func:`clutchjax.model.thermal.choose_modes`.
@@ -86,7 +86,7 @@ class SimConfig:
     jerk_sharpness_s3_rad: float = 1e-2
     axial_line_r_fraction: float = 398 / 400
     radial_line_z_fraction: float = 1.0
-    thermal_solver: str = "explicit"
+    thermal_solver: str = "modal"
     thermal_modes: int | None = None
 
     def __post_init__(self):
