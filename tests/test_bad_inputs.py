@@ -201,8 +201,9 @@ def test_cli_turns_a_non_finite_run_into_a_clear_error(capsys, monkeypatch):
 def test_a_run_that_blows_up_is_flagged_and_a_batch_marks_only_its_bad_members(params):
     """A thermal step (given explicitly) above the stable limit (Eq. 18) for one member's
     diffusivity: that member's field blows up and is flagged (finite = False); the others
-    are fine. (The default plan is always stable: only an explicit one can do this.)"""
-    config = cj.SimConfig(t_end_s=1.2, n_radial=21, n_axial=9, save_dt_s=1e-2, snapshot_times_s=())
+    are fine. (The default plan is always stable: only an explicit one can do this; the modal
+    solver is exact for any step and cannot.)"""
+    config = cj.SimConfig(t_end_s=1.2, n_radial=21, n_axial=9, save_dt_s=1e-2, snapshot_times_s=(), thermal_solver="explicit")
     plan = cj.thermal_plan(params, config)  # stable for the default disc, not for a copper-like one
     hot = {"conductivity_W_m_K": 400.0, "density_kg_m3": 1000.0, "specific_heat_J_kg_K": 300.0}  # 100 × the diffusivity
     assert cj.thermal_plan(dataclass_replace(params, "thermal", **hot), config).stable_dt_s < plan.dt_s

@@ -623,11 +623,14 @@ def _modal_steps(model: Model, mstate, ttally, drive, starts):
 
 
 def _modal_block_end(model: Model, mstate, slot, snaps):
-    """At a saved point: the mid-plane row's features, and the field into its snapshot slot
-    when one is due."""
+    """At a saved point: the mid-plane row's features, and the modal state into its
+    snapshot slot when one is due (``snaps``: the states of the snapshots, stacked; the
+    fields are made from them after the run, so that a batch under ``vmap``, where the
+    condition becomes a select, does not build a whole field at every saved point)."""
     op = model.modal
-    if snaps.shape[0]:
-        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(_field_of(model, mstate)), lambda s: s, snaps)
+    if snaps.coeffs.shape[0]:
+        i = jnp.maximum(slot, 0)
+        snaps = jax.lax.cond(slot >= 0, lambda s: jax.tree_util.tree_map(lambda a, x: a.at[i].set(x), s, mstate), lambda s: s, snaps)
     return modal.face_features(op, mstate, op.from_z[model.config.n_axial // 2]), snaps
 
 
@@ -823,6 +826,9 @@ def rollout_unchecked(params, profile, start, config, plan, remat=False):
     snaps0 = jnp.zeros((len(snap_times), config.n_radial, config.n_axial), dtype)
     if initial_snapshot:
         snaps0 = snaps0.at[0].set(start.field_C)
+    snap_fields0 = snaps0
+    if model.is_modal:  # the snapshots' modal states (their fields are made after the run)
+        snaps0 = jax.tree_util.tree_map(lambda x: jnp.zeros((len(snap_times),) + x.shape, x.dtype), modal.initial_modes(model.modal, start.field_C, params.thermal.ambient_temperature_C))
     xs = (jnp.arange(n_blocks, dtype=dtype), jnp.asarray(slots))
     scan = functools.partial(_checkpointed_scan, n=n_blocks) if remat else jax.lax.scan
     row0, lines0 = observe(model, carry0, jnp.zeros((), dtype))
@@ -848,6 +854,11 @@ def rollout_unchecked(params, profile, start, config, plan, remat=False):
         carry = dataclasses.replace(carry, state=dataclasses.replace(carry.state, field_C=_field_of(model, carry.state.field_C)))
     history = _concat(row0, rows)
     lines = _concat(lines0, lines) if config.thermal else None
+    if model.is_modal and len(snap_times):
+        fields = jax.vmap(lambda st: _field_of(model, st))(snaps)
+        snaps = fields.at[0].set(snap_fields0[0]) if initial_snapshot else fields
+    elif model.is_modal:
+        snaps = snap_fields0
     return finalize(model, start, carry, history, lines, (jnp.asarray(snap_times, dtype), snaps))
 
 
