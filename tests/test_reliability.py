@@ -290,7 +290,8 @@ def test_a_chunk_larger_than_this_machines_memory_is_refused_with_the_largest_th
         (["sweep", "--speed-rpm", "1:12000:1e-6"], "at most 10000"),
         (["sensitivity", "--samples", "1000000000"], "at most"),
         (["simulate", "--n-radial", "20001", "--n-axial", "20001"], "--n-radial = 20001"),
-        (["simulate", "--thermal-dt", "1e-12"], "--thermal-dt = 1e-12 s means"),
+        (["simulate", "--thermal-dt", "1e-12", "--thermal-solver", "explicit"], "--thermal-dt = 1e-12 s means"),
+        (["simulate", "--thermal-dt", "1e-12"], "thermal_dt_s = 1e-12 s is below dt_s = 0.0001 s: the modal solver is exact for any step"),
         (["simulate", "--no-thermal", "--t-end", "3600", "--dt", "1e-4"], None),
     ],
 )

@@ -40,7 +40,9 @@ DT = 1e-4
 T_END = 0.07
 N_STEPS = 700
 EPS = np.finfo(np.float64).eps
-CONFIG = cj.SimConfig(t_end_s=T_END, save_dt_s=DT, n_radial=NR, n_axial=NZ, snapshot_times_s=tuple(i * DT for i in range(N_STEPS + 1)))
+# The explicit stencil, marched again here node by node: the modal solver, the default, is
+# checked against the explicit one in tests/test_modal.py.
+CONFIG = cj.SimConfig(t_end_s=T_END, save_dt_s=DT, n_radial=NR, n_axial=NZ, snapshot_times_s=tuple(i * DT for i in range(N_STEPS + 1)), thermal_solver="explicit")
 RATE_PER_S = 50.0
 PROFILE = cj.Exponential(rate_per_s=RATE_PER_S)  # P = P_max·(1 − exp(−50 t))
 # The thermal metrics the optimiser (objectives.py: the smooth peak) and the calibration

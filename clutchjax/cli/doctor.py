@@ -20,8 +20,10 @@ def add_parser(sub):
 
 
 # The self-check case: the paper's sigmoid engagement at 6000 r/min, thermal grid 21 x 11,
-# 1.5 s. Reference values measured in float64 on x86-64 CPU with jax 0.10 (2026-12-13).
-SELF_CHECK = {"friction_work_J": 141148.3757, "engagement_time_s": 1.1106535, "peak_temperature_C": 130.30550}
+# 1.5 s. Reference values measured in float64 on x86-64 CPU with jax 0.10 (2026-12-13); the peak
+# temperature with the default (modal) solver (2026-12-21: the explicit stencil at its 1e-2 s
+# step on this grid reads 130.30550, its time error, which the modal solver does not have).
+SELF_CHECK = {"friction_work_J": 141148.3757, "engagement_time_s": 1.1106535, "peak_temperature_C": 130.16476}
 
 
 def run(args, x64_before: bool):

@@ -299,6 +299,11 @@ def thermal_plan(params, config) -> ThermalPlan:
     """
     if not config.thermal:
         return ThermalPlan(1, 0, config.dt_s, math.inf)
+    if config.thermal_solver == "modal" and config.thermal_dt_s is not None and config.thermal_dt_s < config.dt_s * (1 - 1e-9):
+        raise ParameterError(
+            f"config.thermal_dt_s = {config.thermal_dt_s:g} s is below dt_s = {config.dt_s:g} s: the modal solver is exact for any step and takes at most one per "
+            f"driveline step; valid: a whole multiple of dt_s (or thermal_solver = 'explicit', which sub-cycles)"
+        )
     plan = _explicit_plan(params, config)
     if config.thermal_solver != "modal":
         return plan
