@@ -3,6 +3,8 @@ thermal metrics have no forward mode) against central differences, and a fit tha
 the conductivity past the starting thermal plan's stability limit, which must re-plan and
 still recover the conductivity that made the data."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -49,15 +51,17 @@ def test_thermal_jacobian_by_reverse_mode_matches_central_differences():
 
 @pytest.mark.slow
 def test_fit_past_the_stability_limit_replans_and_recovers():
+    """The explicit stencil's stability limit (the modal solver, the default, has none)."""
+    config = dataclasses.replace(CONFIG, thermal_solver="explicit")
     base, targets, free = _problem()
     truth = np.array([150.0, 0.30])
     true_params = cj.set_param(cj.set_param(base, "thermal.conductivity_W_m_K", truth[0]), "thermal.heat_partition", truth[1])
-    start_plan = case_plans(base, targets, CONFIG)[0]
+    start_plan = case_plans(base, targets, config)[0]
     # the premise: the data's conductivity makes the starting thermal step unstable (Eq. 18)
-    assert start_plan.dt_s > stable_step_s(true_params, CONFIG.n_radial, CONFIG.n_axial)
-    data = np.asarray(model_values(truth, base, free, targets, CONFIG, case_plans(true_params, targets, CONFIG)))
+    assert start_plan.dt_s > stable_step_s(true_params, config.n_radial, config.n_axial)
+    data = np.asarray(model_values(truth, base, free, targets, config, case_plans(true_params, targets, config)))
     log = []
-    fit = cj.fit_targets(targets.with_values(data), free, base, CONFIG, steps=15, lr=0.3, log=log.append)
+    fit = cj.fit_targets(targets.with_values(data), free, base, config, steps=15, lr=0.3, log=log.append)
     assert any("re-planned" in line for line in log)
     assert np.allclose(fit.posterior.mean, truth, rtol=1e-4)
     assert fit.analysis["chi2"] < 1e-8

@@ -213,10 +213,11 @@ def test_paper_case_field_shape(params, paper_case):
 
 @pytest.mark.slow
 def test_grid_convergence_of_peak_temperature(params):
-    """Peak temperature on 201×31, 401×61 (default) and 801×121 nodes, same thermal step."""
+    """Peak temperature on 201×31, 401×61 (default) and 801×121 nodes, same thermal step (one
+    per driveline step: the default modal solver is exact in time and stable on every grid)."""
     peaks = []
     for nr, nz in ((201, 31), (401, 61), (801, 121)):
-        cfg = cj.SimConfig(t_end_s=1.0, n_radial=nr, n_axial=nz, thermal_dt_s=5e-5, save_dt_s=1e-2, snapshot_times_s=())
+        cfg = cj.SimConfig(t_end_s=1.0, n_radial=nr, n_axial=nz, thermal_dt_s=1e-4, save_dt_s=1e-2, snapshot_times_s=())
         peaks.append(float(cj.simulate(params, "sigmoid", cfg).thermal.metrics.peak_temperature_C))
     d1, d2 = peaks[0] - peaks[1], peaks[1] - peaks[2]
     order = math.log2(abs(d1 / d2))
