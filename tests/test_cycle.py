@@ -440,7 +440,9 @@ def test_the_mean_and_coldest_temperature_histories_are_those_of_the_field():
         i = int(np.argmin(np.abs(times - t)))
         mean = float(np.sum(np.asarray(grid.capacity_J_K) * field) / np.sum(np.asarray(grid.capacity_J_K)))
         assert float(r.thermal.history.mean_temperature_C[i]) == pytest.approx(mean, rel=1e-12)
-        assert float(r.thermal.history.min_temperature_C[i]) == float(field.min())
+        # the modal solver reads the coolest node off the mid-plane row, the snapshot is the whole
+        # field made from the same modes: equal to round-off (and so the coolest node is there)
+        assert float(r.thermal.history.min_temperature_C[i]) == pytest.approx(float(field.min()), rel=1e-13, abs=0)
     assert float(r.thermal.history.mean_temperature_C[-1]) > float(p.thermal.initial_temperature_C) + 1.0
 
 

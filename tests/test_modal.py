@@ -128,7 +128,7 @@ def _check_against_reference(params, start):
     return m, e1
 
 
-@pytest.mark.parametrize("coupling", ["one-way", "two-way"])
+@pytest.mark.parametrize("coupling", ["one-way", pytest.param("two-way", marks=pytest.mark.slow)])  # slow: 45 s on 2 cores
 def test_modal_agrees_with_the_converged_explicit_solver(params, coupling):
     """Every thermal metric, the saved lines and snapshots against the explicit solver
     extrapolated to a zero step; the heat balance closes to round-off; with one-way coupling
@@ -142,6 +142,7 @@ def test_modal_agrees_with_the_converged_explicit_solver(params, coupling):
         assert abs(float(m.metrics.friction_work_J / e.metrics.friction_work_J) - 1) < 1e-4
 
 
+@pytest.mark.slow  # 30 s on 2 cores: three more compilations
 def test_a_run_continued_from_a_heated_field_agrees_with_the_explicit_solver(params):
     """From a heated, non-uniform field (the final state of an engagement): the modal solver
     projects it on its modes and still agrees with the converged explicit solver."""
@@ -150,6 +151,7 @@ def test_a_run_continued_from_a_heated_field_agrees_with_the_explicit_solver(par
     _check_against_reference(params, heated)
 
 
+@pytest.mark.slow  # 25–40 s on 2 cores: two runs on a 101-node grid
 def test_truncation_rule_keeps_the_error_below_its_tolerance(params):
     """K from choose_modes (with the quasi-static correction) against every mode kept, on a
     grid where the rule truncates: the face temperatures within the rule's tolerance."""
