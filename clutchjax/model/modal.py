@@ -83,8 +83,10 @@ class ModalOperator:
         rate_all_per_s: (Nr, M) the rates of every radial mode, for the whole field.
         source_all_per_W: (Nr, M) the forcing of every radial mode per watt; rim_to_all:
             (Nr, 2) per unit rim sink.
-        capacity_J_K: (Nr, Nz) node capacities; rim_loss_J_per_K: (2, M) the heat the rim
-            sinks remove per unit sink rate and time, Σ_k capacity·from_z [J/K].
+        rim_loss_J_per_K: (2, M) the heat the rim sinks remove per unit sink rate and
+            time, Σ_k capacity·from_z [J/K].
+        face_mean_weights: (K + 1 + 2M,) the friction face's mean temperature excess
+            (weighted ∝ r, as the face heat) from :func:`face_features` [K].
     """
 
     rate_per_s: Any
@@ -106,8 +108,8 @@ class ModalOperator:
     rate_all_per_s: Any
     source_all_per_W: Any
     rim_to_all: Any
-    capacity_J_K: Any
     rim_loss_J_per_K: Any
+    face_mean_weights: Any
 
 
 @pytree_dataclass
@@ -153,6 +155,7 @@ def modal_operator(params, n_radial: int, n_axial: int, n_modes: int, lines) -> 
     j_line, k_line = lines
     mid = n_axial // 2
     axial_from = from_r[j_line, :k]
+    face_weights = _row_weights(from_r, k, qs_rim, qs_w, from_z[0])
     axial_qs = jnp.stack([from_r[j_line, k:] @ qs_w, from_r[j_line, k:] @ qs_rim[0], from_r[j_line, k:] @ qs_rim[1]])
     return ModalOperator(
         rate_per_s=rate[:k],
@@ -162,7 +165,7 @@ def modal_operator(params, n_radial: int, n_axial: int, n_modes: int, lines) -> 
         rim_to=rim_to[:k],
         rim_qs_per_W=rims @ qs_w,
         rim_qs_per_sink=jnp.einsum("ri,sim->rsm", rims, qs_rim),
-        face_weights=_row_weights(from_r, k, qs_rim, qs_w, from_z[0]),
+        face_weights=face_weights,
         line_weights=_row_weights(from_r, k, qs_rim, qs_w, from_z[k_line]),
         mid_weights=_row_weights(from_r, k, qs_rim, qs_w, from_z[mid]),
         axial_from=axial_from,
@@ -174,8 +177,8 @@ def modal_operator(params, n_radial: int, n_axial: int, n_modes: int, lines) -> 
         rate_all_per_s=rate,
         source_all_per_W=source,
         rim_to_all=rim_to,
-        capacity_J_K=grid.capacity_J_K,
         rim_loss_J_per_K=grid.capacity_J_K[jnp.array([0, -1])] @ from_z,
+        face_mean_weights=face_weights @ grid.face_weight,
     )
 
 
@@ -284,6 +287,7 @@ def full_field(op: ModalOperator, state: ModalState, ambient_C):
     return op.from_r @ coeffs @ op.from_z.T + ambient_C
 
 
-def face_mean_C(op: ModalOperator, state: ModalState, face_weight, ambient_C):
-    """The friction face's mean temperature weighted by ``face_weight`` (Nr,) [°C]."""
-    return face_features(op, state, op.from_z[0]) @ (op.face_weights @ face_weight) + ambient_C * jnp.sum(face_weight)
+def face_mean_C(op: ModalOperator, state: ModalState, ambient_C):
+    """The friction face's mean temperature [°C], weighted ∝ r as the face heat
+    (``grid.face_weight``, which sums to 1)."""
+    return face_features(op, state, op.from_z[0]) @ op.face_mean_weights + ambient_C

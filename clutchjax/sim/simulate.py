@@ -160,7 +160,7 @@ def _fade(model: Model, field_C):
         return 1.0
     if model.is_modal:
         dtype = field_C.coeffs.dtype
-        face_mean = modal.face_mean_C(model.modal, field_C, model.grid.face_weight, th.ambient_temperature_C)
+        face_mean = modal.face_mean_C(model.modal, field_C, th.ambient_temperature_C)
     else:
         dtype = field_C.dtype
         face_mean = jnp.sum(model.grid.face_weight * field_C[:, -1])
@@ -454,12 +454,11 @@ def _block_step(model: Model, carry, xs):
 
 def _saved_point_field(model: Model, field, ttally, lines, b, slot, snaps):
     """At the end of saved block ``b``: the whole field's peak (from its history row
-    ``lines``) into the tally, and the field (an array, or for the modal solver its
-    :class:`~clutchjax.model.modal.ModalState`, made a field only when due) into its
-    snapshot slot when one is due."""
+    ``lines``) into the tally, and the field into its snapshot slot when one is due
+    (the explicit solver; the modal one saves its states, :func:`_modal_block_end`)."""
     ttally = update_field_peak(ttally, lines.peak_temperature_C, (b + 1) * model.config.save_every * model.config.dt_s)
     if snaps.shape[0]:
-        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(_field_of(model, field)), lambda s: s, snaps)
+        snaps = jax.lax.cond(slot >= 0, lambda s: s.at[jnp.maximum(slot, 0)].set(field), lambda s: s, snaps)
     return ttally, snaps
 
 
