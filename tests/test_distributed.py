@@ -46,6 +46,18 @@ SETUP = textwrap.dedent("""
     SOBOL_CONFIG = cj.SimConfig(thermal=False, t_end_s=1.3, save_dt_s=1e-2, snapshot_times_s=())
     SOBOL_RANGES = {"engine.speed_rpm": (4500.0, 6500.0, ""), "clutch.mu_static": (0.28, 0.34, ""), "fan.inertia_kg_m2": (0.55, 0.67, "")}
     SOBOL = dict(n=8, ranges=SOBOL_RANGES, metrics=("friction_work_J", "peak_jerk_rad_s3", "engagement_time_s"), seed=5, chunk_size=16)
+
+
+    def monte_carlo():
+        # the robust Monte Carlo of two bare open-loop controllers: 5 held-out clutches in chunks of 4
+        # (on two devices 4 = 2 + 2, then 1 padded to 2), as optimize --controller --robust runs it
+        from clutchjax.model import control
+        from clutchjax.studies import robust
+        from clutchjax.studies.uncertainty import default_uncertainty
+
+        designs = {"linear": control.OpenLoop(cj.strategy("linear")), "sigmoid": control.OpenLoop(cj.strategy("sigmoid"))}
+        samples, _, _ = robust.monte_carlo(cj.default_params(), default_uncertainty(), designs, robust.RobustSettings(mc_samples=5), chunk=4, log=lambda m: None)
+        return {name: {k: np.asarray(v).tolist() for k, v in d.items()} for name, d in samples.items()}
 """)
 
 WORKER = textwrap.dedent("""
@@ -92,6 +104,7 @@ WORKER = textwrap.dedent("""
         "again_lines": again_lines,
         "calls": calls,
         "study": study["metrics"],
+        "monte_carlo": monte_carlo(),
     }
     (out / f"result-{pid}.json").write_text(json.dumps(result))
     jax.distributed.shutdown()
@@ -146,10 +159,11 @@ def two_processes(tmp_path_factory):
         lines = []
         single = run_batch(params, "linear", setup["SWEEP_CONFIG"], setup["SPEEDS"], setup["SWEEP_CHUNK"], progress=lines.append)
         study = sobol_study(params, "sigmoid", setup["SOBOL_CONFIG"], **setup["SOBOL"])
+        mc = setup["monte_carlo"]()
     finally:
         _wait(procs, tmp)
     results = [json.loads((tmp / f"result-{i}.json").read_text()) for i in range(2)]
-    return {"tmp": tmp, "workers": results, "single": single, "single_lines": lines, "study": study, "wall_s": time.perf_counter() - t0}
+    return {"tmp": tmp, "workers": results, "single": single, "single_lines": lines, "study": study, "monte_carlo": mc, "wall_s": time.perf_counter() - t0}
 
 
 def _assert_equal_metrics(got: dict, want: dict):
@@ -192,3 +206,60 @@ def test_a_sobol_study_sharded_over_two_processes_equals_the_single_process_one(
     # the estimates say something: W_f is driven by the input speed (kinetic energy ∝ ω²)
     s = two_processes["study"]["metrics"]["friction_work_J"]["total"]
     assert s[0] == max(s)
+
+
+def test_the_robust_monte_carlo_sharded_over_two_processes_equals_the_single_process_one(two_processes):
+    want = two_processes["monte_carlo"]
+    for w in two_processes["workers"]:
+        assert set(w["monte_carlo"]) == set(want) == {"linear", "sigmoid"}
+        for name in want:
+            _assert_equal_metrics(w["monte_carlo"][name], want[name])
+    # five different clutches, and the two profiles tell apart (the runs are not copies of one sample)
+    for name in want:
+        assert len(set(want[name]["friction_work_J"])) == 5
+    assert want["linear"]["friction_work_J"] != want["sigmoid"]["friction_work_J"]
+
+
+SWEEP_ARGS = ["sweep", "--strategy", "linear", "--speed-rpm", "2000:6000:1000", "--t-end", "1.3", "--n-radial", "11", "--n-axial", "5", "--chunk", "4"]
+
+
+def _read_csv(path):
+    import csv
+
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_two_process_sweep_from_the_command_line_writes_the_one_process_csv(tmp_path):
+    """``clutchjax sweep --coordinator ... --num-processes 2 --process-id I`` run as two
+    processes: process 0 alone writes ``--out`` and prints the table, and its sweep.csv holds
+    the numbers of the one-process command (the timing columns aside), to the tolerance of
+    the module docstring."""
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
+    env["JAX_PLATFORMS"] = "cpu"
+    port = _free_port()
+    procs = []
+    for i in range(2):
+        argv = [sys.executable, "-m", "clutchjax", *SWEEP_ARGS, "--out", str(tmp_path / "two"), "--no-cache"]
+        argv += ["--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id", str(i)]
+        with open(tmp_path / f"log-{i}.txt", "w") as log, open(tmp_path / f"out-{i}.txt", "w") as out:
+            procs.append(subprocess.Popen(argv, env=env, stdout=out, stderr=log))
+    one = subprocess.run([sys.executable, "-m", "clutchjax", *SWEEP_ARGS, "--out", str(tmp_path / "one")], env=env, capture_output=True, text=True, timeout=600)
+    assert one.returncode == 0, one.stderr
+    _wait(procs, tmp_path)
+    two, single = _read_csv(tmp_path / "two" / "sweep.csv"), _read_csv(tmp_path / "one" / "sweep.csv")
+    assert len(single) == 5 and len(two) == 5 and list(two[0]) == list(single[0])
+    timing = {"compile_time_s", "run_time_s"}
+    for a, b in zip(two, single):
+        for key in set(b) - timing:
+            try:
+                want = float(b[key])
+            except ValueError:
+                assert a[key] == b[key], key
+                continue
+            assert float(a[key]) == pytest.approx(want, rel=1e-10, abs=0), key
+    # process 0 printed the table; process 1 printed nothing and kept no folder of its own there
+    assert (tmp_path / "out-0.txt").read_text().startswith("clutchjax sweep: strategy linear, 5 speeds")
+    assert (tmp_path / "out-1.txt").read_text() == ""
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir()) == ["one", "two"]
+    assert "chunk" not in (tmp_path / "log-1.txt").read_text()

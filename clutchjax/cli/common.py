@@ -204,14 +204,20 @@ def max_speed_rpm():
     return parameter_ranges()["engine.speed_rpm"]["hi"]
 
 
-def out_folder(out, force, resume, prefix):
+def out_folder(out, force, resume, prefix, lead=True):
     """The ``--out`` folder of a resumable command: a new one, or an existing one with
-    ``--force`` (overwrite) or ``--resume``; nothing in it is removed here."""
+    ``--force`` (overwrite) or ``--resume``; nothing in it is removed here. On a process
+    other than 0 of a run across several (``lead`` false), a scratch folder of its own
+    instead (:func:`~clutchjax.cli.processes.scratch_folder`): process 0 alone writes ``--out``."""
     from ..io.files import output_folder, remove_stale_temporaries
     from ..model.params import ParameterError
 
     if (force or resume) and not out:
         raise ParameterError(f"{'--force' if force else '--resume'} needs --out DIR")
+    if not lead:
+        from .processes import scratch_folder
+
+        return scratch_folder(prefix)
     out = output_folder(out, force or resume, prefix, "use --resume to continue the run stored there, or --force to overwrite it", option="--out")
     out.mkdir(exist_ok=True)
     remove_stale_temporaries(out)  # left by a run that was killed while writing

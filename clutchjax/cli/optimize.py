@@ -11,6 +11,7 @@ import functools
 from pathlib import Path
 
 from .common import chosen_step, out_dir, print_json, print_progress, run_params
+from .processes import add_process_options, scratch_folder, start_processes
 from .parser import HelpFormatter, Parser, add_run_options, count_option, float_option
 
 __all__ = ["add_parser", "run", "SETTING_OPTIONS", "ROBUST_OPTIONS"]
@@ -153,6 +154,7 @@ def _add_control_options(o):
         help=f"actuator rate limit [Pa/s], in [1000, inf] (default {ACTUATOR_RATE_LIMIT_PA_S:g}, an engineering estimate; inf: none)",
     )
     g.add_argument("--full-grid", action="store_true", help="evaluate on the default 401 x 61 grid (slower) instead of 21 x 61")
+    add_process_options(o)
 
 
 def run(args):
@@ -191,8 +193,9 @@ def run(args):
     return 0
 
 
-_CONTROL_ONLY = ("robust", "uncertainty", "statistic", "full_grid")
-_ROBUST_ONLY = ("uncertainty", "samples", "mc_samples", "seed", "statistic", "kappa", "cvar_level", "quantile")
+_PROCESSES = ("coordinator", "num_processes", "process_id")  # the robust Monte Carlo across several processes
+_CONTROL_ONLY = ("robust", "uncertainty", "statistic", "full_grid") + _PROCESSES
+_ROBUST_ONLY = ("uncertainty", "samples", "mc_samples", "seed", "statistic", "kappa", "cvar_level", "quantile") + _PROCESSES
 
 
 @functools.lru_cache(maxsize=1)
@@ -230,6 +233,9 @@ def _run_control(args):
         for dest in _ROBUST_ONLY:
             if _given(args, dest):
                 raise ParameterError(f"--{dest.replace('_', '-')} needs --robust")
+    # the designs run on every process alike; the Monte Carlo is sharded over all of them
+    lead = start_processes(args) == 0
+    log = print_progress if lead else (lambda message: None)
     if args.optimizer != "adam" or args.family != "bernstein" or _given(args, "torque_cap") or _given(args, "rate_limit"):
         raise ParameterError(
             "--controller designs Bernstein profiles with adam through the actuator; "
@@ -264,10 +270,11 @@ def _run_control(args):
     if args.thermal_solver is not None:
         raise ParameterError("--thermal-solver: --controller designs with the default (modal) thermal solver; leave --thermal-solver out")
     out = out_dir(args.out if args.out is not None else Path("clutchjax-control"))
+    written = out if lead else scratch_folder("clutchjax-control")  # process 0 alone writes --out
     what = "; ".join(uncertainty.describe(params)) if args.robust else "the nominal clutch"
-    print_progress(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")
+    log(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")
     summary = study(
-        params, uncertainty, settings, args.controller, args.robust, out, args.restart, plots=not args.no_plots, full_grid=args.full_grid, log=print_progress
+        params, uncertainty, settings, args.controller, args.robust, written, args.restart, plots=lead and not args.no_plots, full_grid=args.full_grid, log=log
     )
     if args.json:
         print_json({k: v for k, v in summary.items() if k != "markdown"} | {"out": str(out)})

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .common import first_line_before, out_folder, print_json, print_progress, run_config, run_params, run_profile
 from .parser import DEFAULT_STRATEGY, JSON_HELP, HelpFormatter, add_out_options, add_profile_options, add_run_options, count_option, spread_option
+from .processes import add_process_options, start_processes
 
 __all__ = ["add_parser", "run", "SENSITIVITY_GRID"]
 
@@ -34,6 +35,7 @@ def add_parser(sub):
     g.add_argument("--ranges", metavar="FILE", help="TOML file of the parameters' ranges instead of --spread (default: none)")
     n.add_argument("--json", action="store_true", help=JSON_HELP)
     add_out_options(n, "a new clutchjax-sensitivity-<time> folder", "output folder: tables, indices, figures and the resumable stored runs")
+    add_process_options(n)
     return n
 
 
@@ -54,10 +56,12 @@ def _sensitivity_case(args, params, config) -> dict:
 
 def run(args):
     """``clutchjax sensitivity``: every size checked, then the study (:func:`clutchjax.report.sensitivity_outputs.run_sensitivity`)
-    and its largest total Sobol' indices."""
+    and its largest total Sobol' indices. Across several processes (:mod:`clutchjax.cli.processes`)
+    the Sobol' runs are sharded over all of them, and process 0 alone writes the folder and prints."""
     from ..model.config import SimConfig
     from ..studies.sensitivity import sobol_budget
 
+    lead = start_processes(args) == 0
     params = run_params(args)
     # The coupled model on a reduced thermal grid (stated in the outputs) keeps this to minutes.
     config = run_config(args, SimConfig(n_radial=SENSITIVITY_GRID[0], n_axial=SENSITIVITY_GRID[1], snapshot_times_s=()), params)
@@ -69,7 +73,7 @@ def run(args):
         ranges = load_ranges(args.ranges, params)
     # every size checked before the elasticities' minutes of work
     sobol_budget(params, config, args.samples, ranges=ranges, runs_option="--samples", chunk_option="the Sobol' chunk (32 runs)")
-    out = out_folder(args.out, args.force, args.resume, "clutchjax-sensitivity")
+    out = out_folder(args.out, args.force, args.resume, "clutchjax-sensitivity", lead)
     from ..report.sensitivity_outputs import run_sensitivity
 
     # its own checks come first: the compiling line goes with its first progress line, once they passed

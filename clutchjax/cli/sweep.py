@@ -8,6 +8,7 @@ import math
 
 from .common import clear_outputs, json_value, max_speed_rpm, out_folder, print_json, print_progress, profile_label, run_config, run_params, run_profile
 from .parser import DEFAULT_STRATEGY, HelpFormatter, add_out_options, add_profile_options, add_run_options, count_option
+from .processes import add_process_options, start_processes
 
 __all__ = ["add_parser", "run", "speed_range", "MAX_SPEEDS"]
 
@@ -33,6 +34,7 @@ def add_parser(sub):
     w.add_argument("--seed", type=count_option("--seed", lo=0), default=0, help="with --posterior: seed of the posterior draws (default 0)")
     w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects instead of a table")
     add_out_options(w, "not written", "write sweep.csv and figures; per-chunk results there let --resume continue an interrupted run")
+    add_process_options(w)
     return w
 
 
@@ -111,20 +113,23 @@ def _with_run_options(args, params):
 
 def run(args):
     """``clutchjax sweep``: every input checked, then the batched runs (chunk by chunk,
-    resumable in ``--out``), the posterior bands with ``--posterior``, the files and the table."""
+    resumable in ``--out``), the posterior bands with ``--posterior``, the files and the table.
+    Across several processes (:mod:`clutchjax.cli.processes`) process 0 alone writes ``--out``
+    and prints; the others compute their shards of every chunk."""
     from ..model.config import SimConfig
 
+    lead = start_processes(args) == 0
     speeds = speed_range(args.speed_rpm)
     posterior = _sweep_posterior(args)
     params = run_params(args) if posterior is None else _with_run_options(args, posterior.params)
     config = run_config(args, SimConfig(snapshot_times_s=()), params)
     profile = run_profile(args)
     label = args.profile or args.strategy or DEFAULT_STRATEGY
-    out = out_folder(args.out, args.force, args.resume, "clutchjax-sweep") if (args.out or args.force or args.resume) else None
+    out = out_folder(args.out, args.force, args.resume, "clutchjax-sweep", lead) if (args.out or args.force or args.resume) else None
     res = _run_speeds(args, params, profile, config, speeds, out)
     rows = _rows(args, res, params, config, label)
     bands = None if posterior is None else _add_bands(args, rows, posterior, params, profile, config, speeds, out)
-    if out is not None:
+    if out is not None and lead:
         _write_outputs(out, rows, res, label, bands, args.samples)
     if args.json:
         print_json(rows)

@@ -52,7 +52,7 @@ from ..sim.simulate import rollout
 from .store import RecordError, identity, load_record, save_record
 from ..model.thermal import ThermalPlan, thermal_plan
 
-__all__ = ["run_batch", "BatchResult", "set_leaf", "get_leaf", "metric_unit", "METRIC_NAMES"]
+__all__ = ["run_batch", "sharded_map", "BatchResult", "set_leaf", "get_leaf", "metric_unit", "METRIC_NAMES"]
 
 
 
@@ -435,6 +435,35 @@ def _global_array(x, sharding):
         return jax.device_put(x, sharding)
     host = np.asarray(x)
     return jax.make_array_from_callback(host.shape, sharding, lambda idx: host[idx])
+
+
+def sharded_map(fn, axes, devices=None):
+    """``fn(shared, batched)`` vmapped over axis 0 of the leaves of ``batched`` whose entry in
+    ``axes`` (a pytree like ``batched``, as ``vmap``'s ``in_axes``) is 0, with that axis sharded
+    over the devices of every process (the mesh of :func:`run_batch`) and ``shared`` replicated.
+    Returns ``call(shared, batched, n)``: the results of the ``n`` samples as NumPy arrays, on
+    every process. Every process passes the same values; a batch that is not a whole number
+    per device is padded with copies of its last sample, whose results are dropped. One
+    compilation per batch length."""
+    mesh = _mesh(devices)
+    n_dev = mesh.devices.size
+    spread, whole = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+    mapped = jax.jit(jax.vmap(fn, in_axes=(None, axes)), out_shardings=spread)
+
+    def call(shared, batched, n):
+        length = _whole_per_device(n, n_dev)
+
+        def place(x, a):
+            x = np.asarray(x)
+            if a is None:
+                return _global_array(x, whole)
+            return _global_array(np.concatenate([x, np.repeat(x[-1:], length - n, axis=0)], axis=0), spread)
+
+        placed = jax.tree_util.tree_map(place, batched, axes)
+        shared = jax.tree_util.tree_map(lambda x: _global_array(np.asarray(x), whole), shared)
+        return jax.tree_util.tree_map(lambda y: _gather(y)[:n], mapped(shared, placed))
+
+    return call
 
 
 def _gather(x):

@@ -45,6 +45,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..io.batch import sharded_map
 from ..io.checkpoint import Checkpoint, run_identity
 from ..model.config import SimConfig
 from ..model.control import ACTUATOR_RATE_LIMIT_PA_S, ACTUATOR_TIME_CONSTANT_S, Actuator, OpenLoop, SlipPI
@@ -521,19 +522,37 @@ def monte_carlo(
         check_disjoint(np.asarray(train_draws), draws)
     _check_samples(batched, config)
     n = settings.mc_samples
-    run = jax.jit(jax.vmap(lambda c, q: _mc_row(sim(c, q)), in_axes=(None, _axes(batched, uncertainty.paths))))
+    axes = _axes(batched, uncertainty.paths)
+    row = lambda c, q: _mc_row(sim(c, q))  # noqa: E731
+    if jax.process_count() > 1:  # each process runs its devices' shards of every chunk
+        sharded = sharded_map(row, axes)
+        run = lambda c, part, count: sharded(c, part, count)  # noqa: E731
+    else:
+        mapped = jax.jit(jax.vmap(row, in_axes=(None, axes)))
+        run = lambda c, part, count: mapped(c, part)  # noqa: E731
     samples, histories = {}, {}
     for name, design in designs.items():
         t0 = time.perf_counter()
+        controller = _same_everywhere(getattr(design, "controller", design))
         rows = []
         for lo in range(0, n, chunk):
             part = _chunk(batched, uncertainty.paths, lo, lo + chunk)
-            rows.append(jax.tree_util.tree_map(np.asarray, run(getattr(design, "controller", design), part)))
+            rows.append(jax.tree_util.tree_map(np.asarray, run(controller, part, min(chunk, n - lo))))
         cat = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
         samples[name] = {k: cat[k] for k in ("engagement_time_s", "friction_work_J", "peak_jerk_rad_s3", "peak_temperature_C")}
         histories[name] = {"time_s": cat["time_s"][0], "pressure_Pa": cat["pressure_Pa"][:keep], "slip_rad_s": cat["slip_rad_s"][:keep]}
         log(f"monte carlo {name}: {n} held-out clutches in {time.perf_counter() - t0:.0f} s")
     return samples, histories, draws
+
+
+def _same_everywhere(controller):
+    """Process 0's ``controller`` on every process of a run across several (each designed its
+    own, and the last bits may differ between hosts); itself on one process."""
+    if jax.process_count() == 1:
+        return controller
+    from jax.experimental import multihost_utils
+
+    return jax.tree_util.tree_map(np.asarray, multihost_utils.broadcast_one_to_all(controller))
 
 
 def _chunk(batched, paths, lo, hi):
