@@ -107,7 +107,11 @@ def initial_state(params, config=None, dtype=None, *, wear: bool = False) -> Sta
         zero,
         zero,
     )
-    cast = (lambda x: jnp.asarray(x)) if dtype is None else (lambda x: jnp.asarray(x).astype(dtype))
+    # One strong dtype (the parameters', float64 for Python floats under x64): a state made
+    # here and one a run returns then share a compiled program (a weak-typed leaf is another
+    # cache key: the first phase of a cycle compiled its engagement twice).
+    dtype = jnp.result_type(*values) if dtype is None else dtype
+    cast = lambda x: jnp.asarray(x).astype(dtype)  # noqa: E731
     driveline = DrivelineState(*(cast(v) for v in values))
     field = None
     if config is not None and config.thermal:
