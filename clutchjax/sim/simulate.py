@@ -337,12 +337,22 @@ def finalize(model: Model, start: State, carry: Carry, history: History, lines, 
     return Result(metrics, history, ThermalResult(tm, lines, times, fields, grid.r_m, grid.z_m), final)
 
 
-def _unroll(n: int) -> int:
-    """Steps unrolled per loop iteration for a scan of length ``n``: the largest divisor up
-    to 10 that still leaves a loop. A CPU while-loop iteration costs a few µs, several
-    times a driveline step (measured: a 100-step block runs 5× faster unrolled by 10),
-    while unrolling a whole block was slower (2×) than keeping a short loop."""
-    return max(d for d in range(1, 11) if n % d == 0 and (d < n or n == 1))
+def _unroll(n: int, per: int = 1) -> int:
+    """Iterations unrolled per loop iteration for a scan of length ``n`` whose body holds
+    ``per`` driveline steps: the largest divisor of ``n`` that keeps at most 10 driveline
+    steps per loop iteration and still leaves a loop. A CPU while-loop iteration costs a few
+    µs, several times a driveline step (measured: a 100-step block runs 5× faster unrolled by
+    10), while unrolling a whole block was slower (2×) than keeping a short loop. The bound is
+    on the steps, not the iterations: 5 macro steps of 10 inlined driveline steps each, 50
+    steps per iteration, made a gradient's program take 170 s to 15 min and more to compile
+    (against 7-23 s), for no faster run (``benchmarks/unroll_compile.py``)."""
+    return max(d for d in range(1, 11) if n % d == 0 and d * per <= max(per, 10) and (d < n or n == 1))
+
+
+def _macro_unroll(model, n: int) -> int:
+    """:func:`_unroll` for a scan of ``n`` macro steps of the coupled model or the driveline
+    (``model.every`` driveline steps each, inlined up to :data:`_INLINE_STEPS`)."""
+    return _unroll(n, min(model.every, _INLINE_STEPS))
 
 
 # Inner loops this short are traced inline rather than as a scan.
@@ -444,7 +454,7 @@ def _block_step(model: Model, carry, xs):
     # (several steps per iteration) ran faster unpacked in exploratory timings; the paper
     # case's before/after timings are benchmarks/core_refactor.py's.
     scan = _packed_scan if model.thermal_on else jax.lax.scan
-    state, _ = scan(functools.partial(_macro_body, model), state, starts, unroll=_unroll(n_block // model.every))
+    state, _ = scan(functools.partial(_macro_body, model), state, starts, unroll=_macro_unroll(model, n_block // model.every))
     row, lines = observe(model, state, (b + 1) * (n_block * dt))
     if model.thermal_on:
         ttally, snaps = _saved_point_field(model, state.state.field_C, state.thermal, lines, b, slot, snaps)
@@ -494,7 +504,7 @@ def _driveline_block(model: Model, carry: Carry, b):
     history row; outputs the row and the field's inputs of each macro step."""
     n_block, dt = model.config.save_every, model.config.dt_s
     count = n_block // model.every
-    carry, drive = jax.lax.scan(functools.partial(_driveline_macro, model), carry, _macro_starts(model, b, count), unroll=_unroll(count))
+    carry, drive = jax.lax.scan(functools.partial(_driveline_macro, model), carry, _macro_starts(model, b, count), unroll=_macro_unroll(model, count))
     return carry, (_pack_row(_driveline_row(model, carry, (b + 1) * (n_block * dt))), drive)
 
 
@@ -698,7 +708,7 @@ def _modal_macro(model: Model, carry: Carry, n0):
 def _modal_coupled(model: Model, carry: Carry, starts):
     """The coupled macro steps from step numbers ``starts``: the carry (its tally not yet
     updated), and the face heat [W] and features of each step."""
-    return _packed_scan(functools.partial(_modal_macro, model), carry, starts, unroll=_unroll(starts.shape[0]))
+    return _packed_scan(functools.partial(_modal_macro, model), carry, starts, unroll=_macro_unroll(model, starts.shape[0]))
 
 
 def _modal_coupled_super(model: Model, carry, xs):
