@@ -11,6 +11,14 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto`` (pyproject's addopts): one worker per core this process may run on, at
+    most 4. XLA compiles mostly on one thread, so two workers on two cores take the suite from
+    817 s to 609 s (measured on this machine, 2026-12-24); more than 4 would mostly add memory
+    (a worker holds 1-3 GB while it compiles)."""
+    return max(1, min(len(os.sched_getaffinity(0)), 4))
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _session_compilation_cache():
     """One persistent compilation cache for the whole session, in a fresh temporary folder

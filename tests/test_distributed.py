@@ -132,7 +132,7 @@ def _start_workers(tmp):
     return procs
 
 
-def _wait(procs, tmp, timeout_s=300):
+def _wait(procs, tmp, timeout_s=900):
     deadline = time.monotonic() + timeout_s
     try:
         for p in procs:

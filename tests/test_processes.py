@@ -19,9 +19,9 @@ SWEEP = ("sweep", "--speed-rpm", "2000:3000:1000", "--no-thermal", "--t-end", "0
         (("--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "2"), "--process-id = 2 must be below --num-processes = 2 (valid range [0, 1])"),
         (("--coordinator", "localhost", "--num-processes", "2", "--process-id", "0"), "--coordinator = 'localhost' must be HOST:PORT with a port in [1, 65535]"),
         (("--coordinator", "localhost:70000", "--num-processes", "2", "--process-id", "0"), "must be HOST:PORT with a port in [1, 65535]"),
-        (("--coordinator", "h:1", "--num-processes", "70000", "--process-id", "0"), "--num-processes = 70000 is above 65536"),
-        (("--num-processes", "0"), "--num-processes = 0 must be at least 1"),
-        (("--process-id", "-1"), "--process-id = -1 must be at least 0"),
+        (("--coordinator", "h:1", "--num-processes", "70000", "--process-id", "0"), "--num-processes = 70000 must be at most 65536 (valid range [1, 65536])"),
+        (("--num-processes", "0"), "--num-processes = 0 must be at least 1 (valid range [1, 65536])"),
+        (("--process-id", "-1"), "--process-id = -1 must be at least 0 (valid range [0, 65535])"),
     ],
 )
 def test_bad_process_options_are_one_line(capsys, options, match):

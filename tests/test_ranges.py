@@ -653,6 +653,9 @@ CLI = [
     ),
     Range("--seed", 0, math.inf, False, False, _option("sweep", "--seed", "--speed-rpm", "1000:2000:500"), whole=True, error=cli.UsageError, strict=False),
     Range("--lm", 0, math.inf, False, False, _option("calibrate", "--lm"), whole=True, error=cli.UsageError, strict=False),
+    # several processes (clutchjax/cli/processes.py): the id's bound by the count is tests/test_processes.py's
+    Range("--num-processes", 1, 65536, False, False, _option("sweep", "--num-processes", "--speed-rpm", "1000:2000:500"), whole=True, shows="[1, 65536]", error=cli.UsageError, strict=False),
+    Range("--process-id", 0, 65535, False, False, _option("sweep", "--process-id", "--speed-rpm", "1000:2000:500"), whole=True, shows="[0, 65535]", error=cli.UsageError, strict=False),
     Range(
         "--steps", 1, math.inf, False, False, _calibrate("--steps"), whole=True, error=(cli.UsageError, cj.ParameterError), strict=False, context="calibrate"
     ),

@@ -26,7 +26,7 @@ import clutchjax as cj
 ROOT = Path(__file__).resolve().parents[1]
 
 OPTIMISE = textwrap.dedent("""
-    import json, sys
+    import json, signal, sys
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
@@ -38,11 +38,12 @@ OPTIMISE = textwrap.dedent("""
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a SIGINT now, while it prints and exits, finds it finished
     print(json.dumps({"best": best.tolist(), "history": hist.tolist()}))
 """)
 
 CALIBRATE = textwrap.dedent("""
-    import json, sys
+    import json, signal, sys
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
@@ -54,12 +55,13 @@ CALIBRATE = textwrap.dedent("""
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a SIGINT now, while it prints and exits, finds it finished
     print(json.dumps({"u": r["u"].tolist(), "last_u": r["last_u"].tolist(), "loss": r["loss"], "steps": r["steps"]}))
 """)
 
 
 SENSITIVITY = textwrap.dedent("""
-    import json, sys
+    import json, signal, sys
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
@@ -72,6 +74,7 @@ SENSITIVITY = textwrap.dedent("""
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # done: a SIGINT now, while it prints and exits, finds it finished
     print(json.dumps(study["metrics"]))
 """)
 

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 from .parser import DEFAULT_STRATEGY
+from .processes import scratch_folder
 
 __all__ = [
     "enable_x64",
@@ -215,8 +216,6 @@ def out_folder(out, force, resume, prefix, lead=True):
     if (force or resume) and not out:
         raise ParameterError(f"{'--force' if force else '--resume'} needs --out DIR")
     if not lead:
-        from .processes import scratch_folder
-
         return scratch_folder(prefix)
     out = output_folder(out, force or resume, prefix, "use --resume to continue the run stored there, or --force to overwrite it", option="--out")
     out.mkdir(exist_ok=True)

@@ -86,14 +86,20 @@ def step_option(text):
         raise argparse.ArgumentTypeError(str(e).replace(repr(value), text, 1)) from None
 
 
-def count_option(name, lo=1):
+def count_option(name, lo=1, hi=None):
+    """A whole-number option: at least ``lo``, and at most ``hi`` when given (each refusal
+    then states the range)."""
+    shown = "" if hi is None else f" (valid range [{lo}, {hi}])"
+
     def parse(text):
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} = {text!r} must be a whole number") from None
+            raise argparse.ArgumentTypeError(f"{name} = {text!r} must be a whole number{shown}") from None
         if value < lo:
-            raise argparse.ArgumentTypeError(f"{name} = {value} must be at least {lo}")
+            raise argparse.ArgumentTypeError(f"{name} = {value} must be at least {lo}{shown}")
+        if hi is not None and value > hi:
+            raise argparse.ArgumentTypeError(f"{name} = {value} must be at most {hi}{shown}")
         return value
 
     return parse

@@ -40,8 +40,12 @@ def add_process_options(p) -> None:
         "of more than one task is detected from its environment, and anything else runs as one process",
     )
     g.add_argument("--coordinator", metavar="HOST:PORT", default=None, help="the address at which process 0 serves the others (default: one process)")
-    g.add_argument("--num-processes", type=count_option("--num-processes"), default=None, metavar="N", help="how many processes take part (default: one)")
-    g.add_argument("--process-id", type=count_option("--process-id", lo=0), default=None, metavar="I", help="this process's number, 0 to N - 1 (default: 0)")
+    g.add_argument(
+        "--num-processes", type=count_option("--num-processes", hi=MAX_PROCESSES), default=None, metavar="N", help=f"how many processes take part, at most {MAX_PROCESSES} (default: one)"
+    )
+    g.add_argument(
+        "--process-id", type=count_option("--process-id", lo=0, hi=MAX_PROCESSES - 1), default=None, metavar="I", help="this process's number, 0 to N - 1 (default: 0)"
+    )
 
 
 def launcher_tasks(environ=None) -> int:
@@ -84,8 +88,6 @@ def start_processes(args) -> int:
         raise ParameterError(f"{shown} needs {' and '.join(missing)} too: the three options go together")
     else:
         coordinator, count, pid = _coordinator(args.coordinator), args.num_processes, args.process_id
-        if count > MAX_PROCESSES:
-            raise ParameterError(f"--num-processes = {count} is above {MAX_PROCESSES}, the most processes one run joins")
         if pid >= count:
             raise ParameterError(f"--process-id = {pid} must be below --num-processes = {count} (valid range [0, {count - 1}])")
         if count == 1:
