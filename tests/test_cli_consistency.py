@@ -143,11 +143,11 @@ def test_the_run_options_mean_the_same_on_every_command(tmp_path):
     assert cli.run_params(cli.build_parser().parse_args(["simulate", "--speed-rpm", "3000"])).engine.speed_rpm == 3000.0
 
 
-def test_sensitivity_grid_defaults_to_its_reduced_grid_and_says_so():
+def test_sensitivity_grid_defaults_to_the_paper_grid_and_says_so():
     _, commands = _subparsers()
     helps = {o: a.help for a in commands["sensitivity"]._actions for o in a.option_strings}
-    assert "default 101" in helps["--n-radial"] and "default 16" in helps["--n-axial"]
-    assert cli.SENSITIVITY_GRID == (101, 16)
+    assert "default 401" in helps["--n-radial"] and "default 61" in helps["--n-axial"]
+    assert cli.SENSITIVITY_GRID == (401, 61) == (cj.SimConfig().n_radial, cj.SimConfig().n_axial)
 
 
 # ---- one error format ---------------------------------------------------------------------------
@@ -337,9 +337,9 @@ def test_sensitivity_is_a_thin_call_with_every_option(capsys, tmp_path, monkeypa
     assert rc == 0, err
     params, profile, config, folder, kw = calls[0]
     assert folder == out and out.is_dir() and isinstance(profile, cj.Linear) and params.engine.speed_rpm == 5000
-    assert (config.n_radial, config.n_axial, config.t_end_s) == (101, 16, 0.5)
+    assert (config.n_radial, config.n_axial, config.t_end_s) == (401, 61, 0.5)
     assert kw["samples"] == 8 and kw["spread"] == 0.2 and kw["ranges"] is None and kw["force"] is False and kw["resume"] is False
-    assert kw["case"]["strategy"] == "linear" and kw["case"]["speed_rpm"] == 5000 and kw["case"]["n_radial"] == 101
+    assert kw["case"]["strategy"] == "linear" and kw["case"]["speed_rpm"] == 5000 and kw["case"]["n_radial"] == 401
     assert callable(kw["progress"])
     assert f"wrote {out}/ (sobol.json, elasticities.md)" in text
     assert "engine.speed_rpm 0.90 [0.80, 1.00], clutch.mu_static 0.50 [0.40, 0.60], fan.inertia_kg_m2 0.10 [0.00, 0.20]" in text

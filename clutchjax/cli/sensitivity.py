@@ -1,5 +1,5 @@
 """``clutchjax sensitivity``: local elasticities (reverse mode) and global Sobol' indices
-(batched) of the main metrics, on a reduced thermal grid (:data:`SENSITIVITY_GRID`)."""
+(batched) of the main metrics, on the paper's thermal grid (:data:`SENSITIVITY_GRID`)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,11 @@ from .processes import add_process_options, start_processes
 __all__ = ["add_parser", "run", "SENSITIVITY_GRID"]
 
 
-SENSITIVITY_GRID = (101, 16)  # sensitivity's own reduced thermal grid (n_radial, n_axial)
+# The thermal grid of sensitivity (n_radial, n_axial): the paper's, the default of every run. It
+# was 101 x 16 while the explicit solver made the paper's grid too slow; with the modal solver
+# the default study takes 172 s on it against 57 s on 101 x 16 (2 cores, 2026-12-24: the
+# elasticities 12 s to compile and 2 s to run, the 1152 Sobol' runs about 0.1 s each).
+SENSITIVITY_GRID = (401, 61)
 
 
 def add_parser(sub):
@@ -22,11 +26,11 @@ def add_parser(sub):
         "sensitivity",
         help="elasticities (reverse mode) and Sobol' indices (batched) of the main metrics",
         description="Local elasticities of the main metrics (one reverse-mode pass each) and global Sobol' indices over ranges around the "
-        "parameter set (--spread, or a --ranges file), on a reduced thermal grid (101 x 16 unless --n-radial/--n-axial say otherwise).",
+        "parameter set (--spread, or a --ranges file), on the paper's thermal grid (401 x 61 unless --n-radial/--n-axial say otherwise).",
         formatter_class=HelpFormatter,
     )
     add_profile_options(n)
-    add_run_options(n, grid=f"{SENSITIVITY_GRID[0]} x {SENSITIVITY_GRID[1]}", grid_note="sensitivity's own reduced grid; the option replaces it")
+    add_run_options(n, grid=f"{SENSITIVITY_GRID[0]} x {SENSITIVITY_GRID[1]}")
     n.add_argument("--samples", type=count_option("--samples", 8), default=128, metavar="N", help="Sobol' base samples N (runs: N·(d + 2)) (default 128)")
     g = n.add_mutually_exclusive_group()
     g.add_argument(
@@ -63,7 +67,7 @@ def run(args):
 
     lead = start_processes(args) == 0
     params = run_params(args)
-    # The coupled model on a reduced thermal grid (stated in the outputs) keeps this to minutes.
+    # the grid is stated in the outputs
     config = run_config(args, SimConfig(n_radial=SENSITIVITY_GRID[0], n_axial=SENSITIVITY_GRID[1], snapshot_times_s=()), params)
     profile = run_profile(args)
     ranges = None
