@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from .parser import DEFAULT_STRATEGY
-from .processes import scratch_folder
+from .processes import reporting, scratch_folder
 
 __all__ = [
     "enable_x64",
@@ -60,8 +60,10 @@ def enable_cache():
 
 
 def print_progress(message: str) -> None:
-    """Progress goes to stderr, one line each, at once."""
-    print(message, file=sys.stderr, flush=True)
+    """Progress goes to stderr, one line each, at once (from process 0 alone of a run across
+    several: :func:`~clutchjax.cli.processes.reporting`)."""
+    if reporting():
+        print(message, file=sys.stderr, flush=True)
 
 
 def run_params(args, base=None):

@@ -235,7 +235,6 @@ def _run_control(args):
                 raise ParameterError(f"--{dest.replace('_', '-')} needs --robust")
     # the designs run on every process alike; the Monte Carlo is sharded over all of them
     lead = start_processes(args) == 0
-    log = print_progress if lead else (lambda message: None)
     if args.optimizer != "adam" or args.family != "bernstein" or _given(args, "torque_cap") or _given(args, "rate_limit"):
         raise ParameterError(
             "--controller designs Bernstein profiles with adam through the actuator; "
@@ -272,9 +271,9 @@ def _run_control(args):
     out = out_dir(args.out if args.out is not None else Path("clutchjax-control"))
     written = out if lead else scratch_folder("clutchjax-control")  # process 0 alone writes --out
     what = "; ".join(uncertainty.describe(params)) if args.robust else "the nominal clutch"
-    log(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")
+    print_progress(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")
     summary = study(
-        params, uncertainty, settings, args.controller, args.robust, written, args.restart, plots=lead and not args.no_plots, full_grid=args.full_grid, log=log
+        params, uncertainty, settings, args.controller, args.robust, written, args.restart, plots=lead and not args.no_plots, full_grid=args.full_grid, log=print_progress
     )
     if args.json:
         print_json({k: v for k, v in summary.items() if k != "markdown"} | {"out": str(out)})

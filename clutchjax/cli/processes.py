@@ -23,13 +23,15 @@ from pathlib import Path
 
 from .parser import count_option
 
-__all__ = ["add_process_options", "start_processes", "launcher_tasks", "is_lead", "scratch_folder", "MAX_PROCESSES"]
+__all__ = ["add_process_options", "start_processes", "launcher_tasks", "reporting", "scratch_folder", "MAX_PROCESSES"]
 
 MAX_PROCESSES = 65536  # the most processes one run joins (--num-processes)
 
 # The variables a launcher sets to the number of tasks it started, in the order JAX's cluster
 # detection tries them (jax._src.clusters: SLURM, then Open MPI).
 _TASK_VARIABLES = ("SLURM_STEP_NUM_TASKS", "SLURM_NTASKS", "OMPI_COMM_WORLD_SIZE")
+
+_reporting = [True]  # false on a process other than 0 (start_processes): its progress lines are dropped
 
 
 def add_process_options(p) -> None:
@@ -106,14 +108,14 @@ def start_processes(args) -> int:
     sys.stdout.flush()
     os.dup2(2, 1)
     sys.stdout = os.fdopen(results, "w", buffering=1) if results is not None else open(os.devnull, "w")  # noqa: SIM115 - for the rest of the process
+    _reporting[0] = index == 0
     return index
 
 
-def is_lead() -> bool:
-    """Whether this process writes the outputs and prints the results (process 0, or the only one)."""
-    import jax
-
-    return jax.process_index() == 0
+def reporting() -> bool:
+    """Whether this process prints progress lines (process 0 of a run across several, or the
+    only one; :func:`clutchjax.cli.common.print_progress` asks)."""
+    return _reporting[0]
 
 
 def scratch_folder(prefix: str) -> Path:

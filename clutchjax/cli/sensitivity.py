@@ -82,8 +82,6 @@ def run(args):
 
     # its own checks come first: the compiling line goes with its first progress line, once they passed
     progress = first_line_before(print_progress, "clutchjax sensitivity: compiling the model for the elasticities, then the batched runs...")
-    if not lead:  # process 0 alone reports
-        progress = lambda message: None  # noqa: E731
     summary = run_sensitivity(
         params,
         profile,

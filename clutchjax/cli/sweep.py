@@ -8,7 +8,7 @@ import math
 
 from .common import clear_outputs, json_value, max_speed_rpm, out_folder, print_json, print_progress, profile_label, run_config, run_params, run_profile
 from .parser import DEFAULT_STRATEGY, HelpFormatter, add_out_options, add_profile_options, add_run_options, count_option
-from .processes import add_process_options, is_lead, start_processes
+from .processes import add_process_options, start_processes
 
 __all__ = ["add_parser", "run", "speed_range", "MAX_SPEEDS"]
 
@@ -160,8 +160,7 @@ def _run_speeds(args, params, profile, config, speeds, out):
         on_start=on_start,
     )
     if res.compile_time_s > 0:  # nothing compiled when every chunk was reused (--resume)
-        if is_lead():  # process 0 alone reports
-            print_progress(f"clutchjax sweep: compiled in {res.compile_time_s:.1f} s")
+        print_progress(f"clutchjax sweep: compiled in {res.compile_time_s:.1f} s")
     return res
 
 
