@@ -525,8 +525,7 @@ def monte_carlo(
     axes = _axes(batched, uncertainty.paths)
     row = lambda c, q: _mc_row(sim(c, q))  # noqa: E731
     if jax.process_count() > 1:  # each process runs its devices' shards of every chunk
-        sharded = sharded_map(row, axes)
-        run = lambda c, part, count: sharded(c, part, count)  # noqa: E731
+        run = sharded_map(row, axes)
     else:
         mapped = jax.jit(jax.vmap(row, in_axes=(None, axes)))
         run = lambda c, part, count: mapped(c, part)  # noqa: E731
