@@ -241,3 +241,28 @@ def test_operator_rows_are_the_full_field_rows(params):
     np.testing.assert_allclose(face, field[:, -1], atol=1e-10)
     np.testing.assert_allclose(mid, field[:, nz // 2], atol=1e-10)
     np.testing.assert_allclose(modal.axial_line(op, state, 30.0), field[lines[0], :], atol=1e-10)
+
+
+def test_a_simulation_keeps_its_own_operator_and_builds_any_other(params):
+    """Called with its own parameters, a Simulation passes the operator it computed once
+    (no eigen-decomposition in the program); any other set, concrete, traced or given to a
+    compiled run, gets its own operator: each agrees with a run that builds it in the program."""
+    config = cj.SimConfig(**{**SMALL, "snapshot_times_s": (1.0,)}, thermal_solver="modal")
+    sim = cj.Simulation(params, config)
+    assert "eigh" not in sim.lower("sigmoid").as_text().lower()
+    assert "eigh" in sim.lower("sigmoid", params=cj.set_param(params, "thermal.conductivity_W_m_K", params.thermal.conductivity_W_m_K)).as_text().lower()
+    other = cj.set_param(params, "thermal.conductivity_W_m_K", 1.3 * params.thermal.conductivity_W_m_K)
+
+    def numbers(result):
+        return np.concatenate([np.ravel(result.thermal.field_C), np.ravel(result.final_state.field_C), np.ravel(result.thermal.history.radial_line_C)])
+
+    own = numbers(sim("sigmoid"))
+    built = numbers(cj.Simulation(params, config)("sigmoid", params=jax.tree_util.tree_map(lambda x: x, params)))
+    np.testing.assert_allclose(own, built, rtol=1e-12, atol=1e-9)
+    run = sim.compile("sigmoid")
+    np.testing.assert_allclose(numbers(run("sigmoid")), own, rtol=1e-12, atol=1e-9)
+    theirs = numbers(cj.Simulation(other, config)("sigmoid", params=jax.tree_util.tree_map(lambda x: x, other)))
+    assert np.max(np.abs(theirs - own)) > 1e-2  # the conductivity matters
+    np.testing.assert_allclose(numbers(run("sigmoid", params=other)), theirs, rtol=1e-12, atol=1e-9)
+    traced = jax.jit(lambda lam: sim("sigmoid", cj.set_param(params, "thermal.conductivity_W_m_K", lam)).thermal.metrics.peak_temperature_C)
+    assert abs(float(traced(1.3 * params.thermal.conductivity_W_m_K)) - float(cj.Simulation(other, config)("sigmoid").thermal.metrics.peak_temperature_C)) < 1e-9

@@ -123,15 +123,13 @@ class ModalState:
     rim_sink_K_s: Any
 
 
-def _row_weights(from_r, n_modes, qs_rim, qs_w, z_row):
+def _row_weights(kept, drop_w, drop_in, drop_out, z_row):
     """(K + 1 + 2M, Nr) weights of one row at fixed height from the features of
-    :func:`face_features` (computed at the row's own height ``z_row``, (M,))."""
-    kept = from_r[:, :n_modes].T
-    drop = from_r[:, n_modes:]
-    per_w = drop @ (qs_w @ z_row)
-    per_in = (drop @ qs_rim[0]) * z_row[None, :]
-    per_out = (drop @ qs_rim[1]) * z_row[None, :]
-    return jnp.concatenate([kept, per_w[None, :], -per_in.T, -per_out.T], axis=0)
+    :func:`face_features` (computed at the row's own height ``z_row``, (M,)): ``kept``
+    (K, Nr) the kept radial modes, and the dropped modes' quasi-static rows per watt
+    (Nr, M) and per unit sink on each rim (Nr, M), before the row's height is applied."""
+    per_w = drop_w @ z_row
+    return jnp.concatenate([kept, per_w[None, :], -(drop_in * z_row[None, :]).T, -(drop_out * z_row[None, :]).T], axis=0)
 
 
 def modal_operator(params, n_radial: int, n_axial: int, n_modes: int, lines) -> ModalOperator:
@@ -155,7 +153,10 @@ def modal_operator(params, n_radial: int, n_axial: int, n_modes: int, lines) -> 
     j_line, k_line = lines
     mid = n_axial // 2
     axial_from = from_r[j_line, :k]
-    face_weights = _row_weights(from_r, k, qs_rim, qs_w, from_z[0])
+    # the height-independent products, shared by the three rows
+    drop = from_r[:, k:]
+    shared = (from_r[:, :k].T, drop @ qs_w, drop @ qs_rim[0], drop @ qs_rim[1])
+    face_weights = _row_weights(*shared, from_z[0])
     axial_qs = jnp.stack([from_r[j_line, k:] @ qs_w, from_r[j_line, k:] @ qs_rim[0], from_r[j_line, k:] @ qs_rim[1]])
     return ModalOperator(
         rate_per_s=rate[:k],
@@ -166,8 +167,8 @@ def modal_operator(params, n_radial: int, n_axial: int, n_modes: int, lines) -> 
         rim_qs_per_W=rims @ qs_w,
         rim_qs_per_sink=jnp.einsum("ri,sim->rsm", rims, qs_rim),
         face_weights=face_weights,
-        line_weights=_row_weights(from_r, k, qs_rim, qs_w, from_z[k_line]),
-        mid_weights=_row_weights(from_r, k, qs_rim, qs_w, from_z[mid]),
+        line_weights=_row_weights(*shared, from_z[k_line]),
+        mid_weights=_row_weights(*shared, from_z[mid]),
         axial_from=axial_from,
         axial_qs=axial_qs,
         from_r=from_r,

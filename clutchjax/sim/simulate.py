@@ -638,8 +638,10 @@ def _modal_block_end(model: Model, mstate, slot, snaps):
     condition becomes a select, does not build a whole field at every saved point)."""
     op = model.modal
     if snaps.coeffs.shape[0]:
+        # a select, not a cond: the slot's own value is written back when none is due, in
+        # place, where a cond in the loop cost 10 % of the paper case's run (copies of its operands)
         i = jnp.maximum(slot, 0)
-        snaps = jax.lax.cond(slot >= 0, lambda s: jax.tree_util.tree_map(lambda a, x: a.at[i].set(x), s, mstate), lambda s: s, snaps)
+        snaps = jax.tree_util.tree_map(lambda a, x: a.at[i].set(jnp.where(slot >= 0, x, a[i])), snaps, mstate)
     return modal.face_features(op, mstate, op.from_z[model.config.n_axial // 2]), snaps
 
 
@@ -815,14 +817,28 @@ def _concat(first, rest):
     return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b], axis=0), first, rest)
 
 
+@functools.partial(jax.jit, static_argnames=("n_radial", "n_axial", "n_modes", "lines"))
+def _modal_operator(params, n_radial, n_axial, n_modes, lines):
+    return modal.modal_operator(params, n_radial, n_axial, n_modes, lines)
+
+
+def _operator_of(params, config, plan):
+    """The modal operator of concrete ``params``, computed now (also inside a trace)."""
+    with jax.ensure_compile_time_eval():
+        return _modal_operator(params, config.n_radial, config.n_axial, plan.modes, line_indices(config))
+
+
 @functools.partial(jax.jit, static_argnames=("config", "plan", "remat"))
-def rollout_unchecked(params, profile, start, config, plan, remat=False):
+def rollout_unchecked(params, profile, start, config, plan, remat=False, operator=None):
+    """The run (unvalidated); ``operator``: the modal operator of ``params`` when it is
+    already at hand (:class:`Simulation` keeps its own parameters' one), else None to build
+    it in the program (as it must be for traced parameters)."""
     # Follow the dtype of the parameters (float64 under x64 for Python floats).
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(params))
     grid = make_grid(params.clutch, params.thermal, config.n_radial, config.n_axial) if config.thermal else None
     model = Model(params, profile, grid, config, plan or ThermalPlan(1, 0, config.dt_s, math.inf), line_indices(config))
     if model.is_modal:
-        op = modal.modal_operator(params, config.n_radial, config.n_axial, plan.modes, model.lines)
+        op = modal.modal_operator(params, config.n_radial, config.n_axial, plan.modes, model.lines) if operator is None else operator
         model = dataclasses.replace(model, modal=op, modal_factors=modal.modal_factors(op, plan.dt_s))
     start = _start(model, start, dtype)
     if config.thermal:
@@ -927,6 +943,17 @@ class Simulation:
         check_step(params, config)
         self.params, self.config, self.remat = params, config, bool(remat)
         self.plan = thermal_plan(params, config)
+        self._operator = None
+
+    def _operator_for(self, params):
+        """The modal operator to pass to the program for ``params``: its own parameters'
+        one, computed once and kept (the eigen-decompositions and the row weights are 12 %
+        of a paper-case run), or None (another set, perhaps traced: built in the program)."""
+        if params is not self.params or not (self.config.thermal and self.plan.solver == "modal"):
+            return None
+        if self._operator is None:
+            self._operator = _operator_of(params, self.config, self.plan)
+        return self._operator
 
     def _arguments(self, profile, params, initial_state):
         params = self.params if params is None else params
@@ -951,13 +978,13 @@ class Simulation:
 
     def _run(self, profile, params, initial_state) -> Result:
         params, profile, start = self._arguments(profile, params, initial_state)
-        return rollout_unchecked(params, profile, start, self.config, _static_plan(self.config, self.plan), self.remat)
+        return rollout_unchecked(params, profile, start, self.config, _static_plan(self.config, self.plan), self.remat, self._operator_for(params))
 
     def lower(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """The run lowered for these arguments (``jax.stages.Lowered``: ``.compile()``,
         ``.as_text()``, ``.cost_analysis()``)."""
         params, profile, start = self._arguments(profile, params, initial_state)
-        return rollout_unchecked.lower(params, profile, start, config=self.config, plan=_static_plan(self.config, self.plan), remat=self.remat)
+        return rollout_unchecked.lower(params, profile, start, config=self.config, plan=_static_plan(self.config, self.plan), remat=self.remat, operator=self._operator_for(params))
 
     def compile(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """Compile ahead of time for arguments shaped like these; returns
@@ -966,10 +993,16 @@ class Simulation:
         call, ``run`` warns :class:`~clutchjax.model.validity.PrecisionWarning` for an imprecise
         float32 result."""
         compiled = self.lower(profile, params, initial_state).compile()
+        with_operator = self._operator_for(self._arguments(profile, params, initial_state)[0]) is not None
         default = profile
 
         def run(profile=default, params: Params | None = None, initial_state: State | None = None) -> Result:
-            result = compiled(*self._arguments(profile, params, initial_state))
+            arguments = self._arguments(profile, params, initial_state)
+            operator = None
+            if with_operator:  # the program takes the operator: the given parameters' own
+                operator = self._operator_for(arguments[0])
+                operator = _operator_of(arguments[0], self.config, self.plan) if operator is None else operator
+            result = compiled(*arguments, operator=operator)
             warn_if_imprecise(result, stacklevel=3)
             return result
 
