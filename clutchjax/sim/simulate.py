@@ -917,7 +917,10 @@ class Simulation:
         later = sim(profile, initial_state=result.final_state)       # continue a run
 
     Parameters passed to a call are not validated (they may be tracers): they must keep the
-    thermal plan stable (validate concrete ones, or plan from the worst case). An
+    thermal plan stable (validate concrete ones, or plan from the worst case). With the modal
+    solver, a call with the parameters it was built with passes their operator (the two
+    eigen-decompositions and the row weights), computed once at the first such call; any
+    other set builds its own inside the program. An
     ``initial_state`` is checked against the grid when it is concrete
     (:func:`~clutchjax.model.state.check_state`).
 
