@@ -552,6 +552,29 @@ def fit_targets(
     return TargetFit(fitted, posterior, analysis, rows, fit.history + lm_history, fit.step, lm_run, targets, free)
 
 
+def _profile_identity(profile):
+    """What identifies a profile pytree in a checkpoint: its type and tree structure (the
+    family and any static fields) with its numbers."""
+    return {"type": f"{type(profile).__module__}.{type(profile).__qualname__}", "structure": str(jax.tree_util.tree_structure(profile)), "leaves": [np.asarray(x) for x in jax.tree_util.tree_leaves(profile)]}
+
+
+def _targets_identity(free, lr, base, config, targets, values, sigmas) -> str:
+    """The identity of a targets fit: every input but the step count and the patience."""
+    return run_identity(
+        kind="targets",
+        free=[dataclasses.asdict(f) for f in free],
+        lr=lr,
+        base=base,
+        config=config,
+        values=np.asarray(values),
+        sigmas=np.asarray(sigmas),
+        # the profile whole (its family as well as its numbers: a linear and a quartic law
+        # of the same one number are different runs), and what each target measures
+        cases=[(c.label, c.source, c.speed_rpm, c.overrides, _profile_identity(c.profile)) for c in targets.cases],
+        metrics=[(m.case, m.metric) for m in targets.measured],
+    )
+
+
 def _targets_checkpoint(fit, out, restart, log, free, lr, base, config, targets, values, sigmas):
     """The checkpoint of a targets fit in ``out`` (None without ``out``), with ``fit``
     restored from it when it holds this run; returns ``(checkpoint, steps since the best)``.
@@ -561,17 +584,7 @@ def _targets_checkpoint(fit, out, restart, log, free, lr, base, config, targets,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(out)
-    ident = run_identity(
-        kind="targets",
-        free=[dataclasses.asdict(f) for f in free],
-        lr=lr,
-        base=base,
-        config=config,
-        values=np.asarray(values),
-        sigmas=np.asarray(sigmas),
-        cases=[(c.label, c.source, c.speed_rpm, c.overrides, [np.asarray(x) for x in jax.tree_util.tree_leaves(c.profile)]) for c in targets.cases],
-        metrics=[(m.case, m.metric) for m in targets.measured],
-    )
+    ident = _targets_identity(free, lr, base, config, targets, values, sigmas)
     ckpt = Checkpoint(out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)")
     data = resume_fit(fit, ckpt, restart, log, "chi2", ".6g")
     return ckpt, 0 if data is None else int(data["since_best"])
