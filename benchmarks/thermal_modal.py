@@ -1,6 +1,6 @@
 """Accuracy and speed of the modal thermal solver against the explicit one, in one run.
 
-    python benchmarks/thermal_modal.py [--repeats 5] [--quick] [--out FILE]
+    python benchmarks/thermal_modal.py [--repeats 7] [--quick] [--out FILE]
 
 Accuracy: on three cases (the paper case, sigmoid at 6000 r/min; linear at 3000 r/min; a
 two-way case whose μ(T) fade sets in early, at 60 °C), every thermal metric of the explicit
@@ -9,7 +9,8 @@ converged reference: the explicit solver on the same macro steps (the same forci
 sampling) with 1, 2 and 4 thermal sub-steps, Richardson-extrapolated for its first order in
 time (2·f(Δt/4) − f(Δt/2); the three-level extrapolation's difference from it is reported as
 the reference's own uncertainty). Speed: forward time of both solvers (best of
-``--repeats``, same process), the modal gradient of W_f/1.4e5 + T_smooth/130 with respect to
+``--repeats`` rounds that call each once, same process; the modal one also with the parameters
+passed in, which builds the operator in the program), the modal gradient of W_f/1.4e5 + T_smooth/130 with respect to
 the profile's coefficients and of T_smooth with respect to three thermal parameters, each in
 forward passes; compile times of both forwards in this (cold) process. Writes
 ``benchmarks/results/thermal_modal.json`` and prints the table.
@@ -107,18 +108,39 @@ def best(f, repeats):
     return min(times)
 
 
+def alternating_best(fns: dict, repeats):
+    """The best time of each of ``fns`` over ``repeats`` rounds, one call of each per round,
+    so that a change in the machine's load between them moves both alike."""
+    for f in fns.values():
+        jax.block_until_ready(f())
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, f in fns.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(f())
+            times[k].append(time.perf_counter() - t0)
+    return {k: min(v) for k, v in times.items()}
+
+
 def speed(repeats):
     params = cj.default_params()
     out = {}
-    sims = {}
+    sims, runs = {}, {}
     for solver in ("explicit", "modal"):
         config = cj.SimConfig(thermal_solver=solver)
         sim = cj.Simulation(params, config)
         t0 = time.perf_counter()
-        run = sim.compile("sigmoid")
+        runs[solver] = sim.compile("sigmoid")
         out[f"{solver}_compile_forward_s"] = time.perf_counter() - t0
-        out[f"{solver}_forward_s"] = best(lambda: run("sigmoid"), repeats)
         sims[solver] = sim
+    # the modal run with the parameters passed in, as a gradient with respect to them runs
+    # it: the operator (eigen-decompositions, row weights) built in the program
+    traced = sims["modal"].compile("sigmoid", params=jax.tree_util.tree_map(lambda x: x, params))
+    best_of = alternating_best(
+        {"explicit": lambda: runs["explicit"]("sigmoid"), "modal": lambda: runs["modal"]("sigmoid"), "modal_params": lambda: traced("sigmoid", params=params)}, repeats
+    )
+    out["explicit_forward_s"], out["modal_forward_s"] = best_of["explicit"], best_of["modal"]
+    out["modal_forward_with_operator_s"] = best_of["modal_params"]
     out["forward_speedup"] = out["explicit_forward_s"] / out["modal_forward_s"]
     sim = sims["modal"]
     profile = cj.strategy("sigmoid")
@@ -143,6 +165,7 @@ def speed(repeats):
     out["modal_gradient_thermal_s"] = best(lambda: g_thermal(x0), repeats)
     out["gradient_profile_in_forward_passes"] = out["modal_gradient_profile_s"] / out["modal_forward_s"]
     out["gradient_thermal_in_forward_passes"] = out["modal_gradient_thermal_s"] / out["modal_forward_s"]
+    out["gradient_thermal_in_forwards_with_operator"] = out["modal_gradient_thermal_s"] / out["modal_forward_with_operator_s"]
     # the thermal gradient against central differences of the same (modal) forward
     f = jax.jit(loss_thermal)
     g = np.asarray(g_thermal(x0))
@@ -159,7 +182,7 @@ def speed(repeats):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--quick", action="store_true", help="the paper case only")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "thermal_modal.json")
     args = ap.parse_args(argv)
