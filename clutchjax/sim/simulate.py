@@ -824,8 +824,15 @@ def _modal_operator(params, n_radial, n_axial, n_modes, lines):
 
 def _operator_of(params, config, plan):
     """The modal operator of concrete ``params``, computed now (also inside a trace)."""
-    with jax.ensure_compile_time_eval():
-        return _modal_operator(params, config.n_radial, config.n_axial, plan.modes, line_indices(config))
+    args = (params, config.n_radial, config.n_axial, plan.modes, line_indices(config))
+    op = _modal_operator(*args)
+    if any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(op)):
+        # called under a trace (jit of a function that calls the Simulation), which staged
+        # the call: evaluate it here instead. Only then, as this evaluates op by op, 0.5 s in
+        # a fresh process where the compiled call above is loaded from the cache in 0.04 s.
+        with jax.ensure_compile_time_eval():
+            op = _modal_operator(*args)
+    return op
 
 
 @functools.partial(jax.jit, static_argnames=("config", "plan", "remat"))
