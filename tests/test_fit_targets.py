@@ -86,7 +86,7 @@ def test_the_checkpoint_identity_holds_each_case_profile_family(params):
     """A linear and a quartic law of the same one number are different fits: a checkpoint
     of one is never resumed by the other (it was, when the identity held the numbers alone)."""
     from clutchjax.model.pressure import Linear, Quartic
-    from clutchjax.studies.calibration import _targets_identity
+    from clutchjax.studies.calibration import targets_identity
 
     t, _ = targets_from_dict(targets_dict(), params)
     free = free_parameters(FREE, params)
@@ -94,7 +94,7 @@ def test_the_checkpoint_identity_holds_each_case_profile_family(params):
 
     def ident(profile):
         cases = (dataclasses.replace(t.cases[0], profile=profile),) + tuple(t.cases[1:])
-        return _targets_identity(free, 0.05, params, SimConfig(), dataclasses.replace(t, cases=cases), values, sigmas)
+        return targets_identity(free, 0.05, params, SimConfig(), dataclasses.replace(t, cases=cases), values, sigmas)
 
     assert ident(Linear(5.0e5)) == ident(Linear(5.0e5))
     assert ident(Linear(5.0e5)) != ident(Quartic(5.0e5))

@@ -81,6 +81,7 @@ __all__ = [
     "check_cases",
     "compile_fit",
     "fit_targets",
+    "targets_identity",
 ]
 
 
@@ -558,7 +559,7 @@ def _profile_identity(profile):
     return {"type": f"{type(profile).__module__}.{type(profile).__qualname__}", "structure": str(jax.tree_util.tree_structure(profile)), "leaves": [np.asarray(x) for x in jax.tree_util.tree_leaves(profile)]}
 
 
-def _targets_identity(free, lr, base, config, targets, values, sigmas) -> str:
+def targets_identity(free, lr, base, config, targets, values, sigmas) -> str:
     """The identity of a targets fit: every input but the step count and the patience."""
     return run_identity(
         kind="targets",
@@ -584,7 +585,7 @@ def _targets_checkpoint(fit, out, restart, log, free, lr, base, config, targets,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(out)
-    ident = _targets_identity(free, lr, base, config, targets, values, sigmas)
+    ident = targets_identity(free, lr, base, config, targets, values, sigmas)
     ckpt = Checkpoint(out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)")
     data = resume_fit(fit, ckpt, restart, log, "chi2", ".6g")
     return ckpt, 0 if data is None else int(data["since_best"])
