@@ -8,6 +8,7 @@ flag for a run that goes non-finite, in the CLI and in a batch, and ``clutchjax 
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -251,3 +252,61 @@ def test_json_output_of_a_simulation_is_valid_json_with_no_nan(capsys):
     assert rc == 0
     d = json.loads(out)  # NaN would be invalid JSON for other readers: it is written as null
     assert d["engagement_time_s"] is None and d["locked"] is False
+
+
+def _not_a_file(tmp_path, kind):
+    """A path of ``kind`` that exists and is not a regular file."""
+    import os
+
+    path = tmp_path / kind
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "folder":
+        path.mkdir()
+    elif kind == "symlink":
+        (tmp_path / "target.npz").write_bytes(b"kept")
+        path.symlink_to(tmp_path / "target.npz")
+    elif kind == "device":
+        path = Path("/dev/null")
+    return path
+
+
+@pytest.mark.parametrize("kind, said", [("fifo", "is a FIFO"), ("folder", "is a folder"), ("symlink", "is a symbolic link"), ("device", "is a character device")])
+def test_an_output_file_that_is_not_a_regular_file_is_refused_and_left_alone(capsys, tmp_path, kind, said):
+    """--save-state and --png pointed at a FIFO, a folder, a symbolic link or a device: one
+    line before any work, and the thing pointed at is still what it was (the rename of an
+    atomic write would have replaced it, as root /dev/null itself)."""
+    import os
+    import stat
+
+    from clutchjax.io.files import atomic_write_text
+
+    path = _not_a_file(tmp_path, kind)
+    before = os.lstat(path)
+    rc, out, err = run(capsys, "simulate", "--n-radial", 21, "--n-axial", 11, "--t-end", 0.1, "--save-state", path)
+    assert_one_line_error(rc, out, err, f"--save-state '{path}' {said}, not a regular file")
+    assert "compil" not in out + err  # refused before any work
+    with pytest.raises(cj.ParameterError, match="not a regular file: it is not replaced"):
+        atomic_write_text(path, "x")  # the library refuses too, whoever calls it
+    after = os.lstat(path)
+    assert stat.S_IFMT(after.st_mode) == stat.S_IFMT(before.st_mode) and after.st_ino == before.st_ino
+    if kind == "symlink":
+        assert (tmp_path / "target.npz").read_bytes() == b"kept"
+    assert not [p for p in os.listdir(path.parent if kind != "device" else tmp_path) if p.endswith(".clutchjax-tmp")]
+
+
+def test_an_output_file_name_too_long_or_in_a_folder_that_takes_no_file_is_refused(capsys, tmp_path):
+    from clutchjax.io.files import check_output_file
+
+    long = tmp_path / ("x" * 240 + ".npz")
+    rc, out, err = run(capsys, "simulate", "--save-state", long)
+    assert_one_line_error(rc, out, err, "the file name is 244 bytes long, at most 231 fit in this folder")
+    assert check_output_file(tmp_path / ("y" * 227 + ".npz"), "f").name.startswith("y")  # 231 bytes: fits
+    rc, out, err = run(capsys, "simulate", "--save-state", tmp_path / "missing" / "s.npz")
+    assert_one_line_error(rc, out, err, "does not exist")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(cj.ParameterError, match="/file' is not a folder"):
+        check_output_file(tmp_path / "file" / "s.npz", "--save-state")
+    if Path("/proc").is_dir():
+        with pytest.raises(cj.ParameterError, match="no file can be created in the folder '/proc'"):
+            check_output_file("/proc/s.npz", "--save-state")

@@ -49,6 +49,7 @@ def _name_unit_pairs(items):
 
 def run(args):
     """``clutchjax plot RUN [RUN ...] VAR [VAR ...]``: no model is run."""
+    from ..io.files import check_output_file
     from ..model.params import ParameterError
 
     runs = [Path(a) for a in args.items if _is_run_folder(a)]
@@ -71,8 +72,7 @@ def run(args):
     if not names:
         raise ParameterError("no variable given: name one or more after the run folders (--list shows them)")
     png = Path(args.png) if args.png else runs[0] / f"plot_{'_'.join(names)}.png"
-    if not png.resolve().parent.is_dir():
-        raise ParameterError(f"--png {str(png)!r}: the folder {str(png.resolve().parent)!r} does not exist")
+    check_output_file(png, "--png")
     from ..report.run_plots import plot_variables
 
     written = plot_variables(runs, names, png)

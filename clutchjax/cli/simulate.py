@@ -78,14 +78,15 @@ def simulate_inputs(args):
     built): ``(params, config, profile, start)``."""
     from ..model.config import SimConfig
     from ..model.params import ParameterError
+    from ..io.files import check_output_file
     from ..io.state_files import load_state
     from ..model.state import check_state
 
     params = run_params(args)
     config = run_config(args, SimConfig(), params)
     profile = run_profile(args)
-    if args.save_state and not Path(args.save_state).resolve().parent.is_dir():
-        raise ParameterError(f"--save-state {args.save_state}: the folder {Path(args.save_state).resolve().parent} does not exist")
+    if args.save_state:
+        check_output_file(args.save_state, "--save-state")
     start = load_state(args.initial_state) if args.initial_state else None
     if start is not None:
         check_state(start, config, name=f"--initial-state {args.initial_state}")

@@ -14,6 +14,7 @@ import math
 import os
 import re
 import secrets
+import stat
 import sys
 import threading
 import tomllib
@@ -25,6 +26,7 @@ from ..model import pressure
 
 __all__ = [
     "atomic_write",
+    "check_output_file",
     "json_ready",
     "params_to_dict",
     "params_from_dict",
@@ -475,12 +477,65 @@ def remove_inflight() -> int:
     return removed
 
 
+def _kind_of(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def check_output_file(path: str | os.PathLike, name: str = "path") -> Path:
+    """``path`` as a :class:`Path` if a file can be written there by :func:`atomic_write`;
+    else a :class:`~clutchjax.model.params.ParameterError` naming ``name`` and the path,
+    before any work: the path exists and is not a regular file (a device, a FIFO, a socket,
+    a folder or a symbolic link: the rename would replace it), its folder does not exist or
+    cannot be written, or its name is too long for the file system once the temporary
+    file's 24 characters are added."""
+    path = Path(path)
+    shown = os.fsdecode(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        mode = None
+    except OSError as e:
+        raise ParameterError(f"{name} {shown!r} cannot be written: {e.strerror}") from None
+    if mode is not None and not stat.S_ISREG(mode):
+        raise ParameterError(f"{name} {shown!r} is {_kind_of(mode)}, not a regular file: give the name of a file to write")
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        raise ParameterError(f"{name} {shown!r}: the folder {os.fsdecode(folder)!r} {what}")
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        limit = 255
+    longest = limit - len(f"..12345678{TMP_SUFFIX}".encode())
+    if len(os.fsencode(path.name)) > longest:
+        raise ParameterError(f"{name} {shown!r}: the file name is {len(os.fsencode(path.name))} bytes long, at most {longest} fit in this folder")
+    # the surest test that the write can happen: create (and remove) its temporary file
+    try:
+        fd, tmp = _create_temporary(path)
+    except OSError as e:
+        raise ParameterError(f"{name} {shown!r}: no file can be created in the folder {os.fsdecode(folder)!r} ({e.strerror})") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return path
+
+
 def atomic_write(path: str | os.PathLike, write) -> Path:
     """Call ``write(binary_file)`` on a temporary file in the target's folder, flush it to
     disk, then rename it over ``path``: a reader (or a rerun after a kill) sees the old
     file or the new one, never half of one. The temporary goes if anything fails. The
-    file gets the mode ``open()`` would give a new file (0666 less the umask)."""
+    file gets the mode ``open()`` would give a new file (0666 less the umask). A target
+    that exists and is not a regular file (a device, a FIFO, a folder, a symbolic link) is
+    refused (:func:`check_output_file`), never replaced."""
     path = Path(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        mode = None
+    if mode is not None and not stat.S_ISREG(mode):
+        raise ParameterError(f"{os.fsdecode(path)!r} is {_kind_of(mode)}, not a regular file: it is not replaced")
     with _INFLIGHT_LOCK:
         fd, tmp = _create_temporary(path)
         _INFLIGHT.add(tmp)
