@@ -183,6 +183,17 @@ def test_optimize_and_calibrate_out_is_a_file(capsys, tmp_path):
     assert file.read_text() == "mine"
 
 
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc, a folder that takes no new file")
+@pytest.mark.parametrize("argv", [*OUT_COMMANDS.values(), ["simulate", "--no-thermal"], ["optimize", "--steps", "1"], ["calibrate", "--steps", "1"]], ids=lambda a: a[0])
+def test_an_output_folder_where_nothing_can_be_created_is_refused_before_any_work(capsys, argv):
+    """/proc passes every permission check for root, and takes no new folder: the command
+    creates (and removes) one there first, and says so in one line before compiling
+    (it had compiled, run, and then failed in three lines)."""
+    rc, out, err = run(capsys, *argv, "--out", "/proc/clutchjax-out")
+    assert_one_line_error(rc, out, err, "--out '/proc/clutchjax-out': nothing can be created in '/proc'")
+    assert "compil" not in out + err
+
+
 # ---- a run that goes non-finite ------------------------------------------------------------
 
 

@@ -253,6 +253,9 @@ def out_dir(out: Path) -> Path:
     """``--out`` of a checkpointing command: a folder, new or existing (it resumes there)."""
     from ..model.params import ParameterError
 
+    from ..io.files import output_folder
+
     if out.exists() and not out.is_dir():
         raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
-    return out
+    # an existing folder is where it resumes: only that it, or its parent, takes new files
+    return output_folder(out, True, "clutchjax", option="--out")

@@ -609,6 +609,16 @@ def output_folder(out, force: bool, prefix: str, exists_hint: str = "force=True 
         raise ParameterError(f"{option} {str(out)!r}: the parent folder {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
         raise ParameterError(f"{option} {str(out)!r} is not writable")
+    # the surest test that the folder (or what goes into it) can be created: do it once, and
+    # remove it (a root process passes os.access everywhere, and /proc or /sys take nothing)
+    import tempfile
+
+    where = out if out.exists() else parent
+    try:
+        probe = tempfile.mkdtemp(prefix=".clutchjax-probe-", dir=where)
+    except OSError as e:
+        raise ParameterError(f"{option} {str(out)!r}: nothing can be created in {str(where)!r} ({e.strerror})") from None
+    os.rmdir(probe)
     return out
 
 
