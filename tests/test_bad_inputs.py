@@ -194,6 +194,19 @@ def test_an_output_folder_where_nothing_can_be_created_is_refused_before_any_wor
     assert "compil" not in out + err
 
 
+@pytest.mark.parametrize("family, field", [("monotone", "increments"), ("bernstein", "coefficients")])
+def test_profile_values_whose_sums_overflow_are_refused_before_compiling(capsys, tmp_path, family, field):
+    """Increments of 1e308 passed the finiteness check, and their knots (sums, times P_max)
+    overflowed: the run compiled and failed in three lines. Now the profile file is refused."""
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps({"format": "clutchjax-profile/1", "family": family, field: [1e308, 1e308, 0.1], "t_span_s": 1.0}))
+    rc, out, err = run(capsys, "simulate", "--profile", path, "--no-thermal", "--t-end", 0.5)
+    assert_one_line_error(rc, out, err, f"{field}[0] = 1e+308 is beyond ±1e+06 (fractions of P_max")
+    assert "compil" not in out + err
+    with pytest.raises(cj.ParameterError, match="beyond"):
+        (cj.Monotone if family == "monotone" else cj.Bernstein)(np.array([0.2, -2e6]), 1.0)
+
+
 # ---- a run that goes non-finite ------------------------------------------------------------
 
 

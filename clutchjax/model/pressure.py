@@ -364,9 +364,14 @@ def _inside(name, field, arr, lo, hi, unit, why):
         raise ParameterError(f"{name}.{field}[{i}] = {arr.ravel()[i]:g} is outside the valid range [{lo:g}, {hi:g}] {unit} ({why})")
 
 
+# The largest |value| of a Monotone or Bernstein profile [fractions of P_max]: any sum of a
+# run's worth of them, times any valid P_max, stays finite.
+FAMILY_VALUE_MAX = 1e6
+
+
 def _check_family(obj, field):
     """Construction checks of :class:`Monotone` and :class:`Bernstein`: the values are a
-    finite array of at least one number, the span a number in (0, 3600] s (or an array of
+    finite array of at least one number, each within ±:data:`FAMILY_VALUE_MAX`, the span a number in (0, 3600] s (or an array of
     them, a batch) and, for Monotone, the static rate limit None or a number in (0, 1e11]
     Pa/s. NumPy scalars become Python numbers; traced values are not checked."""
     name = type(obj).__name__
@@ -378,6 +383,13 @@ def _check_family(obj, field):
         if not np.all(np.isfinite(v)):
             i = int(np.argmin(np.isfinite(v).ravel()))
             raise ParameterError(f"{name}.{field} must be finite, got {field}[{i}] = {v.ravel()[i]}; valid: {valid}")
+        # a value far past P_max is the same curve once clipped, but its sums (the knots,
+        # times P_max) overflow to inf and the run to NaN: refused here, before compiling
+        if np.any(np.abs(v) > FAMILY_VALUE_MAX):
+            i = int(np.argmax(np.abs(v).ravel()))
+            raise ParameterError(
+                f"{name}.{field}[{i}] = {v.ravel()[i]:g} is beyond ±{FAMILY_VALUE_MAX:g} (fractions of P_max; the pressure is clipped to P_max); valid: {valid}"
+            )
     span = _plain(obj.t_span_s)
     object.__setattr__(obj, "t_span_s", span)
     try:
