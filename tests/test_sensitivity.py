@@ -60,6 +60,17 @@ def test_relative_ranges_are_spread_around_the_given_set_and_clipped(params):
     assert relative_ranges(params, 0.25, paths=("fan.inertia_kg_m2",)) == {"fan.inertia_kg_m2": pytest.approx((0.4575, 0.7625, "±25 % of 0.61 kg·m²"))}
 
 
+def test_ranges_whose_box_holds_a_corner_that_is_no_clutch_are_refused(params):
+    """r1 in (0.05, 0.09) and r2 in (0.06, 0.1) are each valid alone, but the samples fill the
+    box and its corner r1 = 0.09, r2 = 0.06 is no clutch: refused before any run (it was
+    found among the runs, after the elasticities, in six lines)."""
+    r = {"clutch.radius_inner_m": (0.05, 0.09), "clutch.radius_outer_m": (0.06, 0.1)}
+    with pytest.raises(cj.ParameterError, match="at its corner clutch.radius_inner_m = 0.09, clutch.radius_outer_m = 0.06: clutch.radius_outer_m = 0.06 must be greater"):
+        sens.check_ranges(params, r)
+    ok = {"clutch.radius_inner_m": (0.05, 0.06), "clutch.radius_outer_m": (0.07, 0.1)}
+    assert sens.check_ranges(params, ok) == {k: (lo, hi, "") for k, (lo, hi) in ok.items()}
+
+
 @pytest.mark.parametrize("spread", [0, 1, -0.1, 1.5, float("nan"), True, "0.1"])
 def test_relative_ranges_refuse_a_bad_spread(params, spread):
     with pytest.raises(cj.ParameterError, match=r"spread = .* must be a relative spread in \(0, 1\)"):

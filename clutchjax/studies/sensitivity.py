@@ -256,7 +256,36 @@ def check_ranges(params: Params, ranges: dict, profile="sigmoid", config: SimCon
             except ParameterError as e:
                 raise ParameterError(f"ranges[{path!r}] = ({lo:g}, {hi:g}): at {end:g}, {e}") from None
         out[path] = (lo, hi, why)
+    _check_joint_corners(params, profile, out, config)
     return out
+
+
+# Parameters whose valid values depend on each other (r1 < r2, the thickness against the ring
+# width): a box of their ranges is valid only if each of its corners is.
+JOINT_PATHS = ("clutch.radius_inner_m", "clutch.radius_outer_m", "thermal.thickness_m")
+
+
+def _check_joint_corners(params, profile, ranges, config):
+    """Every corner of the box of the :data:`JOINT_PATHS` in ``ranges`` (the others at their
+    values) is a valid parameter set: the samples fill the box, and a corner that is not a
+    clutch (r1 ≥ r2) would otherwise be found only after the elasticities, among the runs."""
+    import itertools
+
+    joint = [k for k in JOINT_PATHS if k in ranges]
+    if len(joint) < 2:
+        return
+    for corner in itertools.product(*((ranges[k][0], ranges[k][1]) for k in joint)):
+        p, q = params, profile
+        for k, v in zip(joint, corner):
+            p, q = set_leaf(p, q, k, v)
+        try:
+            validate(p)
+            if config is not None:
+                check_step(p, config)
+        except ParameterError as e:
+            given = ", ".join(f"{k} = ({ranges[k][0]:g}, {ranges[k][1]:g})" for k in joint)
+            at = ", ".join(f"{k} = {v:g}" for k, v in zip(joint, corner))
+            raise ParameterError(f"ranges {given} together: the samples fill their box, and at its corner {at}: {e}") from None
 
 
 def scalar_parameter_paths(params: Params) -> list[str]:
