@@ -334,3 +334,11 @@ def test_an_output_file_name_too_long_or_in_a_folder_that_takes_no_file_is_refus
     if Path("/proc").is_dir():
         with pytest.raises(cj.ParameterError, match="no file can be created in the folder '/proc'"):
             check_output_file("/proc/s.npz", "--save-state")
+
+
+def test_a_batch_with_r2_below_r1_names_the_member_that_breaks_the_rule(params):
+    """The message gave the largest r2 and the largest r1 of a batch, a pair that may be
+    valid (0.0999 > 0.0876 was reported as breaking r2 > r1); now it gives the member."""
+    q = cj.set_param(cj.set_param(params, "clutch.radius_inner_m", np.array([0.05, 0.09, 0.06])), "clutch.radius_outer_m", np.array([0.1, 0.06, 0.099]))
+    with pytest.raises(cj.ParameterError, match=r"clutch.radius_outer_m = 0.06 must be greater than clutch.radius_inner_m = 0.09 \(batch member 1\)"):
+        cj.validate(q)

@@ -916,7 +916,11 @@ def validate(params: Params) -> Params:
     r1 = _concrete(params.clutch.radius_inner_m)
     r2 = _concrete(params.clutch.radius_outer_m)
     if r1 is not None and r2 is not None and np.any(r2 <= r1):
-        raise ParameterError(f"clutch.radius_outer_m = {np.max(r2):g} must be greater than clutch.radius_inner_m = {np.max(r1):g} (valid: r2 > r1)")
+        # of a batch, the first member that breaks the rule (the largest of each would be a pair that may not)
+        a, b = np.broadcast_arrays(np.asarray(r1, float), np.asarray(r2, float))
+        i = int(np.argmax(np.ravel(b <= a)))
+        where = f" (batch member {i})" if a.ndim else ""
+        raise ParameterError(f"clutch.radius_outer_m = {np.ravel(b)[i]:g} must be greater than clutch.radius_inner_m = {np.ravel(a)[i]:g}{where} (valid: r2 > r1)")
     th = params.thermal
     temps, factors = _concrete(th.fade_temperatures_C), _concrete(th.fade_factors)
     if temps is not None and factors is not None and temps.shape[-1] != factors.shape[-1]:
