@@ -342,3 +342,27 @@ def test_a_batch_with_r2_below_r1_names_the_member_that_breaks_the_rule(params):
     q = cj.set_param(cj.set_param(params, "clutch.radius_inner_m", np.array([0.05, 0.09, 0.06])), "clutch.radius_outer_m", np.array([0.1, 0.06, 0.099]))
     with pytest.raises(cj.ParameterError, match=r"clutch.radius_outer_m = 0.06 must be greater than clutch.radius_inner_m = 0.09 \(batch member 1\)"):
         cj.validate(q)
+
+
+@pytest.mark.parametrize("option", ["--initial-state", "--controller", "--params", "--profile"])
+@pytest.mark.parametrize("kind", ["fifo", "device", "loop"])
+def test_an_input_that_is_not_a_regular_file_is_refused_before_it_is_opened(capsys, tmp_path, option, kind):
+    """A FIFO (reading waits for a writer: the command hung), a device (/dev/zero never ends:
+    the controller reader filled the memory) or a loop of symbolic links, given to each reader:
+    one line, at once."""
+    import os
+
+    if kind == "fifo":
+        path = tmp_path / "in.json"
+        os.mkfifo(path)
+    elif kind == "device":
+        path = Path("/dev/zero")
+    else:
+        path = tmp_path / "a.json"
+        os.symlink(tmp_path / "b.json", path)
+        os.symlink(path, tmp_path / "b.json")
+    rc, out, err = run(capsys, "simulate", option, path, "--no-thermal", "--t-end", 0.1)
+    said = {"fifo": "FIFO", "device": "character device", "loop": "loop of symbolic links"}[kind]
+    if option in ("--params", "--profile"):
+        said = "does not exist or is not a file"  # these readers check the path first (data_file_format)
+    assert_one_line_error(rc, out, err, said)

@@ -87,11 +87,12 @@ def load_controller(path: str | os.PathLike):
     Raises:
         ParameterError: a missing or unreadable file, or invalid content (naming the file
             and the field)."""
+    from .files import read_data_file
+
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ParameterError(f"controller file {str(path)!r}: no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ParameterError(f"controller file {str(path)!r}: not a readable JSON file ({e})") from None
+    if not path.exists() and not path.is_symlink():
+        raise ParameterError(f"controller file {str(path)!r}: no such file")
+    # the checked reader of every data file: a regular file, a size limit, UTF-8, bounded
+    # nesting and integer digits (a FIFO had hung, /dev/zero filled the memory)
+    data = read_data_file(path, "controller file", "json", needs=4)
     return controller_from_dict(data, source=f"controller file {str(path)!r}")

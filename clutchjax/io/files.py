@@ -27,6 +27,7 @@ from ..model import pressure
 __all__ = [
     "atomic_write",
     "check_output_file",
+    "check_input_file",
     "json_ready",
     "params_to_dict",
     "params_from_dict",
@@ -333,6 +334,29 @@ def data_file_format(path: Path, kind: str, formats=None, hint: str = "") -> str
     return fmt
 
 
+def check_input_file(path: str | os.PathLike, label: str, limit: int | None = None) -> os.stat_result:
+    """The ``os.stat`` of ``path`` if it is a regular file (a symbolic link to one is
+    followed) of at most ``limit`` bytes; else a :class:`ParameterError` that starts with
+    ``label``, before the file is opened: a FIFO (whose reading would wait for a writer), a
+    device (``/dev/zero`` never ends), a folder, a socket or a symbolic-link loop.
+    ``FileNotFoundError`` passes through for the caller's own message."""
+    try:
+        st = Path(path).stat()
+    except FileNotFoundError:
+        raise
+    except OSError as e:
+        import errno
+
+        if e.errno == errno.ELOOP:
+            raise ParameterError(f"{label} is a loop of symbolic links") from None
+        raise ParameterError(f"{label} cannot be read: {e.strerror or e}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ParameterError(f"{label} is {_kind_of(st.st_mode)}, not a regular file")
+    if limit is not None and st.st_size > limit:
+        raise ParameterError(f"{label} is {st.st_size} bytes ({st.st_size / 2**20:.1f} MiB); the limit is {limit // 2**20} MiB")
+    return st
+
+
 def read_data_file(path: Path, kind: str, fmt: str, needs: int):
     """The data in a ``json`` or ``toml`` file (the loaders of parameters, profiles,
     schedules and sensitivity ranges; :func:`data_file_format` checks the path first): at most :data:`MAX_FILE_BYTES`, UTF-8, nested at most
@@ -347,7 +371,10 @@ def read_data_file(path: Path, kind: str, fmt: str, needs: int):
         return fail(f"{label} is {size}; the limit is {MAX_FILE_BYTES // 2**20} MiB (a {kind} is a few KB)")
 
     try:
-        size = path.stat().st_size
+        try:
+            size = check_input_file(path, label).st_size
+        except ParameterError as e:
+            raise fail(str(e)) from None
         if size > MAX_FILE_BYTES:
             raise too_big(f"{size} bytes ({size / 2**20:.1f} MiB)")
         with path.open("rb") as fh:

@@ -140,11 +140,22 @@ def save_record(path: str | os.PathLike, kind: str, ident: str, **arrays) -> Pat
     return atomic_save_npz(path, **own, **arrays)
 
 
+# The largest record read back [bytes]: a state file is about 0.2 MB, a checkpoint a few MB.
+MAX_RECORD_BYTES = 2 * 1024**3
+
+
 def load_record(path: str | os.PathLike, kind: str, ident: str) -> dict:
     """The arrays of the record at ``path`` if it is a whole, unaltered record of ``kind``
     with identity ``ident``; raises :class:`RecordError` otherwise (``FileNotFoundError``
     when there is no file)."""
+    from ..model.params import ParameterError
+    from .files import check_input_file
+
     path = Path(path)
+    try:
+        check_input_file(path, "the file", MAX_RECORD_BYTES)
+    except ParameterError as e:
+        raise RecordError(path, str(e).removeprefix("the file ")) from None
     try:
         # our own handle: np.load leaves a file it fails to read open
         with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as data:
