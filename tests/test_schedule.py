@@ -224,6 +224,9 @@ BAD_PHASES = [
     (lambda: Schedule(engage(1.0)), "schedule: phases = Phase("),
     (lambda: Schedule((engage(1.0),) * (sc.MAX_PHASES + 1)), f"schedule: {sc.MAX_PHASES + 1} phases; the limit is {sc.MAX_PHASES}"),
     (lambda: sc.schedule_from_dict([]), "schedule: a schedule must be a table"),
+    # bounds before any work: a schedule of 3e8 s had run until killed
+    (lambda: Schedule((engage(3600.0),) * 11), "schedule: the engage, hold and release phases last 39600 s in all; the limit is 36000 s"),
+    (lambda: Schedule((engage(1.0),) + (coast(86400.0),) * 8), "schedule: the coasts last 691200 s in all; the limit is 604800 s"),
 ]
 
 

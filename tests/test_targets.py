@@ -155,6 +155,8 @@ def test_the_failing_case_and_target_are_named(params):
             ["targets: unknown key 'cases'", "valid keys: about, case, free"],
         ),
         ({"case": ["sigmoid"]}, ["targets: case 1 must be a table"]),
+        # bounded before any case is read or run (10⁵ cases had run until killed)
+        ({"case": [{"strategy": "sigmoid", "targets": {"friction_work_J": WORK}}] * 257}, ["targets: 257 cases; the limit is 256"]),
         (
             {"case": [{"strategy": "sigmoid", "targets": {"friction_work_J": WORK}}], "free": {"name": "clutch.mu_static"}},
             ["free must be a list of [[free]] tables"],

@@ -46,6 +46,8 @@ from ..model.params import Engine, ParameterError, check_scalar, short_repr
 __all__ = [
     "KINDS",
     "MAX_PHASES",
+    "MAX_POWERED_S",
+    "MAX_COAST_S",
     "Phase",
     "Schedule",
     "engage",
@@ -71,6 +73,8 @@ KEYS = {
 TOP_KEYS = ("phase", "fade")
 
 MAX_PHASES = 10_000  # a day of one-minute cycles is about 6000 phases; more is a generated file gone wrong
+MAX_POWERED_S = 36_000.0  # 10 h of engage, hold and release in one schedule: 3.6e8 driveline steps at 1e-4 s
+MAX_COAST_S = 604_800.0  # a week of coasts in one schedule: 6e6 cool-down steps at the default 0.1 s
 
 RAMP_S = 0.2  # default release ramp [s]: an actuator dumps its pressure in a few tenths of a second
 
@@ -247,6 +251,20 @@ class Schedule:
         for i, phase in enumerate(phases, 1):
             if not isinstance(phase, Phase):
                 raise ParameterError(f"{src}: phase {i} = {short_repr(phase)} is a {type(phase).__name__}, not a Phase")
+        # the driveline steps of every powered phase are run one by one: bound their total
+        # before any work (a coast only cools, in a few large steps)
+        powered = sum(float(p.duration_s) for p in phases if p.kind != "coast")
+        if powered > MAX_POWERED_S:
+            raise ParameterError(
+                f"{src}: the engage, hold and release phases last {powered:.6g} s in all; the limit is {MAX_POWERED_S:g} s "
+                f"(at the default 1e-4 s step, {MAX_POWERED_S / 1e-4:.3g} driveline steps, hours of running)"
+            )
+        coasting = sum(float(p.duration_s) for p in phases if p.kind == "coast")
+        if coasting > MAX_COAST_S:
+            raise ParameterError(
+                f"{src}: the coasts last {coasting:.6g} s in all; the limit is {MAX_COAST_S:g} s (a week: "
+                f"{MAX_COAST_S / 0.1:.3g} steps at the default 0.1 s coast step)"
+            )
         if not isinstance(self.fade, (bool, np.bool_)):
             raise ParameterError(f"{src}: fade = {short_repr(self.fade)} must be true or false")
         object.__setattr__(self, "fade", bool(self.fade))

@@ -49,6 +49,7 @@ from ..model.pressure import STRATEGIES, strategy
 
 __all__ = [
     "with_free",
+    "MAX_CASES",
     "TARGET_METRICS",
     "DRIVELINE_METRICS",
     "THERMAL_METRICS",
@@ -329,6 +330,10 @@ def check_free(targets: Targets, free) -> None:
             )
 
 
+# The most cases in one targets file: every step of a fit simulates each of them.
+MAX_CASES = 256
+
+
 def targets_from_dict(data: dict, base: Params, base_dir: str | os.PathLike = ".", source: str = "targets") -> tuple[Targets, list]:
     """``(targets, free specs)`` from the parsed contents of a targets file (see the module
     docstring); ``base`` is the parameter set the cases start from (checked with each case's
@@ -339,6 +344,8 @@ def targets_from_dict(data: dict, base: Params, base_dir: str | os.PathLike = ".
     cases = data.get("case")
     if not isinstance(cases, list) or not cases:
         raise ParameterError(f"{source}: no cases; add at least one [[case]] with a strategy (or profile) and a [case.targets] table")
+    if len(cases) > MAX_CASES:
+        raise ParameterError(f"{source}: {len(cases)} cases; the limit is {MAX_CASES} (each case is a simulation at every step of the fit)")
     built, measured = [], []
     for i, spec in enumerate(cases):
         case, m = _case(spec, i, base, Path(base_dir), source)
