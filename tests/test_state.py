@@ -136,6 +136,20 @@ def test_a_damaged_or_foreign_state_file_is_refused(tmp_path, runs):
         cj.load_state(tmp_path / "other.npz")
 
 
+@pytest.mark.parametrize("bad", [np.array("abc"), np.array([1 + 2j]), np.array(True)], ids=["string", "complex", "bool"])
+def test_a_state_file_whose_checksum_matches_but_holds_no_numbers_is_refused(tmp_path, bad):
+    """A record written by hand (or another tool) with its checksum recomputed: the checksum
+    proves only that it is the file written; strings had gone on into the run (a traceback)."""
+    from clutchjax.io.state_files import STATE_FORMAT
+
+    state = cj.initial_state(cj.default_params(), _config(0.1))
+    arrays = dict(np.load(cj.save_state(state, tmp_path / "good.npz")))
+    arrays = {k: v for k, v in arrays.items() if not k.startswith("__")} | {"driveline.speed_fan_rad_s": bad}
+    cj.save_record(tmp_path / "bad.npz", "state", STATE_FORMAT, **arrays)
+    with pytest.raises(cj.ParameterError, match=f"bad.npz: driveline.speed_fan_rad_s holds {bad.dtype} values; a state holds real numbers"):
+        cj.load_state(tmp_path / "bad.npz")
+
+
 def _with(state, **driveline):
     return dataclasses.replace(state, driveline=dataclasses.replace(state.driveline, **driveline))
 

@@ -46,6 +46,11 @@ def load_state(path: str | os.PathLike) -> State:
     except RecordError as e:
         reason = "written by another state format" if e.foreign else e.reason
         raise ParameterError(f"state file {path}: {reason}") from None
+    # a checksum that matches proves only that this is the file that was written: what it
+    # holds must still be numbers (a record written by hand or another tool may not)
+    for key, a in arrays.items():
+        if a.dtype.kind not in "fiu" or a.dtype.itemsize > 8:
+            raise ParameterError(f"state file {path}: {key} holds {a.dtype} values; a state holds real numbers (float64)")
     names = [f.name for f in dataclasses.fields(DrivelineState)]
     missing = [n for n in names if f"driveline.{n}" not in arrays]
     if missing:
