@@ -7,6 +7,7 @@ never by calling the code under test twice. No simulation runs here."""
 
 import hashlib
 import json
+import re
 import math
 
 import jax.numpy as jnp
@@ -372,3 +373,29 @@ def test_a_singular_but_bounded_posterior_samples_on_its_subspace():
     draws = cj.sample_posterior(post, 2000, seed=1)
     np.testing.assert_allclose(draws[:, 0] - draws[:, 1], -1.0, atol=1e-12)
     assert abs(np.std(draws[:, 0]) - 0.1) < 0.01
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda d: d["free"][0].update(lower="low"), "free parameter 'clutch.mu_coulomb' has bounds ('low', 0.5); they must be finite numbers, lower < upper"),
+        (lambda d: d["free"][1].update(upper=None), "free parameter 'clutch.inertia_driven_kg_m2' has bounds (0.02, None)"),
+        (lambda d: d.update(summary="chi2 1.5"), "summary = 'chi2 1.5' must be a table"),
+        (lambda d: d["cov"][0].__setitem__(0, 1e300), "the covariance's finite entries within ±1e150"),
+        (lambda d: d["cov"][1].__setitem__(1, "big"), "malformed"),
+    ],
+    ids=["string-bound", "missing-bound", "string-summary", "huge-covariance", "string-covariance"],
+)
+def test_a_posterior_whose_checksum_matches_but_whose_values_are_not_of_their_kind_is_refused(tmp_path, change, message):
+    """A file written by another tool with its checksum recomputed: each value is checked
+    for its kind (strings had given tracebacks, a huge covariance six lines of warnings)."""
+    import warnings
+
+    _, path = saved(tmp_path)
+    data = json.loads(path.read_text())
+    change(data)
+    rehash(path, data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning on the way to the one-line error
+        with pytest.raises(cj.ParameterError, match=re.escape(message)):
+            load_posterior(path)

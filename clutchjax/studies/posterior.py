@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.params import ParameterError, get_param, set_param
+from ..model.params import ParameterError, get_param, is_real_number, set_param, short_repr
 from .targets import Free, THERMAL_METRICS, with_free
 from ..io.files import data_file_format, read_data_file, atomic_write_text, json_ready, params_from_dict, params_to_dict
 from ..io.batch import run_batch
@@ -379,10 +379,20 @@ def load_posterior(path: str | os.PathLike) -> Posterior:
     try:
         free = tuple(Free(**f) for f in data["free"])
         mean = np.asarray(data["mean"], dtype=float)
-        cov = np.array([[math.inf if x == "inf" else float(x) for x in row] for row in data["cov"]])
+        cov = np.array([[math.inf if x == "inf" else float(x) for x in row] for row in data["cov"]], dtype=float)
         params = params_from_dict(data["params"], source=label)
-    except (KeyError, TypeError, ValueError) as e:
+    except (KeyError, TypeError, ValueError, OverflowError) as e:
         raise ParameterError(f"{label}: malformed ({e})") from None
+    # the checksum proves only that this is the file written: each value must still be of
+    # its kind (a file written by another tool, its checksum recomputed, reaches this point)
+    for f in free:
+        bounds = (f.lower, f.upper)
+        if not isinstance(f.path, str) or not all(is_real_number(b) and math.isfinite(b) for b in bounds) or not f.lower < f.upper:
+            raise ParameterError(f"{label}: free parameter {short_repr(f.path)} has bounds {short_repr(bounds)}; they must be finite numbers, lower < upper")
+    if not isinstance(data.get("summary", {}), dict):
+        raise ParameterError(f"{label}: summary = {short_repr(data.get('summary'))} must be a table")
+    if np.any(np.abs(cov[np.isfinite(cov)]) > 1e150) or not np.all(np.isfinite(mean)):
+        raise ParameterError(f"{label}: the mean must be finite and the covariance's finite entries within ±1e150")
     n = len(free)
     if mean.shape != (n,) or cov.shape != (n, n) or not _is_covariance(cov):
         raise ParameterError(f"{label}: the mean and covariance do not match its {n} free parameters, or is no covariance (symmetric, positive semi-definite)")
