@@ -13,7 +13,7 @@ import numpy as np
 
 from ..model.control import CONTROLLER_FORMAT, CONTROLLERS, Actuator, OpenLoop, SlipPI, check_controller
 from ..model.params import ParameterError, check_scalar
-from .files import atomic_write_text, json_ready, profile_from_dict, profile_to_dict
+from .files import atomic_write_text, json_ready, profile_from_dict, profile_to_dict, read_data_file
 
 __all__ = ["controller_to_dict", "controller_from_dict", "save_controller", "load_controller"]
 
@@ -87,8 +87,6 @@ def load_controller(path: str | os.PathLike):
     Raises:
         ParameterError: a missing or unreadable file, or invalid content (naming the file
             and the field)."""
-    from .files import read_data_file
-
     path = Path(path)
     if not path.exists() and not path.is_symlink():
         raise ParameterError(f"controller file {str(path)!r}: no such file")

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import atomic_save_npz
+from ..model.params import ParameterError
+from .files import atomic_save_npz, check_input_file
 
 __all__ = ["RECORD_FORMAT", "RecordError", "identity", "code_identity", "save_record", "load_record"]
 
@@ -148,9 +149,6 @@ def load_record(path: str | os.PathLike, kind: str, ident: str) -> dict:
     """The arrays of the record at ``path`` if it is a whole, unaltered record of ``kind``
     with identity ``ident``; raises :class:`RecordError` otherwise (``FileNotFoundError``
     when there is no file)."""
-    from ..model.params import ParameterError
-    from .files import check_input_file
-
     path = Path(path)
     try:
         check_input_file(path, "the file", MAX_RECORD_BYTES)
