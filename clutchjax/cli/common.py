@@ -250,12 +250,9 @@ def chosen_step(params, dt):
 
 
 def out_dir(out: Path) -> Path:
-    """``--out`` of a checkpointing command: a folder, new or existing (it resumes there)."""
-    from ..model.params import ParameterError
-
+    """``--out`` of a checkpointing command: a folder, new or existing (it resumes there),
+    where files can be created (:func:`~clutchjax.io.files.output_folder`, which refuses a
+    file, a missing parent and a folder that takes nothing)."""
     from ..io.files import output_folder
 
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {str(out)!r} exists and is not a folder")
-    # an existing folder is where it resumes: only that it, or its parent, takes new files
     return output_folder(out, True, "clutchjax", option="--out")

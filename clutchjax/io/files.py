@@ -9,6 +9,7 @@ values are errors that name the key.
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import math
 import os
@@ -16,6 +17,7 @@ import re
 import secrets
 import stat
 import sys
+import tempfile
 import threading
 import tomllib
 from functools import partial
@@ -345,8 +347,6 @@ def check_input_file(path: str | os.PathLike, label: str, limit: int | None = No
     except FileNotFoundError:
         raise
     except OSError as e:
-        import errno
-
         if e.errno == errno.ELOOP:
             raise ParameterError(f"{label} is a loop of symbolic links") from None
         raise ParameterError(f"{label} cannot be read: {e.strerror or e}") from None
@@ -504,6 +504,16 @@ def remove_inflight() -> int:
     return removed
 
 
+def _not_regular(path) -> str | None:
+    """What ``path`` is when it exists and is not a regular file ("a FIFO", "a folder", ...;
+    a symbolic link is not followed), else None; other ``OSError`` s pass through."""
+    try:
+        mode = os.lstat(path).st_mode
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+    return None if stat.S_ISREG(mode) else _kind_of(mode)
+
+
 def _kind_of(mode: int) -> str:
     for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link")):
         if test(mode):
@@ -521,13 +531,11 @@ def check_output_file(path: str | os.PathLike, name: str = "path") -> Path:
     path = Path(path)
     shown = os.fsdecode(path)
     try:
-        mode = os.lstat(path).st_mode
-    except (FileNotFoundError, NotADirectoryError):
-        mode = None
+        kind = _not_regular(path)
     except OSError as e:
         raise ParameterError(f"{name} {shown!r} cannot be written: {e.strerror}") from None
-    if mode is not None and not stat.S_ISREG(mode):
-        raise ParameterError(f"{name} {shown!r} is {_kind_of(mode)}, not a regular file: give the name of a file to write")
+    if kind:
+        raise ParameterError(f"{name} {shown!r} is {kind}, not a regular file: give the name of a file to write")
     folder = path.parent
     if not folder.is_dir():
         what = "is not a folder" if folder.exists() else "does not exist"
@@ -558,11 +566,11 @@ def atomic_write(path: str | os.PathLike, write) -> Path:
     refused (:func:`check_output_file`), never replaced."""
     path = Path(path)
     try:
-        mode = os.lstat(path).st_mode
+        kind = _not_regular(path)
     except OSError:
-        mode = None
-    if mode is not None and not stat.S_ISREG(mode):
-        raise ParameterError(f"{os.fsdecode(path)!r} is {_kind_of(mode)}, not a regular file: it is not replaced")
+        kind = None  # the write itself says what is wrong
+    if kind:
+        raise ParameterError(f"{os.fsdecode(path)!r} is {kind}, not a regular file: it is not replaced")
     with _INFLIGHT_LOCK:
         fd, tmp = _create_temporary(path)
         _INFLIGHT.add(tmp)
@@ -638,8 +646,6 @@ def output_folder(out, force: bool, prefix: str, exists_hint: str = "force=True 
         raise ParameterError(f"{option} {str(out)!r} is not writable")
     # the surest test that the folder (or what goes into it) can be created: do it once, and
     # remove it (a root process passes os.access everywhere, and /proc or /sys take nothing)
-    import tempfile
-
     where = out if out.exists() else parent
     try:
         probe = tempfile.mkdtemp(prefix=".clutchjax-probe-", dir=where)

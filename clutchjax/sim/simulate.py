@@ -993,7 +993,10 @@ class Simulation:
     def lower(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """The run lowered for these arguments (``jax.stages.Lowered``: ``.compile()``,
         ``.as_text()``, ``.cost_analysis()``)."""
-        params, profile, start = self._arguments(profile, params, initial_state)
+        return self._lower(self._arguments(profile, params, initial_state))
+
+    def _lower(self, arguments):
+        params, profile, start = arguments
         return rollout_unchecked.lower(params, profile, start, config=self.config, plan=_static_plan(self.config, self.plan), remat=self.remat, operator=self._operator_for(params))
 
     def compile(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
@@ -1002,8 +1005,9 @@ class Simulation:
         nor compiles again (arguments of other shapes or dtypes are refused by JAX). Like a
         call, ``run`` warns :class:`~clutchjax.model.validity.PrecisionWarning` for an imprecise
         float32 result."""
-        compiled = self.lower(profile, params, initial_state).compile()
-        with_operator = self._operator_for(self._arguments(profile, params, initial_state)[0]) is not None
+        arguments = self._arguments(profile, params, initial_state)
+        compiled = self._lower(arguments).compile()
+        with_operator = self._operator_for(arguments[0]) is not None
         default = profile
 
         def run(profile=default, params: Params | None = None, initial_state: State | None = None) -> Result:

@@ -30,6 +30,7 @@ Saltelli et al. (2010, Comput. Phys. Commun. 181:259) for S_i and Jansen (1999) 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import os
 import time
@@ -248,16 +249,24 @@ def check_ranges(params: Params, ranges: dict, profile="sigmoid", config: SimCon
             raise ParameterError(f"ranges[{path!r}] = ({lo:g}, {hi:g}) must be finite with lo < hi")
         why = str(r[2]) if len(r) == 3 else ""
         for end in (lo, hi):
-            p, q = set_leaf(params, profile, path, end)
             try:
-                validate(p)
-                if config is not None:
-                    check_step(p, config)
+                _check_at(params, profile, {path: end}, config)
             except ParameterError as e:
                 raise ParameterError(f"ranges[{path!r}] = ({lo:g}, {hi:g}): at {end:g}, {e}") from None
         out[path] = (lo, hi, why)
     _check_joint_corners(params, profile, out, config)
     return out
+
+
+def _check_at(params, profile, values: dict, config):
+    """``params`` with the inputs ``values`` ({path: value}) set is valid (and, with
+    ``config``, its time step stable): the :class:`ParameterError` otherwise."""
+    p, q = params, profile
+    for path, v in values.items():
+        p, q = set_leaf(p, q, path, v)
+    validate(p)
+    if config is not None:
+        check_step(p, config)
 
 
 # Parameters whose valid values depend on each other (r1 < r2, the thickness against the ring
@@ -269,19 +278,12 @@ def _check_joint_corners(params, profile, ranges, config):
     """Every corner of the box of the :data:`JOINT_PATHS` in ``ranges`` (the others at their
     values) is a valid parameter set: the samples fill the box, and a corner that is not a
     clutch (r1 ≥ r2) would otherwise be found only after the elasticities, among the runs."""
-    import itertools
-
     joint = [k for k in JOINT_PATHS if k in ranges]
     if len(joint) < 2:
         return
     for corner in itertools.product(*((ranges[k][0], ranges[k][1]) for k in joint)):
-        p, q = params, profile
-        for k, v in zip(joint, corner):
-            p, q = set_leaf(p, q, k, v)
         try:
-            validate(p)
-            if config is not None:
-                check_step(p, config)
+            _check_at(params, profile, dict(zip(joint, corner)), config)
         except ParameterError as e:
             given = ", ".join(f"{k} = ({ranges[k][0]:g}, {ranges[k][1]:g})" for k in joint)
             at = ", ".join(f"{k} = {v:g}" for k, v in zip(joint, corner))
