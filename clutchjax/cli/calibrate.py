@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import out_dir, print_json, print_progress, run_config, run_params
+from .common import input_files, inputs_changed, keep_inputs, out_dir, print_json, print_note, print_progress, run_config, run_params
 from .parser import JSON_HELP, HelpFormatter, add_run_options, count_option
 
 __all__ = ["add_parser", "run"]
@@ -77,8 +77,12 @@ def run(args):
     if not (0 < args.lr < 10):
         raise ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
     out = out_dir(Path(calibration.DEFAULT_OUT) if args.out is None else args.out)
-    base = run_params(args, base=calibration.START)
+    with input_files() as files:
+        base = run_params(args, base=calibration.START)
     config = run_config(args, calibration.FIT_CONFIG, base)
+    if not args.restart and inputs_changed(out, files, "calibrate"):
+        args.restart = True
+    keep_inputs(out, files)
     print_progress("clutchjax calibrate: compiling the model and its gradient...")
     report = calibration.calibrate(out, args.steps, args.lr, restart=args.restart, base=base, log=print_progress, config=config)
     s = report["summary_all"]
@@ -105,8 +109,9 @@ def _run_targets(args):
     if not (0 < args.lr < 10):
         raise ParameterError(f"--lr = {args.lr:g} must be in (0, 10)")
     out = out_dir(Path(calibration.TARGETS_OUT) if args.out is None else args.out)
-    base = run_params(args)
-    targets, specs = load_targets(args.targets, base)
+    with input_files() as files:
+        base = run_params(args)
+        targets, specs = load_targets(args.targets, base)
     if args.free is not None:
         names = [n.strip() for n in args.free.split(",") if n.strip()]
         if not names:
@@ -119,14 +124,17 @@ def _run_targets(args):
     check_free(targets, free)
     unused = [spec["name"] for spec in specs if spec["name"] not in names]
     if unused:
-        print_progress(f"clutchjax calibrate: note: [[free]] entries not selected by --free, so not fitted: {', '.join(unused)}")
+        print_note(f"clutchjax calibrate: note: [[free]] entries not selected by --free, so not fitted: {', '.join(unused)}")
     if len(free) > len(targets.measured) + sum(f.prior_mean is not None for f in free):
-        print_progress(
+        print_note(
             f"clutchjax calibrate: note: {len(free)} free parameters for {len(targets.measured)} targets: "
             "the fit cannot determine them all (see the identifiability statement)"
         )
     config = run_config(args, calibration.FIT_CONFIG, base)
     calibration.check_cases(base, targets, config)
+    if not args.restart and inputs_changed(out, files, "calibrate"):
+        args.restart = True
+    keep_inputs(out, files)
     print_progress(f"clutchjax calibrate: {len(targets.measured)} targets in {len(targets.cases)} case(s), {len(free)} free parameter(s); compiling...")
     fit = calibration.fit_targets(
         targets, free, base, config, steps=steps, lr=args.lr, lm_iterations=args.lm, out=out, restart=args.restart, log=print_progress

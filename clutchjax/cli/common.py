@@ -20,6 +20,12 @@ __all__ = [
     "enable_x64",
     "enable_cache",
     "print_progress",
+    "print_note",
+    "hold_notes",
+    "release_notes",
+    "input_files",
+    "inputs_changed",
+    "keep_inputs",
     "run_params",
     "run_config",
     "run_profile",
@@ -59,9 +65,42 @@ def enable_cache():
     return enable_compilation_cache()
 
 
+# The notes of a command's checks (a step chosen for the parameters, fields of a file left
+# unused, a stored run that starts afresh), held until its work begins: a command refused by
+# a later check prints its error line alone (the rule of the README's "Errors").
+_held: list[str] | None = None
+
+
+def hold_notes() -> None:
+    """From now on, :func:`print_note` holds its lines until :func:`release_notes`."""
+    global _held
+    _held = []
+
+
+def release_notes(keep: bool = True) -> None:
+    """The held notes printed (``keep``) or dropped (the command was refused), and no more held."""
+    global _held
+    held, _held = _held or [], None
+    if keep:
+        for line in held:
+            print_progress(line)
+
+
+def print_note(message: str) -> None:
+    """A note of the command's checks: on stderr with the first progress line (or at the
+    end of a command that prints none), never when the command is then refused."""
+    if _held is None:
+        print_progress(message)
+    else:
+        _held.append(message)
+
+
 def print_progress(message: str) -> None:
     """Progress goes to stderr, one line each, at once (from process 0 alone of a run across
-    several: :func:`~clutchjax.cli.processes.reporting`)."""
+    several: :func:`~clutchjax.cli.processes.reporting`); the work has begun, so the notes
+    held until now come first."""
+    if _held:
+        release_notes()
     if reporting():
         print(message, file=sys.stderr, flush=True)
 
@@ -235,7 +274,8 @@ def clear_outputs(out, names, chunks):
     for name in names:
         (out / name).unlink(missing_ok=True)
     if chunks:
-        clear_chunks(out / "chunks")
+        for folder in ("chunks", "posterior_chunks"):
+            clear_chunks(out / folder)
 
 
 def chosen_step(params, dt):
@@ -245,7 +285,7 @@ def chosen_step(params, dt):
 
     dt, note = choose_step(params, dt)
     if note:
-        print(f"clutchjax: note: {note}", file=sys.stderr)
+        print_note(f"clutchjax: note: {note}")
     return dt
 
 
@@ -256,3 +296,33 @@ def out_dir(out: Path) -> Path:
     from ..io.files import output_folder
 
     return output_folder(out, True, "clutchjax", option="--out")
+
+
+def input_files():
+    """``with input_files() as files:`` around the reading of a command's inputs collects
+    every file it reads, nested ones included (:func:`clutchjax.io.input_log.recording`)."""
+    from ..io.input_log import recording
+
+    return recording()
+
+
+def inputs_changed(out, files, command: str) -> bool:
+    """Whether the run stored in ``out`` read other input files than ``files`` (or their
+    record there cannot be read): then one note names the first file that differs, and the
+    command starts afresh. A folder without the record (nothing stored yet) is not changed."""
+    from ..io.inputs import changed_input
+
+    why = None if out is None else changed_input(out, files)
+    if why:
+        print_note(f"clutchjax {command}: note: {why}; starting afresh")
+    return why is not None
+
+
+def keep_inputs(out, files) -> None:
+    """``files`` recorded in ``out`` (once every input is checked, before the first result is
+    stored), for the check of a later run that resumes there (:func:`inputs_changed`)."""
+    from ..io.inputs import save_inputs
+
+    if out is not None:
+        Path(out).mkdir(exist_ok=True)  # a checkpointing command's new folder (out_dir checked where it goes)
+        save_inputs(out, files)

@@ -7,7 +7,7 @@ import dataclasses
 import math
 import time
 
-from .common import chosen_step, clear_outputs, out_folder, print_json, print_progress, run_params
+from .common import chosen_step, clear_outputs, input_files, inputs_changed, keep_inputs, out_folder, print_json, print_progress, run_params
 from .parser import JSON_HELP, HelpFormatter, add_run_options, positive_float
 
 __all__ = ["add_parser", "run"]
@@ -53,13 +53,17 @@ def run(args):
     if args.print_example:
         print(schedule_to_toml(example_schedule()), end="")
         return 0
-    schedule = load_schedule(args.schedule) if args.schedule else example_schedule()
-    params = run_params(args)
+    with input_files() as files:
+        schedule = load_schedule(args.schedule) if args.schedule else example_schedule()
+        params = run_params(args)
     config = _cycle_config(args, params, schedule)
     cycle = Cycle(params, schedule, config)
     out = out_folder(args.out, args.force, args.resume, "clutchjax-cycle") if (args.out or args.force or args.resume) else None
+    if args.resume and inputs_changed(out, files, "cycle"):
+        args.force, args.resume = True, False
     ident = run_identity(cycle.params, schedule, config)
     done = [] if out is None else _stored_phases(args, out, ident, len(schedule.phases))
+    keep_inputs(out, files)
     n = len(schedule.phases)
     print_progress(f"clutchjax cycle: {n} phases, {schedule.duration_s:g} s; compiling each kind of phase on first use")
     t_start = time.perf_counter()

@@ -11,7 +11,7 @@ import sys
 import threading
 
 from .commands import COMMANDS, build_parser
-from .common import enable_cache, enable_x64
+from .common import enable_cache, enable_x64, hold_notes, print_note, release_notes
 from .errors import guarded, interrupt_note
 from .parser import UsageError
 
@@ -59,9 +59,14 @@ def main(argv=None, defaults=None) -> int:
         runs_model = args.command not in _NO_MODEL and not getattr(args, "print_example", False)
         if runs_model and not args.no_cache:
             enable_cache()
-        if args.command == "doctor":
-            return COMMANDS["doctor"].run(args, x64_before)
-        return COMMANDS[args.command].run(args)
+        hold_notes()
+        try:
+            code = COMMANDS["doctor"].run(args, x64_before) if args.command == "doctor" else COMMANDS[args.command].run(args)
+        except BaseException:
+            release_notes(keep=False)  # refused or interrupted: its error line comes alone
+            raise
+        release_notes()
+        return code
 
     return guarded(dispatch, prog, interrupt_note(command_name(argv)))
 
@@ -92,7 +97,7 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
         from ..io.compile_cache import cache_dir
 
         text += f" (compiled afresh; the cache folder {cache_dir()} is safe to delete, --no-cache runs without it)"
-    print(f"clutchjax: warning: {text}".replace("\n", " "), file=sys.stderr)
+    print_note(f"clutchjax: warning: {text}".replace("\n", " "))
 
 
 def run() -> None:

@@ -10,7 +10,7 @@ import dataclasses
 import functools
 from pathlib import Path
 
-from .common import chosen_step, out_dir, print_json, print_progress, run_params
+from .common import chosen_step, input_files, inputs_changed, keep_inputs, out_dir, print_json, print_progress, run_params
 from .processes import add_process_options, scratch_folder, start_processes
 from .parser import HelpFormatter, Parser, add_run_options, count_option, float_option
 
@@ -175,12 +175,16 @@ def run(args):
     options = ("family", "knots", "steps", "optimizer", "lr", "temperature_limit", "torque_cap", "rate_limit")
     settings = po.Settings(*(getattr(args, k) for k in options), po.Settings.span_factor, args.patience, args.checkpoint_every)
     settings = po.validate_settings(settings, names=SETTING_OPTIONS)
-    params = run_params(args)
+    with input_files() as files:
+        params = run_params(args)
     out = out_dir(args.out if args.out is not None else Path(po.DEFAULT_OUT))
     dt = chosen_step(params, args.dt)
     solver = {} if args.thermal_solver is None else {"thermal_solver": args.thermal_solver}
     opt_config, final_config = (dataclasses.replace(with_step(c, dt), **solver) for c in (po.OPT_CONFIG, po.FINAL_CONFIG))
     check_step(params, final_config)
+    if not args.restart and inputs_changed(out, files, "optimize"):
+        args.restart = True
+    keep_inputs(out, files)
     print_progress("clutchjax optimize: compiling the model and its gradient...")
     best_theta, problem, history = po.optimise(params, settings, out, args.restart, print_progress, config=opt_config)
     summary = summarise(params, settings, best_theta, problem, history, out, plots=not args.no_plots, opt_config=opt_config, final_config=final_config)
@@ -262,14 +266,19 @@ def _run_control(args):
         ),
         names=ROBUST_OPTIONS,
     )
-    uncertainty = load_uncertainty(args.uncertainty) if args.uncertainty else default_uncertainty()
-    params = run_params(args)
+    with input_files() as files:
+        uncertainty = load_uncertainty(args.uncertainty) if args.uncertainty else default_uncertainty()
+        params = run_params(args)
     if args.dt is not None:
         raise ParameterError("--dt: --controller designs on its own grids at the default step; leave --dt out")
     if args.thermal_solver is not None:
         raise ParameterError("--thermal-solver: --controller designs with the default (modal) thermal solver; leave --thermal-solver out")
     out = out_dir(args.out if args.out is not None else Path("clutchjax-control"))
     written = out if lead else scratch_folder("clutchjax-control")  # process 0 alone writes --out
+    if lead and not args.restart and inputs_changed(out, files, "optimize"):
+        args.restart = True
+    if lead:
+        keep_inputs(out, files)
     what = "; ".join(uncertainty.describe(params)) if args.robust else "the nominal clutch"
     print_progress(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")
     summary = study(

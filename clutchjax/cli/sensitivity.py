@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from .common import first_line_before, out_folder, print_json, print_progress, run_config, run_params, run_profile
+from .common import first_line_before, input_files, inputs_changed, keep_inputs, out_folder, print_json, print_progress, run_config, run_params, run_profile
 from .parser import DEFAULT_STRATEGY, JSON_HELP, HelpFormatter, add_out_options, add_profile_options, add_run_options, count_option, spread_option
 from .processes import add_process_options, start_processes
 
@@ -66,22 +66,32 @@ def run(args):
     from ..studies.sensitivity import sobol_budget
 
     lead = start_processes(args) == 0
-    params = run_params(args)
-    # the grid is stated in the outputs
-    config = run_config(args, SimConfig(n_radial=SENSITIVITY_GRID[0], n_axial=SENSITIVITY_GRID[1], snapshot_times_s=()), params)
-    profile = run_profile(args)
-    ranges = None
-    if args.ranges:
-        from ..studies.sensitivity import load_ranges
+    with input_files() as files:
+        params = run_params(args)
+        # the grid is stated in the outputs
+        config = run_config(args, SimConfig(n_radial=SENSITIVITY_GRID[0], n_axial=SENSITIVITY_GRID[1], snapshot_times_s=()), params)
+        profile = run_profile(args)
+        ranges = None
+        if args.ranges:
+            from ..studies.sensitivity import load_ranges
 
-        ranges = load_ranges(args.ranges, params)
+            ranges = load_ranges(args.ranges, params)
     # every size checked before the elasticities' minutes of work
     sobol_budget(params, config, args.samples, ranges=ranges, runs_option="--samples", chunk_option="the Sobol' chunk (32 runs)")
     out = out_folder(args.out, args.force, args.resume, "clutchjax-sensitivity", lead)
+    if args.resume and lead and inputs_changed(out, files, "sensitivity"):
+        args.force, args.resume = True, False
     from ..report.sensitivity_outputs import run_sensitivity
 
     # its own checks come first: the compiling line goes with its first progress line, once they passed
-    progress = first_line_before(print_progress, "clutchjax sensitivity: compiling the model for the elasticities, then the batched runs...")
+    first = first_line_before(print_progress, "clutchjax sensitivity: compiling the model for the elasticities, then the batched runs...")
+    kept = []
+
+    def progress(message):  # its first line comes once every input is checked: the files are recorded then
+        if not kept:
+            kept.append(keep_inputs(out, files) if lead else None)
+        first(message)
+
     summary = run_sensitivity(
         params,
         profile,

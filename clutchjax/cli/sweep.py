@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .common import clear_outputs, json_value, max_speed_rpm, out_folder, print_json, print_progress, profile_label, run_config, run_params, run_profile
+from .common import clear_outputs, input_files, inputs_changed, json_value, keep_inputs, max_speed_rpm, out_folder, print_json, print_progress, profile_label, run_config, run_params, run_profile
 from .parser import DEFAULT_STRATEGY, HelpFormatter, add_out_options, add_profile_options, add_run_options, count_option
 from .processes import add_process_options, start_processes
 
@@ -120,13 +120,16 @@ def run(args):
 
     lead = start_processes(args) == 0
     speeds = speed_range(args.speed_rpm)
-    posterior = _sweep_posterior(args)
-    params = run_params(args) if posterior is None else _with_run_options(args, posterior.params)
-    config = run_config(args, SimConfig(snapshot_times_s=()), params)
-    profile = run_profile(args)
+    with input_files() as files:
+        posterior = _sweep_posterior(args)
+        params = run_params(args) if posterior is None else _with_run_options(args, posterior.params)
+        config = run_config(args, SimConfig(snapshot_times_s=()), params)
+        profile = run_profile(args)
     label = args.profile or args.strategy or DEFAULT_STRATEGY
     out = out_folder(args.out, args.force, args.resume, "clutchjax-sweep", lead) if (args.out or args.force or args.resume) else None
-    res = _run_speeds(args, params, profile, config, speeds, out)
+    if args.resume and lead and inputs_changed(out, files, "sweep"):
+        args.force, args.resume = True, False
+    res = _run_speeds(args, params, profile, config, speeds, out, files)
     rows = _rows(args, res, params, config, label)
     bands = None if posterior is None else _add_bands(args, rows, posterior, params, profile, config, speeds, out)
     if out is not None and lead:
@@ -138,13 +141,15 @@ def run(args):
     return 0
 
 
-def _run_speeds(args, params, profile, config, speeds, out):
-    """The batched runs, one per speed (chunks stored in ``out/chunks``, reused with ``--resume``)."""
+def _run_speeds(args, params, profile, config, speeds, out, files):
+    """The batched runs, one per speed (chunks stored in ``out/chunks``, reused with ``--resume``
+    when the input ``files`` are the ones the stored run read)."""
     from ..io.batch import run_batch
 
     def on_start():  # every input checked: nothing was refused
         if out is not None:
             clear_outputs(out, ("sweep.csv", "sweep.png"), chunks=args.force)
+            keep_inputs(out, files)
         print_progress(f"clutchjax sweep: {speeds.size} speeds; the first chunk compiles the batched model...")
 
     res = run_batch(

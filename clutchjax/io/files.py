@@ -25,6 +25,7 @@ from pathlib import Path
 
 from ..model.params import RENAMED_KEYS, SUBSYSTEMS, ParameterError, Params, default_params, validate
 from ..model import pressure
+from .input_log import note_input
 
 __all__ = [
     "atomic_write",
@@ -383,6 +384,7 @@ def read_data_file(path: Path, kind: str, fmt: str, needs: int):
         raise fail(f"{label} cannot be read: {e.strerror or e}") from None
     if len(raw) > MAX_FILE_BYTES:  # it grew after the stat, or stat does not know its size
         raise too_big(f"more than {MAX_FILE_BYTES} bytes")
+    note_input(path, kind, raw)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:

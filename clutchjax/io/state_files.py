@@ -14,6 +14,7 @@ import numpy as np
 from ..model.control import ControlState
 from ..model.params import ParameterError
 from ..model.state import STATE_FORMAT, DrivelineState, State
+from .input_log import note_input
 from .store import RecordError, load_record, save_record
 
 __all__ = ["save_state", "load_state"]
@@ -46,6 +47,10 @@ def load_state(path: str | os.PathLike) -> State:
     except RecordError as e:
         reason = "written by another state format" if e.foreign else e.reason
         raise ParameterError(f"state file {path}: {reason}") from None
+    try:
+        note_input(path, "state file", Path(path).read_bytes())  # its size was checked by load_record
+    except OSError as e:
+        raise ParameterError(f"state file {path}: cannot be read: {e.strerror or e}") from None
     # a checksum that matches proves only that this is the file that was written: what it
     # holds must still be numbers (a record written by hand or another tool may not)
     for key, a in arrays.items():
