@@ -366,3 +366,35 @@ def test_an_input_that_is_not_a_regular_file_is_refused_before_it_is_opened(caps
     if option in ("--params", "--profile"):
         said = "does not exist or is not a file"  # these readers check the path first (data_file_format)
     assert_one_line_error(rc, out, err, said)
+
+
+# -- One line, always: the notes of a command's checks are held until its work begins.
+
+STIFF = "[shafts]\ninput_stiffness_Nm_rad = 1e8\n"  # needs a step below the default: a note
+
+
+def test_a_note_of_the_checks_is_printed_when_the_command_runs(capsys, tmp_path):
+    (tmp_path / "stiff.toml").write_text(STIFF)
+    rc, out, err = run(capsys, "simulate", "--params", tmp_path / "stiff.toml", "--no-thermal", "--t-end", "0.01", "--json")
+    lines = err.splitlines()
+    assert rc == 0 and lines[0].startswith("clutchjax: note: dt 4e-06 s chosen for this parameter set"), err
+    assert lines[1] == "clutchjax simulate: compiling the model..."
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["simulate", "--params", "{stiff}", "--no-thermal", "--n-radial", "1"], "config.n_radial = 1 must be an integer"),
+        (["sweep", "--params", "{stiff}", "--speed-rpm", "1000:2000:500", "--n-radial", "1"], "config.n_radial = 1 must be an integer"),
+        (["calibrate", "--targets", "{targets}", "--free", "clutch.mu_coulomb", "--n-radial", "1"], "config.n_radial = 1"),
+    ],
+    ids=["simulate", "sweep", "calibrate-unused-free"],
+)
+def test_a_command_refused_after_a_note_prints_its_error_line_alone(capsys, tmp_path, argv, match):
+    (tmp_path / "stiff.toml").write_text(STIFF)
+    (tmp_path / "t.toml").write_text(
+        '[[free]]\nname = "clutch.mu_coulomb"\n[[free]]\nname = "clutch.mu_static"\n'
+        '[[case]]\nstrategy = "sigmoid"\n[case.targets]\nfriction_work_J = { value = 1.1e5, sigma = 1.5e3 }\n'
+    )
+    argv = [a.format(stiff=tmp_path / "stiff.toml", targets=tmp_path / "t.toml") for a in argv]
+    assert_one_line_error(*run(capsys, *argv, "--out", tmp_path / "o"), match)
