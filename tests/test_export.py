@@ -251,3 +251,72 @@ def test_plot_variables_one_panel_per_unit(run, tmp_path, monkeypatch):
     # a line is drawn as its hottest node per saved time
     np.testing.assert_array_equal(axes[2][1][0][2], np.asarray(result.thermal.history.radial_line_C).max(axis=1))
     assert math.isclose(axes[2][1][0][2].max(), result.metrics_dict()["peak_temperature_C"], rel_tol=0.05)
+
+
+# -- A folder whose checksums were recomputed after its contents were replaced (by another
+# tool, or by hand): the checksum proves only that each file is the one listed, so what the
+# files hold is checked too, and `clutchjax plot` refuses it in one line.
+
+
+def _resealed(folder, change):
+    """``change(folder, manifest)`` applied, then every listed file's SHA-256 and size recomputed."""
+    manifest = json.loads((folder / "run.json").read_text())
+    change(folder, manifest)
+    for name, entry in manifest["files"].items():
+        if isinstance(entry, dict) and (folder / name).is_file():
+            entry["sha256"] = hashlib.sha256((folder / name).read_bytes()).hexdigest()
+            entry["bytes"] = (folder / name).stat().st_size
+    (folder / "run.json").write_text(json.dumps(manifest))
+
+
+def _npz(folder, file, **changes):
+    with np.load(folder / file) as z:
+        arrays = {k: z[k] for k in z.files} | changes
+    np.savez(folder / file, **{k: v for k, v in arrays.items() if v is not None})
+
+
+def _sparse(folder, manifest):
+    with open(folder / "history.csv", "r+b") as fh:
+        fh.truncate(9 * 2**30)  # 9 GiB, sparse: refused by its size before it is read
+
+
+HOSTILE_FOLDERS = [
+    ("garbage-npz", lambda f, m: (f / "history.npz").write_bytes(b"PK\x03\x04" + bytes(range(256)) * 8), "history.npz' cannot be read as NumPy arrays"),
+    ("short-time", lambda f, m: (_npz(f, "history.npz", time_s=np.arange(5.0)), m["variables"]["time_s"].__setitem__("shape", [5])), "time_s must be"),
+    ("nan-time", lambda f, m: _npz(f, "history.npz", time_s=np.full(m["n_saved"], np.nan)), "time_s must be"),
+    ("strings", lambda f, m: _npz(f, "history.npz", jerk_rad_s3=np.array(["x"] * m["n_saved"])), "jerk_rad_s3 holds <U1 values, not real numbers"),
+    ("file-entry-a-string", lambda f, m: m["files"].__setitem__("history.npz", "abc"), "files.history.npz = 'abc' must be a table"),
+    ("no-unit", lambda f, m: m["variables"]["jerk_rad_s3"].pop("unit"), "variables.'jerk_rad_s3'"),
+    ("deep", lambda f, m: m.__setitem__("metadata", json.loads("[" * 200 + "]" * 200)), "nested"),
+    ("n-saved-string", lambda f, m: m.__setitem__("n_saved", "many"), "n_saved = 'many'"),
+    ("sparse-9-GiB", _sparse, "the limit is 8192 MiB"),
+    ("metrics-a-list", lambda f, m: (f / "metrics.json").write_text("[1, 2]"), "not a table of metrics"),
+]
+
+
+@pytest.mark.parametrize("change, match", [c[1:] for c in HOSTILE_FOLDERS], ids=[c[0] for c in HOSTILE_FOLDERS])
+def test_a_resealed_folder_with_contents_that_are_not_a_run_is_refused(run, tmp_path, capsys, change, match):
+    import shutil
+
+    from cli_helpers import assert_one_line_error
+    from cli_helpers import run as cli
+
+    folder = tmp_path / "copy"
+    shutil.copytree(run[0], folder)
+    _resealed(folder, change)
+    assert_one_line_error(*cli(capsys, "plot", folder, "jerk_rad_s3", "--png", tmp_path / "p.png"), match)
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_a_listed_file_that_is_a_fifo_is_refused_without_blocking(run, tmp_path):
+    import os
+    import shutil
+
+    folder = tmp_path / "copy"
+    shutil.copytree(run[0], folder)
+    (folder / "history.csv").unlink()
+    os.mkfifo(folder / "history.csv")
+    with pytest.raises(ParameterError, match="history.csv' is a FIFO"):
+        load_run(folder)
+    with pytest.raises(ParameterError, match="history.csv' is a FIFO"):
+        plottable(folder)

@@ -26,6 +26,7 @@ import datetime
 import hashlib
 import json
 import math
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +34,7 @@ import jax
 import numpy as np
 
 from ..model.config import SimConfig
-from ..model.params import ParameterError, Params, validate
+from ..model.params import ParameterError, Params, short_repr, validate
 from ..model.pressure import as_profile
 from ..model.state import State
 from ..sim.results import HISTORY_FIELDS, THERMAL_ARRAYS, THERMAL_HISTORY_FIELDS, VARIABLE_UNITS, Result
@@ -41,9 +42,11 @@ from .files import (
     atomic_save_npz,
     atomic_write,
     atomic_write_text,
+    check_input_file,
     json_ready,
     load_params,
     load_profile,
+    read_data_file,
     remove_stale_temporaries,
     save_params,
     save_profile,
@@ -359,49 +362,96 @@ class Run:
         return load_state(self.path / "initial_state.npz") if self.manifest.get("initial_state") else None
 
 
+MAX_RUN_FILE_BYTES = 8 * 2**30  # the largest file of a run folder read back: a one-hour run's histories are well below
+
+
 def _manifest(folder: Path) -> dict:
+    """``run.json`` of ``folder``, read through the checked reader (size, nesting, integers)
+    and checked for its layout: every ``files`` entry a run file with its SHA-256 and size,
+    every ``variables`` entry a unit, a shape and the ``.npz`` file that holds it."""
     path = folder / "run.json"
     if not folder.is_dir():
         raise ParameterError(f"run folder {str(folder)!r} does not exist or is not a folder")
-    if not path.is_file():
+    if not path.exists():
         raise ParameterError(f"{str(path)!r} is missing: {str(folder)!r} is not a finished run folder (clutchjax simulate --out writes run.json last)")
-    try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as e:
-        raise ParameterError(f"{str(path)!r} cannot be read as JSON: {e}") from None
+    manifest = read_data_file(path, "run manifest", "json", needs=4)
+    where = repr(str(path))
     if not isinstance(manifest, dict) or manifest.get("format") != RUN_FORMAT:
         got = manifest.get("format") if isinstance(manifest, dict) else type(manifest).__name__
-        raise ParameterError(f"{str(path)!r} is not a run manifest of format {RUN_FORMAT!r} (format {got!r})")
+        raise ParameterError(f"{where} is not a run manifest of format {RUN_FORMAT!r} (format {short_repr(got)})")
     for key in ("files", "variables", "units"):
         if not isinstance(manifest.get(key), dict):
-            raise ParameterError(f"{str(path)!r} lacks its {key!r} table")
+            raise ParameterError(f"{where} lacks its {key!r} table")
+    n_saved = manifest.get("n_saved")
+    if not isinstance(n_saved, int) or isinstance(n_saved, bool) or n_saved < 1:
+        raise ParameterError(f"{where}: n_saved = {short_repr(n_saved)} must be a whole number of saved times, at least 1")
+    for name, entry in manifest["files"].items():
+        if Path(name).name != name or name not in RUN_FILES:
+            raise ParameterError(f"{where} lists {short_repr(name)}, which is not a run file")
+        sha, size = (entry.get("sha256"), entry.get("bytes")) if isinstance(entry, dict) else (None, None)
+        if not (isinstance(sha, str) and len(sha) == 64 and isinstance(size, int) and not isinstance(size, bool) and size >= 0):
+            raise ParameterError(f"{where}: files.{name} = {short_repr(entry)} must be a table of its sha256 (64 hex digits) and its size in bytes")
+    for name, entry in manifest["variables"].items():
+        ok = isinstance(entry, dict) and isinstance(entry.get("unit"), str) and entry["unit"] and entry.get("file") in ("history.npz", "thermal.npz")
+        shape = entry.get("shape") if isinstance(entry, dict) else None
+        ok = ok and isinstance(shape, list) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape)
+        if not ok:
+            raise ParameterError(
+                f"{where}: variables.{short_repr(name)} = {short_repr(entry)} must be a table of its unit, its shape (whole numbers) and its file (history.npz or thermal.npz)"
+            )
     return manifest
+
+
+def _check_files(folder: Path, manifest: dict) -> None:
+    """Every file ``run.json`` lists: a regular file of the size listed (at most
+    :data:`MAX_RUN_FILE_BYTES`, checked before it is read) with the SHA-256 listed."""
+    for name, entry in manifest["files"].items():
+        path = folder / name
+        label = repr(str(path))
+        try:
+            size = check_input_file(path, label, MAX_RUN_FILE_BYTES).st_size
+        except FileNotFoundError:
+            raise ParameterError(f"{label} is missing (listed in run.json)") from None
+        if size != entry["bytes"]:
+            raise ParameterError(f"{label} is {size} bytes, run.json lists {entry['bytes']}: it was altered or is another run's")
+        if _sha256(path) != entry["sha256"]:
+            raise ParameterError(f"{label} does not match its checksum in run.json: it was altered or is another run's")
+
+
+def _arrays(folder: Path, file: str) -> dict:
+    """The arrays of one ``.npz`` of a run folder, each a real number array (a checksum
+    proves the file is the one listed, not that a tool other than clutchjax wrote numbers)."""
+    label = repr(str(folder / file))
+    try:
+        with open(folder / file, "rb") as fh, np.load(fh, allow_pickle=False) as npz:  # closed also when NumPy refuses it
+            arrays = {k: npz[k] for k in npz.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise ParameterError(f"{label} cannot be read as NumPy arrays: {str(e).splitlines()[0] if str(e) else type(e).__name__}") from None
+    for k, a in arrays.items():
+        if a.dtype.kind not in "fiub" or a.dtype.itemsize > 8:
+            raise ParameterError(f"{label}: {k} holds {a.dtype} values, not real numbers")
+    return arrays
 
 
 def load_run(run_dir) -> Run:
     """Read a run folder written by :func:`write_run`, after checking it is whole and this
     run's: ``run.json`` is there and of this format, every file it lists exists with its
-    SHA-256, and every variable it lists is in its file with the listed shape.
+    size and SHA-256, and every variable it lists is in its file with the listed shape;
+    then that what it holds is a run (the checksum proves only that each file is the one
+    listed): real numbers, the saved times finite and increasing, every history as long as
+    the saved times, ``metrics.json`` a table.
 
     Raises:
         ParameterError: naming the folder or the file that is missing, altered or not a run's.
     """
     folder = Path(run_dir)
     manifest = _manifest(folder)
-    for name, entry in manifest["files"].items():
-        path = folder / name
-        if Path(name).name != name or name not in RUN_FILES:
-            raise ParameterError(f"{str(folder / 'run.json')!r} lists {name!r}, which is not a run file")
-        if not path.is_file():
-            raise ParameterError(f"{str(path)!r} is missing (listed in run.json)")
-        if _sha256(path) != entry.get("sha256"):
-            raise ParameterError(f"{str(path)!r} does not match its checksum in run.json: it was altered or is another run's")
+    _check_files(folder, manifest)
     arrays = {}
     for file in sorted({v["file"] for v in manifest["variables"].values()}):
         if file not in manifest["files"]:
             raise ParameterError(f"{str(folder / file)!r} holds variables but is not listed with a checksum in run.json")
-        with np.load(folder / file, allow_pickle=False) as npz:
-            arrays[file] = {k: npz[k] for k in npz.files}
+        arrays[file] = _arrays(folder, file)
     variables, units = {}, {}
     order = {name: i for i, name in enumerate(VARIABLE_UNITS)}
     for name in sorted(manifest["variables"], key=lambda n: (order.get(n, len(order)), n)):
@@ -410,13 +460,27 @@ def load_run(run_dir) -> Run:
         if name not in held or list(held[name].shape) != list(entry["shape"]):
             raise ParameterError(f"{str(folder / entry['file'])!r} lacks {name!r} of shape {tuple(entry['shape'])} listed in run.json")
         variables[name], units[name] = held[name], entry["unit"]
+    if "time_s" not in variables:
+        raise ParameterError(f"{str(folder / 'history.npz')!r} lacks time_s")
+    _check_histories(folder, manifest["n_saved"], variables)
     metrics_path = folder / "metrics.json"
     if "metrics.json" not in manifest["files"]:
         raise ParameterError(f"{str(metrics_path)!r} is not listed in run.json")
-    metrics = json.loads(metrics_path.read_text(encoding="utf-8"))
-    if "time_s" not in variables:
-        raise ParameterError(f"{str(folder / 'history.npz')!r} lacks time_s")
+    metrics = read_data_file(metrics_path, "metrics file", "json", needs=2)
+    if not isinstance(metrics, dict):
+        raise ParameterError(f"{str(metrics_path)!r} holds {type(metrics).__name__}, not a table of metrics")
     return Run(folder, manifest, variables, units, metrics, variables["time_s"])
+
+
+def _check_histories(folder: Path, n_saved: int, variables: dict) -> None:
+    """The saved times: ``n_saved`` finite, increasing values; every history and line as many rows."""
+    t = variables["time_s"]
+    label = repr(str(folder / "history.npz"))
+    if t.shape != (n_saved,) or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise ParameterError(f"{label}: time_s must be {n_saved} finite, increasing saved times (run.json's n_saved); it holds shape {t.shape}")
+    for name in (*HISTORY_FIELDS, *THERMAL_HISTORY_FIELDS, *LINE_VARIABLES):
+        if name in variables and variables[name].shape[:1] != (n_saved,):
+            raise ParameterError(f"{label}: {name} has {variables[name].shape[:1] or 'no'} rows, time_s {n_saved}: not one run's histories")
 
 
 def plottable(run_dir) -> dict[str, str]:
@@ -426,11 +490,7 @@ def plottable(run_dir) -> dict[str, str]:
     files' checksums too), not the arrays."""
     folder = Path(run_dir)
     manifest = _manifest(folder)
-    for name, entry in manifest["files"].items():
-        if not (folder / name).is_file():
-            raise ParameterError(f"{str(folder / name)!r} is missing (listed in run.json)")
-        if _sha256(folder / name) != entry.get("sha256"):
-            raise ParameterError(f"{str(folder / name)!r} does not match its checksum in run.json: it was altered or is another run's")
-    n_saved = manifest.get("n_saved")
+    _check_files(folder, manifest)
+    n_saved = manifest["n_saved"]
     time_series = [n for n in (*HISTORY_FIELDS, *THERMAL_HISTORY_FIELDS) if n != "time_s" and n in manifest["variables"]]
     return {n: manifest["variables"][n]["unit"] for n in time_series if manifest["variables"][n]["shape"][:1] == [n_saved]}
