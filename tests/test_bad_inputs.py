@@ -398,3 +398,20 @@ def test_a_command_refused_after_a_note_prints_its_error_line_alone(capsys, tmp_
     )
     argv = [a.format(stiff=tmp_path / "stiff.toml", targets=tmp_path / "t.toml") for a in argv]
     assert_one_line_error(*run(capsys, *argv, "--out", tmp_path / "o"), match)
+
+
+@pytest.mark.parametrize(
+    "argv, match",
+    [
+        (["sweep", "--speed-rpm", "1000:2000:500", "--profile", os.fsdecode(b"r\xff.json"), "--out", "o"], r"--profile 'r\xff.json' is not UTF-8 text (the byte 0xff)"),
+        (["simulate", os.fsdecode(b"--out=caf\xe9")], r"'--out=caf\xe9' is not UTF-8 text (the byte 0xe9)"),
+        (["plot", os.fsdecode(b"run\xc3("), "jerk_rad_s3"], r"'run\xc3(' is not UTF-8 text (the byte 0xc3)"),
+    ],
+    ids=["profile", "out", "plot-folder"],
+)
+def test_a_file_name_that_is_not_utf8_is_refused_naming_its_bytes(capsys, tmp_path, monkeypatch, argv, match):
+    """Such a name opens, but cannot be written into the UTF-8 files that record a run (sweep.csv
+    had failed with a 40-line traceback after the whole run)."""
+    monkeypatch.chdir(tmp_path)
+    assert_one_line_error(*run(capsys, *argv), match)
+    assert not (tmp_path / "o").exists()

@@ -47,6 +47,7 @@ def main(argv=None, defaults=None) -> int:
     prog = _prog(argv)
 
     def dispatch():
+        _check_utf8(argv, prog)
         try:
             args = build_parser(defaults).parse_args(argv)
         except UsageError as e:  # the top-level parser's own (unrecognized arguments) under the command's name too
@@ -69,6 +70,23 @@ def main(argv=None, defaults=None) -> int:
         return code
 
     return guarded(dispatch, prog, interrupt_note(command_name(argv)))
+
+
+def _check_utf8(argv, prog) -> None:
+    """Every argument UTF-8 text: a file name of other bytes (which Python carries as
+    surrogate escapes) could be opened, but not written into the UTF-8 files and JSON that
+    record a run, so it is refused first, naming its bytes."""
+    for i, a in enumerate(argv):
+        try:
+            a.encode("utf-8")
+        except UnicodeEncodeError as e:
+            raw = os.fsencode(a)
+            shown = raw.decode("utf-8", "backslashreplace")
+            option = f"{argv[i - 1]} " if i and argv[i - 1].startswith("--") and "=" not in argv[i - 1] else ""
+            byte = raw[len(a[: e.start].encode("utf-8", "surrogateescape"))]
+            raise UsageError(
+                f"{prog}: error: {option}'{shown}' is not UTF-8 text (the byte 0x{byte:02x}); clutchjax takes file and folder names in UTF-8: rename it"
+            ) from None
 
 
 def _wait_for_sigint(note):

@@ -32,7 +32,7 @@ _SHA = re.compile(r"[0-9a-f]{64}")
 def save_inputs(folder: str | os.PathLike, files: InputFiles) -> Path:
     """Write ``files`` into ``folder/inputs.json``, atomically."""
     data = {"format": INPUTS_FORMAT, "files": [{"path": p, "kind": k, "sha256": h} for p, (k, h) in files.items()]}
-    return atomic_write_text(Path(folder) / INPUTS_FILE, json.dumps(data, indent=1, ensure_ascii=False) + "\n")
+    return atomic_write_text(Path(folder) / INPUTS_FILE, json.dumps(data, indent=1) + "\n")
 
 
 def _stored(path: Path) -> InputFiles | str:
