@@ -354,7 +354,7 @@ class Run:
     @property
     def config(self) -> SimConfig:
         """The run's :class:`SimConfig` (``config.json``)."""
-        return config_from_dict(json.loads((self.path / "config.json").read_text()), source=str(self.path / "config.json"))
+        return config_from_dict(read_data_file(self.path / "config.json", "configuration file", "json", needs=2), source=str(self.path / "config.json"))
 
     @property
     def initial_state(self):
