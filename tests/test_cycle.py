@@ -391,12 +391,19 @@ def test_cli_cycle_json_out_and_resume(capsys, tmp_path):
     assert "phase 1/5" not in err2 and "phase 4/5" in err2
     again = json.loads(stdout2)
     assert again["engagements"] == d["engagements"]  # bit for bit
-    # another run's records are never read back: a different schedule recomputes everything
+    # another run's records are never read back: a different schedule recomputes everything,
+    # named by its file (inputs.json) ...
     path.write_text(SCHEDULE_TOML.replace("duration_s = 5.0", "duration_s = 6.0"))
     rc, stdout3, err3 = _cli(capsys, "cycle", "--schedule", str(path), *SMALL, "--out", str(out), "--json", "--resume")
     assert rc == 0, err3
-    assert "the result of other inputs" in err3 and "phase 1/5" in err3
+    assert f"the schedule file {path} has changed since the run stored in {out} read it; starting afresh" in err3 and "phase 1/5" in err3
     assert json.loads(stdout3)["engagements"][1]["start_temperature_max_C"] < d["engagements"][1]["start_temperature_max_C"]
+    # ... and, in a folder without that record, by the phase records' own identities
+    path.write_text(SCHEDULE_TOML)
+    (out / "inputs.json").unlink()
+    rc, stdout4, err4 = _cli(capsys, "cycle", "--schedule", str(path), *SMALL, "--out", str(out), "--json", "--resume")
+    assert rc == 0 and "the result of other inputs" in err4 and "phase 1/5" in err4, err4
+    assert json.loads(stdout4)["engagements"] == d["engagements"]
     # an existing folder needs --resume or --force
     rc, _, err4 = _cli(capsys, "cycle", "--schedule", str(path), *SMALL, "--out", str(out))
     assert rc == 2 and err4.count("\n") == 1 and "already exists" in err4

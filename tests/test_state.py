@@ -288,3 +288,23 @@ def test_the_cli_hands_a_state_on_and_checks_it_against_the_grid(capsys, tmp_pat
     assert_one_line_error(rc, out, err, "field_C has shape (11, 5); valid: (13, 5)")
     rc, out, err = run(capsys, "simulate", "--save-state", tmp_path / "missing" / "s.npz")
     assert_one_line_error(rc, out, err, "--save-state")
+
+
+@pytest.mark.parametrize(
+    "field, value, match",
+    [
+        ("speed_engine_rad_s", 1e300, r"speed_engine_rad_s = 1e\+300 rad/s is outside the valid range \[-2513.27, 2513.27\] rad/s"),
+        ("speed_fan_rad_s", -3000.0, r"speed_fan_rad_s = -3000 rad/s is outside"),
+        ("input_twist_rad", 7.0, r"input_twist_rad = 7 rad is outside the valid range \[-6.28319, 6.28319\] rad"),
+        ("governor_integral_Nm", 2e7, "governor_integral_Nm = 2e\\+07 N·m is outside"),
+        ("sensor_lag_1_rad_s2", -1e10, "sensor_lag_1_rad_s2 = -1e\\+10 rad/s² is outside"),
+    ],
+)
+def test_a_state_far_beyond_any_engagement_is_refused_before_work(field, value, match):
+    """A finite start at 1e300 rad/s passed and ran to non-finite values after compiling;
+    every driveline field is now bounded far beyond what an engagement reaches."""
+    state = cj.initial_state(cj.default_params())
+    bad = dataclasses.replace(state, driveline=dataclasses.replace(state.driveline, **{field: np.float64(value)}))
+    with pytest.raises(cj.ParameterError, match=match):
+        cj.check_state(bad, cj.SimConfig(thermal=False))
+    cj.check_state(state, cj.SimConfig(thermal=False))

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .pytree import pytree_dataclass
-from .params import ParameterError, rpm_to_rad_s
+from .params import ParameterError, parameter_ranges, rpm_to_rad_s
 from .control import ControlState
 
 __all__ = ["DrivelineState", "State", "initial_state", "check_state", "STATE_FORMAT"]
@@ -140,9 +140,25 @@ def check_state(state, config, name: str = "initial_state") -> None:
             raise ParameterError(f"{name}.driveline.{f.name} must be a scalar, got shape {value.shape}")
         if not np.isfinite(value):
             raise ParameterError(f"{name}.driveline.{f.name} = {float(value)!r} must be a finite number")
+        limit, unit, why = _state_limit(f.name)
+        if abs(float(value)) > limit:
+            raise ParameterError(f"{name}.driveline.{f.name} = {float(value):.6g} {unit} is outside the valid range [-{limit:.6g}, {limit:.6g}] {unit} ({why})")
     _check_field(state.field_C, config, name)
     _check_wear(state.wear_depth_m, config, name)
     _check_control(state.control, name)
+
+
+def _state_limit(field: str) -> tuple[float, str, str]:
+    """The largest magnitude a driveline state field may start from, its unit and why: far
+    beyond what an engagement reaches, so that only values no run could produce are refused
+    (a start at 1e300 rad/s had run to non-finite values after compiling)."""
+    if field.startswith("speed_"):
+        return 2.0 * float(rpm_to_rad_s(parameter_ranges()["engine.speed_rpm"]["hi"])), "rad/s", "twice the largest engine.speed_rpm"
+    if field.endswith("_twist_rad"):
+        return 2.0 * np.pi, "rad", "a shaft wound a whole turn"
+    if field == "governor_integral_Nm":
+        return 1e7, "N·m", "far beyond any engine torque limit"
+    return 1e9, "rad/s²", "a sensor state beyond any shaft's acceleration"
 
 
 def _check_control(cs, name):
