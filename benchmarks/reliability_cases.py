@@ -294,6 +294,8 @@ def round3(work, record):
     refused("a targets file of 1e5 cases", "calibrate", "--targets", "many.toml", "--free", "clutch.mu_coulomb", must="256")
     (work / "digits.toml").write_text(case.replace("1.1e5", "1" + "0" * 400))
     refused("a targets value of 400 digits", "calibrate", "--targets", "digits.toml", "--free", "clutch.mu_coulomb")
+    (work / "u_r2.toml").write_text((work / "u.toml").read_text() + '\n[[parameter]]\npath = "clutch.radius_inner_m"\nspread = 0.9\n')
+    refused("an uncertainty file whose r1 samples cross r2", "optimize", "--controller", "slip-pi", "--robust", "--uncertainty", "u_r2.toml", "--steps", "1")
     refused("a robust study of 1e9 Monte Carlo samples", "optimize", "--controller", "slip-pi", "--robust", "--mc-samples", "1000000000")
     for family, field in (("monotone", "increments"), ("bernstein", "coefficients")):
         (work / f"{family}.json").write_text(json.dumps({"format": "clutchjax-profile/1", "family": family, field: [1e308, 1e308, 0.1], "t_span_s": 1.0}))

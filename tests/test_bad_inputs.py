@@ -415,3 +415,14 @@ def test_a_file_name_that_is_not_utf8_is_refused_naming_its_bytes(capsys, tmp_pa
     monkeypatch.chdir(tmp_path)
     assert_one_line_error(*run(capsys, *argv), match)
     assert not (tmp_path / "o").exists()
+
+
+def test_an_uncertainty_whose_samples_cross_r2_is_one_line(capsys, tmp_path):
+    """The study's description of the uncertainty is a note of its checks: it had come before
+    the refusal of the samples, as a second line."""
+    from clutchjax.studies.uncertainty import DEFAULT_FILE
+
+    u = tmp_path / "u.toml"
+    u.write_text(DEFAULT_FILE.read_text() + '\n[[parameter]]\npath = "clutch.radius_inner_m"\nspread = 0.9\n')
+    argv = ["optimize", "--controller", "slip-pi", "--robust", "--uncertainty", u, "--steps", "1", "--out", tmp_path / "o"]
+    assert_one_line_error(*run(capsys, *argv), "must be greater than clutch.radius_inner_m")

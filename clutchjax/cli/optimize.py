@@ -10,7 +10,7 @@ import dataclasses
 import functools
 from pathlib import Path
 
-from .common import chosen_step, input_files, inputs_changed, keep_inputs, out_dir, print_json, print_progress, run_params
+from .common import chosen_step, input_files, inputs_changed, keep_inputs, out_dir, print_json, print_note, print_progress, run_params
 from .processes import add_process_options, scratch_folder, start_processes
 from .parser import HelpFormatter, Parser, add_run_options, count_option, float_option
 
@@ -280,7 +280,7 @@ def _run_control(args):
     if lead:
         keep_inputs(out, files)
     what = "; ".join(uncertainty.describe(params)) if args.robust else "the nominal clutch"
-    print_progress(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")
+    print_note(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")  # shown once the samples pass their checks
     summary = study(
         params, uncertainty, settings, args.controller, args.robust, written, args.restart, plots=lead and not args.no_plots, full_grid=args.full_grid, log=print_progress
     )
