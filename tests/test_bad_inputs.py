@@ -426,3 +426,58 @@ def test_an_uncertainty_whose_samples_cross_r2_is_one_line(capsys, tmp_path):
     u.write_text(DEFAULT_FILE.read_text() + '\n[[parameter]]\npath = "clutch.radius_inner_m"\nspread = 0.9\n')
     argv = ["optimize", "--controller", "slip-pi", "--robust", "--uncertainty", u, "--steps", "1", "--out", tmp_path / "o"]
     assert_one_line_error(*run(capsys, *argv), "must be greater than clutch.radius_inner_m")
+
+
+# -- Every reader, every kind of file that is not what it should be (generated).
+
+READERS = {
+    "parameter file": (["simulate", "--no-thermal", "--params"], "toml"),
+    "profile file": (["simulate", "--no-thermal", "--profile"], "json"),
+    "controller file": (["simulate", "--no-thermal", "--controller"], "json"),
+    "state file": (["simulate", "--no-thermal", "--initial-state"], "npz"),
+    "schedule file": (["cycle", "--no-thermal", "--schedule"], "toml"),
+    "targets file": (["calibrate", "--free", "clutch.mu_coulomb", "--targets"], "toml"),
+    "uncertainty file": (["optimize", "--controller", "slip-pi", "--robust", "--uncertainty"], "toml"),
+    "ranges file": (["sensitivity", "--samples", "8", "--ranges"], "toml"),
+    "posterior file": (["sweep", "--no-thermal", "--speed-rpm", "4000:5000:1000", "--posterior"], "json"),
+}
+
+
+def _hostile(tmp_path, kind, ext):
+    path = tmp_path / f"in.{ext}"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "device":
+        return Path("/dev/zero")
+    elif kind == "loop":
+        os.symlink(tmp_path / f"b.{ext}", path)
+        os.symlink(path, tmp_path / f"b.{ext}")
+    elif kind == "folder":
+        path.mkdir()
+    elif kind == "sparse":
+        with open(path, "wb") as fh:
+            fh.truncate(3 * 2**30)
+    elif kind == "empty":
+        path.write_text("")
+    elif kind == "deep":
+        path.write_text("[" * 100000 + "]" * 100000 if ext == "json" else "x = " + "[" * 5000 + "]" * 5000 + "\n")
+    elif kind == "bigint":
+        path.write_text('{"x": ' + "9" * 5000 + "}" if ext == "json" else "x = " + "9" * 5000 + "\n")
+    elif kind == "latin1":
+        path.write_bytes(b"x = '\xe9'\n" if ext == "toml" else b'{"x": "\xe9"}')
+    return path
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "loop", "folder", "sparse", "empty", "deep", "bigint", "latin1"])
+@pytest.mark.parametrize("reader", list(READERS))
+def test_every_reader_refuses_every_kind_of_bad_file_in_one_line(capsys, tmp_path, monkeypatch, reader, kind):
+    """Generated: each reader of the command line given a FIFO, /dev/zero, a loop of links, a
+    folder, a sparse 3 GiB file, an empty file, nesting 100,000 deep, a 5000-digit integer or
+    Latin-1 text: one line and exit 2, before any work (a state file is a NumPy record: its
+    text classes are refused as not a record)."""
+    argv, ext = READERS[reader]
+    monkeypatch.chdir(tmp_path)
+    path = _hostile(tmp_path, kind, ext)
+    rc, out, err = run(capsys, *argv, path, "--out", tmp_path / "o")
+    assert_one_line_error(rc, out, err, path.name)  # the message names the file
+    assert not (tmp_path / "o").exists()
