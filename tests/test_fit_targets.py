@@ -22,6 +22,7 @@ import pytest
 import clutchjax as cj
 from clutchjax.studies.calibration import case_plans, compile_fit, fit_targets, model_values, with_free
 from clutchjax.model.config import SimConfig
+from clutchjax.studies.calibration import predicted_decrease
 from clutchjax.studies.targets import case_params, free_parameters, targets_from_dict
 
 FREE = ["clutch.mu_coulomb", "clutch.inertia_driven_kg_m2", "fan.load_scale_Nm"]
@@ -99,6 +100,28 @@ def test_the_checkpoint_identity_holds_each_case_profile_family(params):
     assert ident(Linear(5.0e5)) == ident(Linear(5.0e5))
     assert ident(Linear(5.0e5)) != ident(Quartic(5.0e5))
     assert ident(Linear(5.0e5)) != ident(Linear(5.1e5))
+
+
+def test_predicted_decrease_is_the_linear_least_squares_gain():
+    """On a linear model r = A θ − b, the undamped Gauss–Newton step reaches the least-squares
+    optimum: the predicted decrease is χ²(θ) − χ²(θ*) exactly, 0 at θ*, and a parameter held
+    at a bound by the descent direction is left out."""
+    rng = np.random.default_rng(3)
+    a, b = rng.standard_normal((8, 3)), rng.standard_normal(8)
+    lo, hi = np.full(3, -10.0), np.full(3, 10.0)
+    best = np.linalg.lstsq(a, b, rcond=None)[0]
+    theta = best + np.array([0.3, -0.2, 0.5])
+    chi2 = lambda t: float(np.sum((a @ t - b) ** 2))  # noqa: E731
+    assert predicted_decrease(a, a @ theta - b, theta, lo, hi) == pytest.approx(chi2(theta) - chi2(best), rel=1e-12)
+    assert predicted_decrease(a, a @ best - b, best, lo, hi) < 1e-20
+    # the first parameter at the bound that descent pushes it against: only the others move
+    g = a.T @ (a @ theta - b)
+    lo_held, hi_held = lo.copy(), hi.copy()
+    (hi_held if g[0] < 0 else lo_held)[0] = theta[0]
+    free_best = np.linalg.lstsq(a[:, 1:], b - a[:, 0] * theta[0], rcond=None)[0]
+    expect = chi2(theta) - chi2(np.r_[theta[0], free_best])
+    assert expect < chi2(theta) - chi2(best)
+    assert predicted_decrease(a, a @ theta - b, theta, lo_held, hi_held) == pytest.approx(expect, rel=1e-10)
 
 
 # ------------------------------------------------------------------ slow: the model
@@ -204,6 +227,14 @@ def test_noise_free_targets_are_recovered(setup):
     fit = fit_targets(s.targets, s.free, s.base, s.cfg, steps=5, lm_iterations=30, log=quiet, compiled=s.compiled)
     np.testing.assert_allclose(fit.posterior.mean, TRUE, rtol=1e-4)
     assert fit.analysis["chi2"] < 1e-6  # the model reproduces its own numbers
+    # and says it reached the optimum, each parameter well within 0.1 of its reported σ of the truth
+    assert fit.converged and fit.convergence.startswith("converged: a Gauss-Newton step would lower chi2 by"), fit.convergence
+    assert np.all(np.abs(np.asarray(fit.posterior.mean) - TRUE) < 0.1 * np.asarray(fit.analysis["std"]))
+    # the same fit stopped before its optimum says so (the LM loop had stopped on an absolute
+    # decrease of chi2, which precise data make small long before the optimum)
+    early = fit_targets(s.targets, s.free, s.base, s.cfg, steps=0, lm_iterations=1, log=quiet, compiled=s.compiled)
+    assert not early.converged and early.report()["converged"] is False
+    assert early.convergence.startswith("not converged: 1 Levenberg-Marquardt iterations run"), early.convergence
     assert fit.analysis["identifiable"] and fit.analysis["dof"] == 10 - 3
     for i, path in enumerate(FREE):
         assert float(cj.get_param(fit.params, path)) == pytest.approx(TRUE[i], rel=1e-4)

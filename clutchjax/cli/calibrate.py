@@ -148,7 +148,9 @@ def _run_targets(args):
     dof_text = f"with {dof} spare degrees of freedom (no test of the fit)"
     if dof > 0:
         dof_text = f"over {dof} degrees of freedom (chi2/dof = {report['chi2'] / dof:.3g})"
-    print(f"calibrated: chi2 = {report['chi2']:.4g} {dof_text}")
+    with_priors = "" if report["chi2_with_priors"] == report["chi2"] else f" (with the priors' terms {report['chi2_with_priors']:.4g})"
+    print(f"calibrated: chi2 = {report['chi2']:.4g}{with_priors} {dof_text}")
+    print(f"  {'converged' if report['converged'] else 'NOT CONVERGED'}: {report['convergence'].split(': ', 1)[-1]}")
     for path, f in report["free"].items():
         std = "unbounded" if f["std"] is None else f"{f['std']:.3g}"
         print(f"  {path:36s} {f['value']:12.6g} ± {std}" + ("   AT A BOUND" if f["at_bound"] else ""))

@@ -42,9 +42,14 @@ def report_markdown(report: dict) -> str:
     lines = [
         "# Calibration to measured targets",
         "",
-        f"Targets: {report.get('targets', '')}. χ² = {report['chi2']:.4g} with {report['dof']} degrees of freedom"
+        f"Targets: {report.get('targets', '')}. χ² = {report['chi2']:.4g} (the data's terms"
+        + (f"; with the priors' terms {report['chi2_with_priors']:.4g}" if report.get("chi2_with_priors") != report["chi2"] else "")
+        + f") with {report['dof']} degrees of freedom"
         + fit_text
         + f"; {report['adam_steps']} Adam steps, {report['lm_iterations']} Levenberg–Marquardt iterations.",
+        "",
+        ("The fit converged" if report.get("converged") else "**The fit did not converge**")
+        + f" ({report.get('convergence', 'no convergence test recorded')}).",
         "",
         "| free parameter | fitted | posterior std | bounds | at a bound | prior | bounds from |",
         "|---|---|---|---|---|---|---|",

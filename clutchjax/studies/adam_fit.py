@@ -69,10 +69,11 @@ def adam_steps(fit: AdamFit, step, opt, steps: int, checkpoint_every: int, patie
     while fit.step < steps and since_best < patience:  # a resumed run that had stopped early stays stopped
         loss, grad, detail = step(fit.u)
         fit.history.append(loss)
-        if loss < fit.best_loss * (1 - IMPROVEMENT):
-            fit.best_loss, fit.best_u, since_best = loss, fit.u, 0
-        else:
-            since_best += 1
+        # the best is the lowest loss seen; patience counts the steps since one that lowered
+        # it by more than IMPROVEMENT of itself
+        since_best = 0 if loss < fit.best_loss * (1 - IMPROVEMENT) else since_best + 1
+        if loss < fit.best_loss:
+            fit.best_loss, fit.best_u = loss, fit.u
         updates, fit.state = opt.update(grad, fit.state, fit.u)
         fit.u = optax.apply_updates(fit.u, updates)
         fit.step += 1
@@ -81,4 +82,4 @@ def adam_steps(fit: AdamFit, step, opt, steps: int, checkpoint_every: int, patie
         if save is not None and (fit.step % checkpoint_every == 0 or fit.step == steps or stop):
             save(since_best)
         if stop:
-            log(f"no improvement in {patience} steps: stopping early")
+            log(f"no step lowered the {name} by more than {IMPROVEMENT:g} of it in {patience} steps: stopping early")

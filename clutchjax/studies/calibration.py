@@ -54,6 +54,8 @@ from .posterior import Posterior, fit_quality_text, identifiability_text, laplac
 from ..model.driveline import StepWarning, check_step
 
 __all__ = [
+    "CONVERGENCE_CHI2",
+    "predicted_decrease",
     "PAPER_FREE",
     "FIT_CONFIG",
     "START",
@@ -386,7 +388,8 @@ class TargetFit:
     """The result of :func:`fit_targets`: the fitted parameter set ``params``, the
     ``posterior`` (:class:`~clutchjax.studies.posterior.Posterior`), the ``analysis`` dict of
     :func:`~clutchjax.studies.posterior.laplace`, one row per target (``rows``), the χ² history
-    (``history``: Adam steps, then Levenberg–Marquardt iterations) and the steps run."""
+    (``history``: Adam steps, then Levenberg–Marquardt iterations), the steps run, and whether
+    the fit converged (``converged``, ``convergence``: why it stopped)."""
 
     params: object
     posterior: object
@@ -397,6 +400,8 @@ class TargetFit:
     lm_iterations: int
     targets: object
     free: tuple
+    converged: bool = False  #: the fit reached its optimum (:func:`predicted_decrease` below :data:`CONVERGENCE_CHI2`)
+    convergence: str = ""  #: why the fit stopped, in one line
 
     def report(self) -> dict:
         """The fit as JSON-ready data (what ``clutchjax calibrate --targets --json`` prints,
@@ -411,6 +416,8 @@ class TargetFit:
             "chi2": a["chi2"],
             "dof": a["dof"],
             "chi2_with_priors": a["chi2_with_priors"],
+            "converged": self.converged,
+            "convergence": self.convergence,
             "fit_quality": fit_quality_text(a["chi2"], a["dof"]),
             "free": {
                 f.path: {
@@ -438,11 +445,34 @@ class TargetFit:
         }
 
 
-def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=1e-10, replans=lambda: 0):
+CONVERGENCE_CHI2 = 1e-6  # a fit has converged when no Gauss-Newton step could lower chi2 by more
+
+
+def predicted_decrease(jac, r, theta, lo, hi) -> float:
+    """The decrease of χ² = |r|² that the undamped Gauss–Newton step predicts, |J δ|² with
+    δ the least-squares solution of J δ = −r, over the parameters not held at a bound by
+    the descent direction (J = ∂r/∂θ). In σ units it says how far the fit is from its
+    optimum whatever the data's precision: below 1e-6, every parameter is within about
+    1e-3 of its reported σ of where the linearised model puts the optimum."""
+    g = jac.T @ r  # half the gradient of χ²; descent is −g
+    width = hi - lo
+    held = ((theta <= lo + 1e-5 * width) & (g > 0)) | ((theta >= hi - 1e-5 * width) & (g < 0))
+    j = jac[:, ~held] * width[~held][None, :]
+    if j.shape[1] == 0:
+        return 0.0
+    step = np.linalg.lstsq(j, -r, rcond=None)[0]
+    return float(np.sum((j @ step) ** 2))
+
+
+def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=CONVERGENCE_CHI2, replans=lambda: 0):
     """Projected Levenberg–Marquardt from ``theta``, in parameters scaled by their bounds'
     width and kept a hair inside the bounds (not in the sigmoid variables, whose
     derivative vanishes at a bound and would freeze a parameter that starts near one):
-    ``(theta, r, J, χ² history, iterations run)``, J = ∂r/∂θ at the returned point.
+    ``(theta, r, J, χ² history, iterations run, converged, why)``, J = ∂r/∂θ at the
+    returned point. It stops when the fit has converged: the Gauss–Newton step predicts a
+    decrease of χ² below ``tol`` (:func:`predicted_decrease`, in σ units: a test relative to
+    the data's precision, not to χ² itself, which is near 0 for precise data); otherwise
+    when no damped step lowers χ² or after ``iterations``, and says so (``why``).
     ``replans()`` counts the thermal re-plans: after one, the current point is evaluated again
     on the new plan, so that a step is never accepted for a change of discretisation."""
     lo = np.array([f.lower for f in free])
@@ -453,7 +483,11 @@ def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=1e-10, replans
     r, jac = (np.asarray(x) for x in jac_fn(jnp.asarray(theta), values, sigmas))
     chi2 = float(r @ r)
     lam, history, it = 1e-3, [], 0
+    stalled = False
     for it in range(1, iterations + 1):
+        if predicted_decrease(jac, r, theta, lo, hi) <= tol:
+            it -= 1
+            break
         js = jac * width[None, :]
         a = js.T @ js
         g = js.T @ r
@@ -473,16 +507,26 @@ def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=1e-10, replans
             lam *= 10
         if not improved:
             it -= 1
+            stalled = True
             break
-        # stop when χ² no longer moves, or when only tiny steps still lower it (a kink of a
-        # peak metric: its derivative then no longer predicts the change)
-        done = chi2 - chi2_new <= tol * max(chi2, 1.0) or lam >= 1e6
         theta, r, jac, chi2, lam = th_new, r_new, jac_new, chi2_new, max(lam / 10, 1e-9)
         history.append(chi2)
-        log(f"LM {it:3d}  chi2 {chi2:.6g}  lambda {lam:.1e}")
-        if done:
-            break
-    return theta, r, jac, history, it
+        log(f"LM {it:3d}  chi2{'+priors' if len(r) > len(values) else ''} {chi2:.6g}  lambda {lam:.1e}")
+    left = predicted_decrease(jac, r, theta, lo, hi)
+    converged = left <= tol
+    if converged:
+        why = f"converged: a Gauss-Newton step would lower chi2 by {left:.2g} (tolerance {tol:g}) after {it} Levenberg-Marquardt iterations"
+    elif stalled:
+        why = (
+            f"not converged: no step lowers chi2 any more, though a Gauss-Newton step predicts {left:.3g} "
+            "(a kink of a peak metric or a time-step effect); more Adam steps or a finer step may help"
+        )
+    else:
+        why = (
+            f"not converged: {iterations} Levenberg-Marquardt iterations run and a Gauss-Newton step would still lower chi2 by {left:.3g}; "
+            "raise --lm (a peak metric among the targets, kinked where the peak crosses a time step, can keep a fit from converging)"
+        )
+    return theta, r, jac, history, it, converged, why
 
 
 def fit_targets(
@@ -538,9 +582,11 @@ def fit_targets(
         return loss, grad, ""
 
     save = None if ckpt is None else (lambda since_best: ckpt.save(fit.state, **fit.arrays(), since_best=np.asarray(since_best)))
-    adam_steps(fit, step, opt, steps, checkpoint_every, patience, save, log, name="chi2", spec=".6g", since_best=since_best)
+    name = "chi2+priors" if any(f.prior_mean is not None for f in free) else "chi2"  # what the loss is, as the log says
+    adam_steps(fit, step, opt, steps, checkpoint_every, patience, save, log, name=name, spec=".6g", since_best=since_best)
     theta = np.asarray(_theta(fit.best_u, free))
-    theta, r, jac, lm_history, lm_run = _lm(theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0))
+    theta, r, jac, lm_history, lm_run, converged, why = _lm(theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0))
+    log(f"Levenberg-Marquardt: {why}")
     n_data = len(targets.measured)
     analysis = laplace(jac, r, theta, free, n_data)
     fitted = with_free(base, free, [float(t) for t in theta])
@@ -550,7 +596,7 @@ def fit_targets(
         "n_targets": n_data,
     }
     posterior = Posterior(free, theta, analysis["cov"], fitted, summary)
-    return TargetFit(fitted, posterior, analysis, rows, fit.history + lm_history, fit.step, lm_run, targets, free)
+    return TargetFit(fitted, posterior, analysis, rows, fit.history + lm_history, fit.step, lm_run, targets, free, converged, why)
 
 
 def _profile_identity(profile):
