@@ -389,3 +389,19 @@ def test_the_library_functions_the_commands_call_take_these_arguments(tmp_path):
     from clutchjax.studies.sensitivity import load_ranges
 
     inspect.signature(load_ranges).bind(tmp_path / "r.toml", params)
+
+
+def test_every_option_that_takes_a_value_says_what_it_takes():
+    """A metavar (FILE, DIR, N, SECONDS, ...) or its choices on every option with a value: the
+    help had shown argparse's upper-cased names (KNOTS, OUT, TEMPERATURE_LIMIT) and no choices
+    for --family."""
+    import argparse
+
+    from clutchjax.cli.commands import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    bare = {
+        name: [a.option_strings[0] for a in sp._actions if a.option_strings and a.nargs != 0 and a.metavar is None and a.choices is None]
+        for name, sp in sub.choices.items()
+    }
+    assert not {k: v for k, v in bare.items() if v}, bare

@@ -30,7 +30,7 @@ def add_parser(sub):
         f"output folder: checkpoint, fitted parameters, report (default ./{DEFAULT_OUT}; with --targets ./{TARGETS_OUT}); "
         "a rerun with the same settings resumes there"
     )
-    c.add_argument("--out", type=Path, default=None, help=out_help)
+    c.add_argument("--out", type=Path, default=None, metavar="DIR", help=out_help)
     c.add_argument(
         "--targets",
         metavar="FILE",
@@ -44,11 +44,11 @@ def add_parser(sub):
         default=None,
         help="with --targets: the parameters to fit, e.g. clutch.mu_static,clutch.mu_coulomb (default: the targets file's [[free]] entries)",
     )
-    c.add_argument("--steps", type=int, default=None, help="Adam steps (default 150; 60 with --targets)")
+    c.add_argument("--steps", type=int, default=None, metavar="N", help="Adam steps (default 150; 60 with --targets)")
     c.add_argument(
         "--lm", type=count_option("--lm", lo=0), default=30, metavar="N", help="with --targets: Levenberg-Marquardt iterations after Adam (default 30)"
     )
-    c.add_argument("--lr", type=float, default=0.05, help="adam learning rate in the unconstrained space (default 0.05)")
+    c.add_argument("--lr", type=float, default=0.05, metavar="RATE", help="adam learning rate in the unconstrained space (default 0.05)")
     c.add_argument("--restart", action="store_true", help="ignore an existing checkpoint and start afresh")
     add_run_options(
         c,

@@ -52,6 +52,7 @@ ROBUST_OPTIONS = {
 
 def add_parser(sub):
     """``optimize``'s options, with those of ``--controller`` in a group of their own."""
+    from ..model.pressure import FAMILIES
     from ..studies.profile_optimization import DEFAULT_OUT, Settings
     from ..studies.robust import RobustSettings
 
@@ -64,28 +65,30 @@ def add_parser(sub):
         "optimize has no grid or --t-end options. A rerun with the same settings resumes from the checkpoint in --out.",
         formatter_class=HelpFormatter,
     )
-    o.add_argument("--family", default=d.family, help=f"profile family: bernstein or monotone (default {d.family})")
-    o.add_argument("--knots", type=int, default=None, help=f"profile parameters K (default {d.knots}; with --controller {r.knots})")
-    o.add_argument("--steps", type=int, default=None, help=f"optimiser steps (default {d.steps}; with --controller {r.steps})")
-    o.add_argument("--optimizer", default=d.optimizer, help=f"optimiser: adam or lbfgs (default {d.optimizer})")
-    o.add_argument("--lr", type=float_option, default=None, help=f"adam learning rate (default {d.lr}; with --controller {r.lr})")
+    o.add_argument("--family", default=d.family, metavar="{" + ",".join(FAMILIES) + "}", help=f"profile family: bernstein or monotone (default {d.family})")
+    o.add_argument("--knots", type=int, default=None, metavar="K", help=f"profile parameters K (default {d.knots}; with --controller {r.knots})")
+    o.add_argument("--steps", type=int, default=None, metavar="N", help=f"optimiser steps (default {d.steps}; with --controller {r.steps})")
+    o.add_argument("--optimizer", default=d.optimizer, metavar="{adam,lbfgs}", help=f"optimiser: adam or lbfgs (default {d.optimizer})")
+    o.add_argument("--lr", type=float_option, default=None, metavar="RATE", help=f"adam learning rate (default {d.lr}; with --controller {r.lr})")
     o.add_argument(
-        "--temperature-limit", type=float_option, default=d.temperature_limit_C, help=f"peak temperature limit [°C] (default {d.temperature_limit_C:g})"
+        "--temperature-limit", type=float_option, default=d.temperature_limit_C, metavar="CELSIUS", help=f"peak temperature limit [°C] (default {d.temperature_limit_C:g})"
     )
-    o.add_argument("--torque-cap", type=float_option, default=d.torque_cap_Nm, help="peak friction torque cap [N·m] (default: none)")
-    o.add_argument("--rate-limit", type=float_option, default=d.rate_limit_Pa_s, help="actuator limit on dP/dt [Pa/s] (default: none)")
+    o.add_argument("--torque-cap", type=float_option, default=d.torque_cap_Nm, metavar="NM", help="peak friction torque cap [N·m] (default: none)")
+    o.add_argument("--rate-limit", type=float_option, default=d.rate_limit_Pa_s, metavar="PA_S", help="actuator limit on dP/dt [Pa/s] (default: none)")
     o.add_argument(
         "--patience",
         type=int,
         default=None,
+        metavar="N",
         help=f"stop after this many steps without improvement (default {d.patience}; with --controller {r.patience})",
     )
-    o.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help=f"steps between checkpoints (default {d.checkpoint_every})")
+    o.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, metavar="N", help=f"steps between checkpoints (default {d.checkpoint_every})")
     add_run_options(o, speed=False, t_end=None, grid=None)
     o.add_argument(
         "--out",
         type=Path,
         default=None,
+        metavar="DIR",
         help=f"output folder (default ./{DEFAULT_OUT}; with --controller ./clutchjax-control); "
         "a rerun with the same settings resumes from its verified checkpoint, other settings start afresh",
     )
@@ -126,12 +129,13 @@ def _add_control_options(o):
         metavar="N",
         help=f"held-out clutches of the Monte Carlo (default {r.mc_samples})",
     )
-    g.add_argument("--seed", type=count_option("--seed", 0), default=r.seed, help=f"random seed of the training and held-out draws (default {r.seed})")
+    g.add_argument("--seed", type=count_option("--seed", 0), default=r.seed, metavar="S", help=f"random seed of the training and held-out draws (default {r.seed})")
     g.add_argument("--statistic", choices=STATISTICS, default=r.statistic, help=f"statistic of W_f and jerk over the batch (default {r.statistic})")
-    g.add_argument("--kappa", type=float_option, default=r.kappa, help=f"kappa of mean-std, in [0, 10] (default {r.kappa:g})")
-    g.add_argument("--cvar-level", type=float_option, default=r.cvar_level, help=f"level alpha of cvar, in (0, 1) (default {r.cvar_level:g})")
+    g.add_argument("--kappa", type=float_option, default=r.kappa, metavar="K", help=f"kappa of mean-std, in [0, 10] (default {r.kappa:g})")
+    g.add_argument("--cvar-level", type=float_option, default=r.cvar_level, metavar="ALPHA", help=f"level alpha of cvar, in (0, 1) (default {r.cvar_level:g})")
     g.add_argument(
         "--quantile",
+        metavar="Q",
         type=float_option,
         default=r.quantile,
         help=f"quantile at which the deadline and the temperature limit hold, in [0.5, 1] (default {r.quantile:g})",

@@ -31,7 +31,7 @@ def add_parser(sub):
     w.add_argument(
         "--samples", type=count_option("--samples", lo=2), default=32, metavar="N", help="with --posterior: posterior draws for the sampled bands (default 32)"
     )
-    w.add_argument("--seed", type=count_option("--seed", lo=0), default=0, help="with --posterior: seed of the posterior draws (default 0)")
+    w.add_argument("--seed", type=count_option("--seed", lo=0), default=0, metavar="S", help="with --posterior: seed of the posterior draws (default 0)")
     w.add_argument("--json", action="store_true", help="print a JSON list of per-speed objects instead of a table")
     add_out_options(w, "not written", "write sweep.csv and figures; per-chunk results there let --resume continue an interrupted run")
     add_process_options(w)

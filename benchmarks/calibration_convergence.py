@@ -1,0 +1,80 @@
+"""Does a calibration to exact targets reach the truth, and say whether it did?
+
+Targets are made by the model itself from a non-default parameter set (μ_s 0.33, μ_c 0.26,
+fan load scale 100 N·m; two cases, sigmoid at 6000 r/min and linear at 4500 r/min) with a
+relative σ of 0.5 %, then fitted from the defaults by ``fit_targets`` (60 Adam steps, up to
+30 Levenberg–Marquardt iterations). Two sets of targets:
+
+- ``smooth``: engagement time and friction work of each case (both continuous in the
+  parameters): the fit must converge, with χ² ≈ 0 and every parameter within 0.1 σ;
+- ``with_peak_torque``: the same plus the peak torque, a maximum over time steps whose value
+  jumps where the peak crosses a step: the fit may stop short, and must then say so.
+
+    python benchmarks/calibration_convergence.py   # writes benchmarks/results/calibration_convergence.json
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import write_result  # noqa: E402
+
+FREE = ["clutch.mu_static", "clutch.mu_coulomb", "fan.load_scale_Nm"]
+TRUE = np.array([0.33, 0.26, 100.0])
+CASES = (("sigmoid", 6000), ("linear", 4500))
+SETS = {"smooth": ("engagement_time_s", "friction_work_J"), "with_peak_torque": ("engagement_time_s", "friction_work_J", "peak_torque_Nm")}
+
+
+def main():
+    jax.config.update("jax_enable_x64", True)
+    import clutchjax as cj
+    from clutchjax.model.config import SimConfig
+    from clutchjax.studies.calibration import case_plans, fit_targets, model_values
+    from clutchjax.studies.targets import free_parameters, targets_from_dict
+
+    base, cfg = cj.default_params(), SimConfig(snapshot_times_s=())
+    free = free_parameters(FREE, base)
+    out = {"true": dict(zip(FREE, TRUE.tolist())), "rel_sigma": 0.005, "cases": [f"{s} @ {v} r/min" for s, v in CASES]}
+    for name, metrics in SETS.items():
+
+        def table(values=None):
+            it = iter(values) if values is not None else None
+            cases = [{"strategy": s, "speed_rpm": v, "targets": {m: {"value": float(next(it)) if it else 1.0, "rel_sigma": 0.005} for m in metrics}} for s, v in CASES]
+            return {"case": cases}
+
+        template, _ = targets_from_dict(table(), base)
+        plans = case_plans(base, template, cfg)
+        exact = np.asarray(jax.jit(lambda th: model_values(th, base, free, template, cfg, plans))(jnp.asarray(TRUE)))
+        targets, _ = targets_from_dict(table(exact), base)
+        t0 = time.perf_counter()
+        fit = fit_targets(targets, free, base, cfg, steps=60, lm_iterations=30, log=lambda m: None)
+        rep = fit.report()
+        off = {p: (rep["free"][p]["value"] - TRUE[i]) / rep["free"][p]["std"] for i, p in enumerate(FREE)}
+        out[name] = {
+            "metrics": list(metrics),
+            "chi2": rep["chi2"],
+            "converged": rep["converged"],
+            "convergence": rep["convergence"],
+            "lm_iterations": rep["lm_iterations"],
+            "fitted": {p: rep["free"][p]["value"] for p in FREE},
+            "std": {p: rep["free"][p]["std"] for p in FREE},
+            "error_in_sigma": off,
+            "wall_s": round(time.perf_counter() - t0, 1),
+        }
+        print(f"{name}: chi2 {rep['chi2']:.3g}, {rep['convergence']}; (fitted - true)/std " + ", ".join(f"{p} {z:+.3g}" for p, z in off.items()))
+    out["smooth_ok"] = out["smooth"]["converged"] and out["smooth"]["chi2"] < 1e-4 and all(abs(z) < 0.1 for z in out["smooth"]["error_in_sigma"].values())
+    out["peak_honest"] = out["with_peak_torque"]["converged"] == (out["with_peak_torque"]["chi2"] < 1e-4)
+    print(f"wrote {write_result('calibration_convergence', out)}")
+    return 0 if out["smooth_ok"] and out["peak_honest"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
