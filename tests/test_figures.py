@@ -266,3 +266,20 @@ def test_honest_ylim_for_data_of_both_signs():
     assert "±10 %" in rule
     lo, hi = a.get_ylim()
     assert hi - lo >= 2 * 0.1 * np.mean([1.0, 1.0, 1.02])
+
+
+def test_optimisation_progress_shows_the_steps_after_a_spike():
+    """A loss spike of 23,000 at step 3 had flattened the rest (-0.5 to 0.2) on a linear axis:
+    on the symmetric log axis the last steps' spread spans a visible part of the height."""
+    from clutchjax.report import optimization_plots
+
+    steps = 200
+    history = np.zeros((steps, 2, 1))
+    history[:, 0, 0] = np.linspace(0.2, -0.5, steps)
+    history[:, 1, 0] = np.linspace(0.1, -0.3, steps)
+    history[2, 0, 0] = 23000.0
+    fig = optimization_plots.progress(history, ["sigmoid", "linear"], None)
+    ax = fig.axes[0]
+    assert ax.get_yscale() == "symlog"
+    to_axes = lambda y: ax.transAxes.inverted().transform(ax.transData.transform((0, y)))[1]  # noqa: E731
+    assert to_axes(0.2) - to_axes(-0.5) > 0.15  # the end of the run takes a sixth of the height, not 3e-5 of it

@@ -52,16 +52,19 @@ def profiles(results, names, path):
 
 def progress(history, names, path):
     """The loss per step of each problem (``history[:, i, 0]``; below 0: every objective
-    beats the problem's reference by its margin)."""
+    beats the problem's reference by its margin), on a symmetric log axis (linear within ±1,
+    logarithmic beyond): a penalty spike of 10⁴ in the first steps had flattened everything
+    after it on a linear axis. ``path=None`` returns the Figure."""
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for i, name in enumerate(names):
         ax.plot(np.arange(1, history.shape[0] + 1), history[:, i, 0], color=COLORS.get(name), label=f"against {name}")
     ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_yscale("symlog", linthresh=1.0, linscale=3.0)  # ±1, where a converged run ends, keeps most of the height
     ax.set_xlabel("step")
-    ax.set_ylabel("loss (dominance + penalties)")
+    ax.set_ylabel("loss (dominance + penalties; linear within ±1, log beyond)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    ax.legend(fontsize=8, loc="upper right")
+    return fig if path is None else _save(fig, path)
 
 
 def pareto(front, strategies, path, title=""):
