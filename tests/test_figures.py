@@ -283,3 +283,18 @@ def test_optimisation_progress_shows_the_steps_after_a_spike():
     assert ax.get_yscale() == "symlog"
     to_axes = lambda y: ax.transAxes.inverted().transform(ax.transData.transform((0, y)))[1]  # noqa: E731
     assert to_axes(0.2) - to_axes(-0.5) > 0.15  # the end of the run takes a sixth of the height, not 3e-5 of it
+
+
+def test_sweep_posterior_bands_are_drawn_relative_to_the_fit():
+    """Bands of ±1.4–1.9 % were invisible on axes from 0: each banded metric gets a panel of
+    its band relative to the fitted set, where the band fills a visible part of the height."""
+    res = _sweep_result()
+    w = res.metrics["friction_work_J"]
+    bands = {"friction_work_J": {"p5": 0.985 * w, "p95": 1.018 * w, "std_linear": 0.01 * w}}
+    fig = plots.sweep(res, None, bands=bands)
+    (rel,) = [a for a in fig.axes if a.axison and a.get_ylabel() == "relative to the fitted set [%]"]
+    assert rel.get_title().startswith("friction work W_f: its 90 % band")
+    lo, hi = rel.get_ylim()
+    assert lo < -1.5 and hi > 1.8 and (hi - lo) < 6  # the ±1.5-1.8 % band spans most of the axis
+    main = [a for a in fig.axes if a.axison and a.get_ylabel() == "friction work W_f [kJ]"][0]
+    assert main.get_ylim()[0] == 0.0  # the metric's own panel still starts at 0

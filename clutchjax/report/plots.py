@@ -504,9 +504,15 @@ def sweep(result, path, title="Speed sweep", bands=None):
     if has_thermal:
         keys += ["peak_temperature_C", "max_axial_delta_C", "uniformity_axial_max"]
     cols = 3
+    banded = [k for k in keys if bands is not None and k in bands]
     rows = int(np.ceil(len(keys) / cols))
-    fig, ax = plt.subplots(rows, cols, figsize=(13, 3.9 * rows), squeeze=False)
-    for a, key in zip(ax.ravel(), keys):
+    band_rows = int(np.ceil(len(banded) / cols))
+    fig, ax = plt.subplots(rows + band_rows, cols, figsize=(13, 3.9 * (rows + band_rows)), squeeze=False)
+    for a, key in zip(ax[rows:].ravel(), banded):
+        _relative_band(a, speed, np.asarray(m[key]), bands[key], SWEEP_LABELS[key][0])
+    for a in ax[rows:].ravel()[len(banded) :]:
+        a.axis("off")
+    for a, key in zip(ax[:rows].ravel(), keys):
         label, scale, _ = SWEEP_LABELS[key]
         series = [(key, np.asarray(m[key]) * scale, "o-")]
         if key == "uniformity_axial_max" and "uniformity_radial_max" in m:
@@ -536,7 +542,23 @@ def sweep(result, path, title="Speed sweep", bands=None):
         a.set(xlabel="input speed [r/min]", ylabel=sweep_label(key) if len(series) == 1 else "U_T [-]")
         a.set_title(f"{label}\nspread {spread:.1f} % of the mean; {rule}", fontsize=10)
         a.grid(alpha=0.3)
-    for a in ax.ravel()[len(keys) :]:
+    for a in ax[:rows].ravel()[len(keys) :]:
         a.axis("off")
     fig.suptitle(title)
     return _save(fig, path)
+
+
+def _relative_band(a, speed, value, band, label):
+    """One metric's posterior band relative to the fitted set's value, in per cent, on an
+    axis about 0: on the metric's own axis, from 0, a band of ±2 % is a line's width."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if "p5" in band:
+            a.fill_between(speed, 100 * (np.asarray(band["p5"]) / value - 1), 100 * (np.asarray(band["p95"]) / value - 1), alpha=0.25, label="5–95 % of posterior draws")
+        lin = 100 * 1.645 * np.asarray(band["std_linear"]) / np.abs(value)
+    a.plot(speed, -lin, "k:", lw=1, label="± 1.645 σ linearised")
+    a.plot(speed, lin, "k:", lw=1)
+    a.axhline(0.0, color="C0", lw=1.2, label="the fitted set")
+    a.set(xlabel="input speed [r/min]", ylabel="relative to the fitted set [%]")
+    a.set_title(f"{label}: its 90 % band, relative", fontsize=10)
+    a.grid(alpha=0.3)
+    a.legend(fontsize=7)
