@@ -298,3 +298,30 @@ def test_sweep_posterior_bands_are_drawn_relative_to_the_fit():
     assert lo < -1.5 and hi > 1.8 and (hi - lo) < 6  # the ±1.5-1.8 % band spans most of the axis
     main = [a for a in fig.axes if a.axison and a.get_ylabel() == "friction work W_f [kJ]"][0]
     assert main.get_ylim()[0] == 0.0  # the metric's own panel still starts at 0
+
+
+def _sobol_study(d=8):
+    params = [f"p{i}" for i in range(d)]
+    total = np.linspace(0.9, 0.02, d)
+    total[1] = 3.56  # an estimate far beyond [0, 1] (a small N and a large interaction)
+    first = 0.8 * total
+    ci = lambda v: [[x - 0.1, x + 0.1] for x in v]  # noqa: E731
+    conv = {str(n): {"total": list(total * (1 + 1 / n)), "first": list(first), "total_ci": ci(total), "first_ci": ci(first)} for n in (16, 32, 64)}
+    metric = {"total": list(total), "first": list(first), "total_ci": ci(total), "first_ci": ci(first), "convergence": conv}
+    return {"metrics": {"friction_work_J": metric}, "parameters": params, "n": 64, "runs": 64 * (d + 2), "confidence": 0.95}
+
+
+def test_sobol_estimates_beyond_the_axis_are_marked_with_their_value():
+    from clutchjax.report import sensitivity_plots
+
+    fig = sensitivity_plots.sobol_bars(_sobol_study(), None)
+    ax = fig.axes[0]
+    marks = [t.get_text() for t in ax.texts]
+    assert any("3.56" in m for m in marks), marks  # the total of p1, at the edge with its value
+    assert ax.get_xlim() == (-0.5, 1.5)
+    conv = sensitivity_plots.sobol_convergence(_sobol_study(), None)
+    (panel,) = conv.axes
+    assert len(panel.get_legend().get_texts()) == sensitivity_plots.TOP_CONVERGENCE  # 5 of 8 parameters, not a blur
+    assert [t.get_text() for t in panel.get_legend().get_texts()][:2] == ["p1", "p0"]  # the largest totals first
+    assert [t.get_text() for t in panel.texts] == [f"{3.56 * (1 + 1 / 64):.2f} ▲"]  # its last estimate, at the top edge
+    assert "the 5 largest total indices of 8" in conv._suptitle.get_text()

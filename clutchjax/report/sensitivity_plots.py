@@ -19,11 +19,24 @@ from ..io.files import atomic_save_figure  # noqa: E402
 
 __all__ = ["elasticity_bars", "sobol_bars", "sobol_convergence"]
 
+TOP_CONVERGENCE = 5  # parameters per panel of sobol_convergence: the ones with the largest totals
 _YLIM = (-0.5, 1.5)  # indices lie in [0, 1]; estimates far outside are clipped on the plots (their intervals show it)
 
 
 def _save(fig, path) -> Path:
-    return atomic_save_figure(fig, path, dpi=120)
+    return fig if path is None else atomic_save_figure(fig, path, dpi=120)
+
+
+def _mark_clipped(a, values, positions, color, vertical=False):
+    """An estimate beyond the axis is drawn at its edge and labelled with its value, so that
+    no point lies off the axes unmarked (μ_s's total index of 3.56 had ended at 1.5)."""
+    for v, p in zip(np.asarray(values, dtype=float), positions):
+        if np.isfinite(v) and not _YLIM[0] <= v <= _YLIM[1]:
+            edge = _YLIM[1] if v > _YLIM[1] else _YLIM[0]
+            text = f"{v:.2f} {'▲' if vertical else '▶'}" if v > 0 else f"{'▼' if vertical else '◀'} {v:.2f}"
+            xy = (p, edge) if vertical else (edge, p)
+            a.annotate(text, xy, ha="right" if v > 0 and not vertical else "left" if not vertical else "center",
+                       va="center" if not vertical else ("top" if v > 0 else "bottom"), fontsize=7, color=color, fontweight="bold")
 
 
 def elasticity_bars(table: dict, path, title="Elasticities ∂ln(metric)/∂ln(parameter)", top=12) -> Path:
@@ -52,7 +65,9 @@ def _errors(values, ci):
 
 def sobol_bars(study: dict, path, title=None) -> Path:
     """First-order and total Sobol' indices of each metric of a :func:`~clutchjax.studies.sensitivity.sobol_study`,
-    with their bootstrap intervals as error bars."""
+    with their bootstrap intervals as error bars; an estimate beyond the axis ([-0.5, 1.5]:
+    indices lie in [0, 1]) ends at its edge with its value written there. ``path=None``
+    returns the Figure."""
     names = list(study["metrics"])
     params = study["parameters"]
     y = np.arange(len(params))
@@ -62,9 +77,11 @@ def sobol_bars(study: dict, path, title=None) -> Path:
         s = study["metrics"][name]
         for off, kind, color, label in ((-0.18, "first", "tab:blue", "first order S_i"), (0.18, "total", "tab:orange", "total ST_i")):
             v = np.asarray(s[kind], dtype=float)
-            a.barh(y + off, np.clip(v, *_YLIM), height=0.36, color=color, label=label)
-            if f"{kind}_ci" in s:
-                a.errorbar(np.clip(v, *_YLIM), y + off, xerr=_errors(v, s[f"{kind}_ci"]), fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
+            shown = np.clip(v, *_YLIM)
+            a.barh(y + off, shown, height=0.36, color=color, label=label)
+            if f"{kind}_ci" in s:  # the interval as far as the axis goes, about the bar as drawn
+                a.errorbar(shown, y + off, xerr=_errors(shown, np.clip(s[f"{kind}_ci"], *_YLIM)), fmt="none", ecolor="k", elinewidth=0.8, capsize=2)
+            _mark_clipped(a, v, y + off, "k")
         a.axvline(0, color="k", lw=0.6)
         a.axvline(1, color="k", lw=0.4, ls=":")
         a.set(title=name, xlabel="Sobol' index [-]", xlim=_YLIM)
@@ -81,26 +98,26 @@ def sobol_bars(study: dict, path, title=None) -> Path:
 def sobol_convergence(study: dict, path, title="Sobol' indices against the number of base samples") -> Path:
     """Total (solid) and first-order (dashed) indices of each metric against N, with their
     bootstrap intervals as bands (for the totals) and bars (for the first-order indices).
-    The estimates at N/2, N/4, ... are powers of two, so even a small study shows several."""
+    The estimates at N/2, N/4, ... are powers of two, so even a small study shows several.
+    Each panel shows the :data:`TOP_CONVERGENCE` parameters with the largest final totals
+    (all of them had overlapped into a blur). ``path=None`` returns the Figure."""
     names = list(study["metrics"])
     fig, ax = plt.subplots(1, len(names), figsize=(4.6 * len(names), 4.2), squeeze=False, sharey=True)
     for a, name in zip(ax.ravel(), names):
         conv = study["metrics"][name]["convergence"]
         ns = sorted(int(k) for k in conv)
         entry = {m: conv[m] if m in conv else conv[str(m)] for m in ns}
-        for j, p in enumerate(study["parameters"]):
-            color = f"C{j % 10}"
+        final = np.nan_to_num(np.asarray(entry[ns[-1]]["total"], dtype=float), nan=-np.inf)
+        for rank, j in enumerate(np.argsort(-final)[:TOP_CONVERGENCE]):  # the largest totals: more overlapped into a blur
+            p, color = study["parameters"][j], f"C{rank}"
             total = np.array([entry[m]["total"][j] for m in ns], dtype=float)
             first = np.array([entry[m]["first"][j] for m in ns], dtype=float)
             a.plot(ns, np.clip(total, *_YLIM), "-o", ms=3, color=color, label=p)
             a.plot(ns, np.clip(first, *_YLIM), "--s", ms=2.5, color=color, lw=0.9)
+            _mark_clipped(a, total[-1:], ns[-1:], color, vertical=True)
             if "total_ci" in entry[ns[-1]]:
                 ci = np.array([entry[m]["total_ci"][j] for m in ns], dtype=float)
-                a.fill_between(ns, np.clip(ci[:, 0], *_YLIM), np.clip(ci[:, 1], *_YLIM), color=color, alpha=0.12, lw=0)
-                fci = np.array([entry[m]["first_ci"][j] for m in ns], dtype=float)
-                shown = np.clip(first, *_YLIM)
-                bars = _errors(shown, np.clip(fci, *_YLIM))
-                a.errorbar(np.array(ns) * 1.04, shown, yerr=bars, fmt="none", ecolor=color, elinewidth=0.6, alpha=0.7)
+                a.fill_between(ns, np.clip(ci[:, 0], *_YLIM), np.clip(ci[:, 1], *_YLIM), color=color, alpha=0.15, lw=0)
         a.axhline(0, color="k", lw=0.5)
         a.axhline(1, color="k", lw=0.4, ls=":")
         a.set(xscale="log", xlabel="base samples N", title=name, ylim=_YLIM, xlim=(ns[0] / 1.4, ns[-1] * 1.4))
@@ -109,6 +126,7 @@ def sobol_convergence(study: dict, path, title="Sobol' indices against the numbe
         a.grid(alpha=0.3)
     ax.ravel()[0].set_ylabel("index [-]")
     ax.ravel()[0].legend(fontsize=6)
-    fig.suptitle(title + " (solid: total, band: its interval; dashed: first order, bars: its interval)")
+    shown = min(TOP_CONVERGENCE, len(study["parameters"]))
+    fig.suptitle(f"{title}: the {shown} largest total indices of {len(study['parameters'])} (solid: total, band: its interval; dashed: first order)")
     fig.tight_layout()
     return _save(fig, path)
