@@ -405,3 +405,10 @@ def test_every_option_that_takes_a_value_says_what_it_takes():
         for name, sp in sub.choices.items()
     }
     assert not {k: v for k, v in bare.items() if v}, bare
+
+
+@pytest.mark.parametrize("command", ["params", "plot"])
+def test_commands_that_compile_nothing_do_not_offer_no_cache(capsys, command):
+    rc = cli.main([command, "--help"])
+    assert rc == 0 and "--no-cache" not in capsys.readouterr().out
+    assert cli.main(["params", "--no-cache"]) == 0  # still accepted, for scripts that pass it to every command

@@ -45,12 +45,17 @@ def build_parser(defaults=None):
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="command")
     for name, command in COMMANDS.items():
         parser_of_command = command.add_parser(sub)
-        _add_no_cache(parser_of_command)
+        _add_no_cache(parser_of_command, shown=name not in NO_MODEL)
         parser_of_command.set_defaults(**(defaults or {}).get(name, {}))
     return parser
 
 
-def _add_no_cache(command_parser):
+# The commands that run no model: they compile nothing, so their help does not offer --no-cache
+# (they still accept it, as every command does, for scripts that pass it to all).
+NO_MODEL = ("params", "plot")
+
+
+def _add_no_cache(command_parser, shown=True):
     """``--no-cache``, which every command accepts, before or after its name (the default
     SUPPRESS: a command line without it after the name keeps the top level's value)."""
-    command_parser.add_argument("--no-cache", action="store_true", default=argparse.SUPPRESS, help=NO_CACHE_HELP)
+    command_parser.add_argument("--no-cache", action="store_true", default=argparse.SUPPRESS, help=NO_CACHE_HELP if shown else argparse.SUPPRESS)

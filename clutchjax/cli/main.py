@@ -10,7 +10,7 @@ import signal
 import sys
 import threading
 
-from .commands import COMMANDS, build_parser
+from .commands import COMMANDS, NO_MODEL, build_parser
 from .common import enable_cache, enable_x64, hold_notes, print_note, release_notes
 from .errors import guarded, interrupt_note
 from .parser import UsageError
@@ -24,7 +24,6 @@ def command_name(argv) -> str:
     return next((a for a in argv if not a.startswith("-")), "")
 
 
-_NO_MODEL = ("params", "plot")  # commands that run no model: no x64 switch needed, no compilation cache
 
 
 def _prog(argv) -> str:
@@ -57,7 +56,7 @@ def main(argv=None, defaults=None) -> int:
             raise UsageError(text) from None
         args.argv = list(argv)
         x64_before = enable_x64()
-        runs_model = args.command not in _NO_MODEL and not getattr(args, "print_example", False)
+        runs_model = args.command not in NO_MODEL  # no x64 switch needed, no compilation cache and not getattr(args, "print_example", False)
         if runs_model and not args.no_cache:
             enable_cache()
         hold_notes()
