@@ -28,7 +28,7 @@ def run(tmp_path_factory):
     params = cj.Params()
     result = cj.simulate(params, "sigmoid", THERMAL)
     folder = tmp_path_factory.mktemp("runs") / "sigmoid"
-    written = write_run(folder, result, params=params, profile="sigmoid", config=THERMAL, mat=True, metadata={"argv": ["simulate"]})
+    written = write_run(folder, result, params=params, profile="sigmoid", config=THERMAL, mat=True, metadata={"argv": ["simulate"]}, lines_csv=True)
     return folder, result, written, params
 
 
@@ -320,3 +320,14 @@ def test_a_listed_file_that_is_a_fifo_is_refused_without_blocking(run, tmp_path)
         load_run(folder)
     with pytest.raises(ParameterError, match="history.csv' is a FIFO"):
         plottable(folder)
+
+
+def test_the_lines_csv_is_written_only_on_request(run, tmp_path):
+    """The long-form CSV of the thermal lines is about 80 MB for the paper case: by default the
+    lines are in thermal.npz alone (simulate --lines-csv, write_run(lines_csv=True) add it)."""
+    folder, result, _, params = run
+    written = write_run(tmp_path / "plain", result, params=params, profile="sigmoid", config=THERMAL)
+    names = {p.name for p in written}
+    assert "thermal.npz" in names and "thermal_lines.csv" not in names and not (tmp_path / "plain" / "thermal_lines.csv").exists()
+    assert "thermal_lines.csv" in json.loads((folder / "run.json").read_text())["files"]
+    load_run(tmp_path / "plain")

@@ -28,6 +28,7 @@ def add_parser(sub):
     )
     s.add_argument("--out", metavar="DIR", default=None, help="write the run (histories, metrics, inputs) into the folder DIR (default: not written)")
     s.add_argument("--mat", action="store_true", help="with --out: also write a MATLAB .mat file")
+    s.add_argument("--lines-csv", action="store_true", help="with --out: also write the thermal lines as CSV (thermal_lines.csv, about 80 MB for the paper case; always in thermal.npz)")
     s.add_argument("--force", action="store_true", help="with --out: overwrite an existing, non-empty folder")
     s.add_argument("--json", action="store_true", help=JSON_HELP)
     return s
@@ -92,8 +93,8 @@ def simulate_inputs(args):
         check_state(start, config, name=f"--initial-state {args.initial_state}")
     if getattr(args, "out", None):
         _check_run_folder(args.out, args.force)
-    elif getattr(args, "mat", False) or getattr(args, "force", False):
-        raise ParameterError(f"{'--mat' if args.mat else '--force'} needs --out DIR")
+    elif getattr(args, "mat", False) or getattr(args, "force", False) or getattr(args, "lines_csv", False):
+        raise ParameterError(f"{'--mat' if args.mat else '--force' if args.force else '--lines-csv'} needs --out DIR")
     return params, config, profile, start
 
 
@@ -160,6 +161,7 @@ def run(args):
             config=config,
             initial_state=start,
             mat=args.mat,
+            lines_csv=args.lines_csv,
             force=args.force,
             metadata={"command": command_line(args)},
         )

@@ -5,9 +5,9 @@
 - ``history.csv``, ``history.npz``: the saved histories, one row per saved time, columns
   named like the metrics, unit last (``time_s``, ``speed_engine_rad_s``, ...); with the
   thermal field also its scalar histories (``peak_temperature_C``, ...);
-- ``thermal_lines.csv``, ``thermal.npz`` (with the thermal field): the radial and the axial
-  line over time, the field snapshots and their times, the field at t_end, the node
-  coordinates ``r_m``, ``z_m`` [m];
+- ``thermal.npz`` (with the thermal field): the radial and the axial line over time, the
+  field snapshots and their times, the field at t_end, the node coordinates ``r_m``, ``z_m``
+  [m]; ``thermal_lines.csv``, the lines in long form, only with ``lines_csv``;
 - ``metrics.json``; the inputs ``params.toml``, ``profile.json`` (when the profile can be
   written: not a plain callable), ``config.json``, ``initial_state.npz`` (when given);
   ``run.mat`` (``mat=True``);
@@ -163,6 +163,7 @@ def write_run(
     mat: bool = False,
     force: bool = False,
     metadata: dict | None = None,
+    lines_csv: bool = False,
 ) -> list[Path]:
     """Write one run's folder (module docstring; docs/OUTPUTS.md) and return the paths
     written, ``run.json`` last.
@@ -180,6 +181,8 @@ def write_run(
         mat: also write ``run.mat`` (MATLAB: ``load run.mat``) with the same arrays and a
             ``metrics`` struct (scipy.io.savemat).
         metadata: a JSON-ready dict stored in ``run.json`` under ``metadata`` (the command line, ...).
+        lines_csv: also write the thermal lines as CSV (``thermal_lines.csv``, long form: about
+            80 MB for the paper case); they are always in ``thermal.npz``.
 
     Raises:
         ParameterError: a bad argument (named), an existing non-empty folder without
@@ -192,7 +195,7 @@ def write_run(
 
     out = Path(out_dir)
     _prepare_folder(out, force)
-    written, variables = _write_results(out, data)
+    written, variables = _write_results(out, data, lines_csv)
     inputs, profile_note = _write_inputs(out, params, profile, config, initial_state)
     written += inputs
     if mat:
@@ -238,9 +241,9 @@ def _series(data: dict) -> dict:
     return series
 
 
-def _write_results(out: Path, data: dict) -> tuple[list[Path], dict[str, dict]]:
+def _write_results(out: Path, data: dict, lines_csv: bool = False) -> tuple[list[Path], dict[str, dict]]:
     """Write the results (``history.csv``, ``history.npz``; with the thermal field
-    ``thermal_lines.csv``, ``thermal.npz``; ``metrics.json``), in that order. Returns the
+    ``thermal.npz``, and ``thermal_lines.csv`` with ``lines_csv``; ``metrics.json``), in that order. Returns the
     paths written and the manifest's entry of every variable (unit, shape, file, dtype)."""
     written: list[Path] = []
     variables: dict[str, dict] = {}
@@ -252,7 +255,8 @@ def _write_results(out: Path, data: dict) -> tuple[list[Path], dict[str, dict]]:
         variables[name] = {"unit": VARIABLE_UNITS[name], "shape": list(v.shape), "file": "history.npz", "dtype": v.dtype.name}
     if thermal is not None:
         arrays = {k: thermal[k] for k in (*LINE_VARIABLES, *THERMAL_ARRAYS) if k in thermal}
-        written.append(atomic_write_text(out / "thermal_lines.csv", _lines_csv(thermal, data["history"]["time_s"])))
+        if lines_csv:
+            written.append(atomic_write_text(out / "thermal_lines.csv", _lines_csv(thermal, data["history"]["time_s"])))
         written.append(atomic_save_npz(out / "thermal.npz", **arrays))
         for name, v in arrays.items():
             variables[name] = {"unit": VARIABLE_UNITS[name], "shape": list(v.shape), "file": "thermal.npz", "dtype": v.dtype.name}
