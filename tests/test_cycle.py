@@ -472,3 +472,87 @@ def test_a_coast_from_the_steady_state_holds_the_engine_at_its_set_speed(params)
     assert float(y.speed_engine_rad_s) == pytest.approx(w_set, rel=1e-12)
     assert float(y.governor_integral_Nm) == pytest.approx((float(e.damping_Nms_rad) + float(c.damping_driving_Nms_rad)) * w_set, rel=1e-9)
     assert float(y.speed_fan_rad_s) == 0.0
+
+
+def _rim_h(th, speed, radius):
+    """Eq. 13-14 written out here: h = (λ_air/r)·0.02 Re^0.8 below Re = 2.4e5, 0.35 Re^0.55 above, Re = ω r²/ν."""
+    re = abs(speed) * radius**2 / float(th.air_viscosity_m2_s)
+    nusselt = 0.02 * re**0.8 if re < 2.4e5 else 0.35 * re**0.55
+    return float(th.air_conductivity_W_m_K) / radius * nusselt
+
+
+def _fan_reference_every(params, w0, h, per, n):
+    f, c = params.fan, params.clutch
+    inertia = float(c.inertia_driven_kg_m2) + float(f.inertia_kg_m2)
+    drag = float(c.damping_driven_Nms_rad) + float(f.damping_Nms_rad)
+    omega0 = float(f.reference_speed_rpm) * 2 * math.pi / 60
+
+    def rhs(w):
+        x = w / omega0
+        load = 0.0 if x < float(f.cut_in_ratio) else max(float(f.load_scale_Nm) * math.exp(x / float(f.load_rate)) - float(f.load_offset_Nm), 0.0)
+        return -(load + drag * w) / inertia
+
+    w, out = w0, []
+    for k in range(1, per * n + 1):
+        k1 = rhs(w)
+        k2 = rhs(w + 0.5 * h * k1)
+        k3 = rhs(w + 0.5 * h * k2)
+        k4 = rhs(w + h * k3)
+        w += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if k % per == 0:
+            out.append(w)
+    return np.array(out)
+
+
+def test_a_whole_coast_matches_an_independent_cool_down():
+    """A 2 s coast of run_coast itself (the loop that takes each step's rim coefficients at the
+    fan side's current speed), against the explicit solver stepped with coefficients computed
+    here from Eq. 13-14 at each rim's own radius and at the fan speed of an independent
+    integration: the field, the heat convected, and the fan's speed. The outer rim starts
+    turbulent and turns laminar as the fan slows; a coefficient taken at the wrong radius, or
+    at the wrong side's speed, moves the field by far more than the tolerance (checked below)."""
+    p = cj.Params()
+    th, c = p.thermal, p.clutch
+    # at 0.02 s coast steps: the coast's scheme is first order in its step (the rim sink is
+    # applied beside the exact conduction), 0.011 K on this field at the default 0.1 s, 0.0022 K here
+    nr, nz, dt, n = 11, 5, 0.02, 100
+    config = CycleConfig(sim=SIM, coast_dt_s=dt, coast_substep_s=1e-2, coast_save_dt_s=dt * n)
+    grid = thermal.make_grid(c, th, nr, nz)
+    x = np.linspace(0.0, 1.0, nr)[:, None]
+    field0 = jnp.asarray(30.0 + 110.0 * (2 * x - 1) ** 2 + 15.0 * np.linspace(0.0, 1.0, nz)[None, :])  # both rims hot: each rim's sink matters
+    y = cj.DrivelineState(*(jnp.asarray(v) for v in (0.0, 0.0, 628.0, 628.0, 600.0, 600.0, 200.0, 0.0, 0.0, 600.0)))
+    state, (_, _, _, _, loss), rows = run_coast(p, cj.State(y, field0), coast_cooling(p, nr, nz), dt * n, coast_plan(dt * n, config), config)
+
+    speeds = _fan_reference_every(p, 600.0, 1e-3, int(round(dt / 1e-3)), n)  # at the end of each coast step, as the coast takes them
+    assert float(rows[-1, 7]) == pytest.approx(speeds[-1], abs=0.01)  # rad/s
+    r1, r2 = float(c.radius_inner_m), float(c.radius_outer_m)
+    re_out = [s * r2**2 / float(th.air_viscosity_m2_s) for s in (speeds[0], speeds[-1])]
+    assert re_out[0] > 2.4e5 > re_out[-1]  # both branches of Eq. 14 on the outer rim
+    assert thermal.stable_step_s(p, nr, nz, 600.0) > dt / 10  # the explicit steps below are stable
+
+    def explicit(sub, h_of):  # sub explicit steps per coast step, each rim's h held over the step
+        run = jax.jit(lambda f, hi, ho: jax.lax.fori_loop(0, sub, lambda i, f: thermal.step(grid, f, dt / sub, 0.0, hi, ho, r1, r2, 30.0)[0], f))
+        f = field0
+        for s in speeds:
+            f = run(f, *h_of(s))
+        return f
+
+    def reference(h_of):  # Richardson over the explicit solver's first-order time error
+        return 2 * explicit(20, h_of) - explicit(10, h_of)
+
+    right = reference(lambda s: (_rim_h(th, s, r1), _rim_h(th, s, r2)))
+    err = float(jnp.max(jnp.abs(state.field_C - right)))
+    assert err < 4e-3, err  # K
+    drop = thermal.heat_content_J(grid, field0, 30.0) - thermal.heat_content_J(grid, right, 30.0)
+    own = thermal.heat_content_J(grid, field0, 30.0) - thermal.heat_content_J(grid, state.field_C, 30.0)
+    assert float(loss) == pytest.approx(float(own), rel=1e-9)  # the coast's books: heat lost = heat convected
+    assert float(loss) == pytest.approx(float(drop), rel=5e-3)
+    # what the tolerance would see: one rim's coefficient at the other rim's radius, or both at
+    # the engine side's speed (628 rad/s, held by the governor)
+    wrong = {
+        "inner at r2": lambda s: (_rim_h(th, s, r2), _rim_h(th, s, r2)),
+        "outer at r1": lambda s: (_rim_h(th, s, r1), _rim_h(th, s, r1)),
+        "engine side": lambda s: (_rim_h(th, 628.0, r1), _rim_h(th, 628.0, r2)),
+    }
+    seen = {k: float(jnp.max(jnp.abs(reference(h_of) - right))) for k, h_of in wrong.items()}
+    assert all(v > 0.1 for v in seen.values()), seen  # 25 times the tolerance
