@@ -104,7 +104,7 @@ class Settings:
         torque_cap_Nm: peak friction torque cap [N·m] (``inf``: none).
         rate_limit_Pa_s: actuator limit on dP/dt [Pa/s] (``inf``: none).
         span_factor: the profile's time span as a multiple of S's engagement time.
-        patience: stop after this many steps in which no problem improved.
+        patience: stop after this many steps in which no step lowered a problem's best loss by 1e-4 (or made it feasible).
         checkpoint_every: steps between checkpoints.
     """
 
@@ -387,7 +387,8 @@ def optimise(params, settings: Settings, out, restart=False, log=print, problem=
         if search.step % settings.checkpoint_every == 0 or search.step == settings.steps:
             ckpt.save(search.state, **search.arrays())
         if search.step - last_improvement >= settings.patience:
-            log(f"no problem improved in {settings.patience} steps: stopping early")
+            # what the rule is, since the best losses may still creep down by less than that
+            log(f"in the last {settings.patience} steps no step lowered a problem's best loss by 1e-4 or made it feasible: stopping early")
             ckpt.save(search.state, **search.arrays())
             break
     return search.best_theta, problem, np.asarray(search.history, dtype=float).reshape(len(search.history), n, 4)
