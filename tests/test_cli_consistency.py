@@ -294,7 +294,7 @@ def test_plot_sorts_runs_from_variables_and_names_the_default_png(capsys, tmp_pa
     calls = []
     _fake_module(monkeypatch, "io.export", plottable=lambda run: {"time_s": "s", "friction_work_J": "J"})
     # plot_variables returns the path written
-    _fake_module(monkeypatch, "report.run_plots", plot_variables=lambda runs, names, png: calls.append((runs, names, png)) or png)
+    _fake_module(monkeypatch, "report.run_plots", plot_variables=lambda runs, names, png, units=None: calls.append((runs, names, png)) or png)
     runs = []
     for name in ("a", "b"):
         (tmp_path / name).mkdir()

@@ -234,16 +234,16 @@ def test_plot_variables_one_panel_per_unit(run, tmp_path, monkeypatch):
     assert run_plots.plot_variables([folder, other], names, png, labels=["S", "L"]) == png
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     axes = captured["axes"]
-    assert [a[0] for a in axes] == ["[rad/s]", "[rad/s³]", "[°C]"]
+    assert [a[0] for a in axes] == ["speed [rad/s]", "sensor jerk [rad/s³]", "hottest node of the radial line [°C]"]  # quantity and unit
     speeds = axes[0][1]
     # both engines hold ~628 rad/s: the later curve would hide the first, and its label says so
     d = np.max(np.abs(speeds[1][2] - speeds[0][2]))
     assert d < 0.01 * 630
     assert [label for label, _, _ in speeds] == [
-        "S: speed_engine_rad_s [rad/s]",
-        f"L: speed_engine_rad_s [rad/s] (coincides with S: speed_engine_rad_s: max |Δ| {d:.2g} rad/s)",
-        "S: speed_driven_rad_s [rad/s]",
-        "L: speed_driven_rad_s [rad/s]",
+        "S: engine speed",
+        f"L: engine speed (coincides with S: engine speed: max |Δ| {d:.2g} rad/s)",
+        "S: driven-disc speed",
+        "L: driven-disc speed",
     ]
     assert captured["markevery"][1] == (0.05, 0.1) and captured["markevery"][0] != (0.05, 0.1)  # its markers fall between the other's
     assert speeds[0][1] != speeds[1][1]  # runs differ in line style
@@ -251,6 +251,15 @@ def test_plot_variables_one_panel_per_unit(run, tmp_path, monkeypatch):
     # a line is drawn as its hottest node per saved time
     np.testing.assert_array_equal(axes[2][1][0][2], np.asarray(result.thermal.history.radial_line_C).max(axis=1))
     assert math.isclose(axes[2][1][0][2].max(), result.metrics_dict()["peak_temperature_C"], rel_tol=0.05)
+    # units on request (r/min, and pressure in MPa by default), legends beside the panels, off the data
+    captured.clear()
+    run_plots.plot_variables([folder], ["speed_driven_rad_s", "pressure_Pa"], png, units=["rpm"])
+    (speed_label, (speed_line,)), (pressure_label, (pressure_line,)) = captured["axes"]
+    assert (speed_label, pressure_label) == ("driven-disc speed [r/min]", "pressure [MPa]")
+    np.testing.assert_allclose(speed_line[2], np.asarray(result.history.speed_driven_rad_s) * 30 / math.pi, rtol=1e-15)
+    np.testing.assert_allclose(pressure_line[2], np.asarray(result.history.pressure_Pa) * 1e-6, rtol=1e-15)
+    with pytest.raises(ParameterError, match="units: 'furlongs' is not a unit plot can show; valid: rad/s, rpm"):
+        run_plots.plot_variables([folder], ["speed_driven_rad_s"], png, units=["furlongs"])
 
 
 # -- A folder whose checksums were recomputed after its contents were replaced (by another

@@ -22,6 +22,12 @@ def add_parser(sub):
     p.add_argument("items", nargs="*", metavar="RUN|VAR", help="run folders, then variable names (default: none)")
     p.add_argument("--png", metavar="FILE", default=None, help="the figure's file (default: <first run>/plot_<var1>[_<var2>...].png)")
     p.add_argument("--list", action="store_true", help="print the plottable variables of the runs (name and unit) and exit")
+    p.add_argument(
+        "--units",
+        metavar="UNIT[,UNIT...]",
+        default=None,
+        help="show speeds, pressures or energies in these units: rpm or rad/s, MPa, bar or Pa, kJ or J (default: rad/s, MPa, J)",
+    )
     return p
 
 
@@ -75,6 +81,7 @@ def run(args):
     check_output_file(png, "--png")
     from ..report.run_plots import plot_variables
 
-    written = plot_variables(runs, names, png)
+    units = None if args.units is None else [u.strip() for u in args.units.split(",") if u.strip()]
+    written = plot_variables(runs, names, png, units=units)
     print(f"clutchjax plot: wrote {written}")
     return 0
