@@ -15,6 +15,7 @@ from cli_helpers import assert_one_line_error, run
 
 import clutchjax as cj
 from clutchjax import cli
+from clutchjax.cli.commands import NO_MODEL
 
 TINY = ["--no-thermal", "--t-end", "0.5"]
 
@@ -60,6 +61,9 @@ def test_every_option_of_every_command_has_help_and_states_its_default():
             if isinstance(action, (argparse._HelpAction, argparse._SubParsersAction)):
                 continue
             label = f"{name} {'/'.join(action.option_strings) or action.dest}"
+            if name in NO_MODEL and action.option_strings == ["--no-cache"]:
+                assert action.help == argparse.SUPPRESS, label  # accepted, not offered: these compile nothing
+                continue
             assert action.help and action.help != argparse.SUPPRESS and len(action.help) > 10, label
             checked += 1
             if action.default not in (None, False, argparse.SUPPRESS) and not isinstance(action, argparse._VersionAction):
