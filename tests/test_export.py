@@ -273,8 +273,10 @@ def _resealed(folder, change):
     change(folder, manifest)
     for name, entry in manifest["files"].items():
         if isinstance(entry, dict) and (folder / name).is_file():
-            entry["sha256"] = hashlib.sha256((folder / name).read_bytes()).hexdigest()
-            entry["bytes"] = (folder / name).stat().st_size
+            size = (folder / name).stat().st_size
+            # a file beyond the reader's size limit is refused before it is hashed: no need to hash it here either
+            entry["sha256"] = hashlib.sha256((folder / name).read_bytes()).hexdigest() if size < 2**30 else "0" * 64
+            entry["bytes"] = size
     (folder / "run.json").write_text(json.dumps(manifest))
 
 
