@@ -164,6 +164,7 @@ def test_truncation_rule_keeps_the_error_below_its_tolerance(params):
         assert abs(float(getattr(cut.thermal.metrics, key) - getattr(full.thermal.metrics, key))) < th.MODE_TOLERANCE_K, key
 
 
+@pytest.mark.slow  # 70-85 s: the default suite stays under 10 min on 2 cores
 def test_gradient_through_the_eigen_decomposition_matches_finite_differences(params):
     """d(smooth peak)/d(λ, η, H_f, r2) through eigh against central differences."""
     config = cj.SimConfig(**{**SMALL, "snapshot_times_s": ()}, thermal_solver="modal")
@@ -186,6 +187,7 @@ def test_gradient_through_the_eigen_decomposition_matches_finite_differences(par
         assert abs(g[i] - fd) <= 3e-5 * abs(fd) + 1e-9, (paths[i], g[i], fd)
 
 
+@pytest.mark.slow  # 70-85 s: the default suite stays under 10 min on 2 cores
 def test_jit_vmap_and_plain_calls_agree(params):
     config = cj.SimConfig(**{**SMALL, "snapshot_times_s": ()}, thermal_solver="modal")
     sim = cj.Simulation(params, config)
@@ -243,6 +245,7 @@ def test_operator_rows_are_the_full_field_rows(params):
     np.testing.assert_allclose(modal.axial_line(op, state, 30.0), field[lines[0], :], atol=1e-10)
 
 
+@pytest.mark.slow  # 70-85 s: the default suite stays under 10 min on 2 cores
 def test_a_simulation_keeps_its_own_operator_and_builds_any_other(params):
     """Called with its own parameters, a Simulation passes the operator it computed once
     (no eigen-decomposition in the program); any other set, concrete, traced or given to a
