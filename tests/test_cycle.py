@@ -97,9 +97,10 @@ def test_a_released_clutch_transmits_no_torque_once_open(result):
     assert slip[-1] > slip[0] > 1.0  # the fan side runs down, the engine side holds its speed
 
 
-def _fan_reference(params, w0, t_end, h=1e-3):
+def _fan_reference(params, w0, t_end, h=1e-3, every_s=1.0):
     """I dω/dt = −T_v(ω) − c ω, classical RK4 in plain Python, Eq. 6 written out here;
-    I and c of the driven discs and the fan together (they stay coupled by the output shaft)."""
+    I and c of the driven discs and the fan together (they stay coupled by the output shaft).
+    Returns the speed every ``every_s`` [s] up to ``t_end``."""
     f, c = params.fan, params.clutch
     inertia = float(c.inertia_driven_kg_m2) + float(f.inertia_kg_m2)
     drag = float(c.damping_driven_Nms_rad) + float(f.damping_Nms_rad)
@@ -119,7 +120,7 @@ def _fan_reference(params, w0, t_end, h=1e-3):
         k3 = rhs(w + 0.5 * h * k2)
         k4 = rhs(w + h * k3)
         w += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if k % int(round(1.0 / h)) == 0:
+        if k % int(round(every_s / h)) == 0:
             out.append(w)
     return np.array(out)
 
@@ -481,29 +482,6 @@ def _rim_h(th, speed, radius):
     return float(th.air_conductivity_W_m_K) / radius * nusselt
 
 
-def _fan_reference_every(params, w0, h, per, n):
-    f, c = params.fan, params.clutch
-    inertia = float(c.inertia_driven_kg_m2) + float(f.inertia_kg_m2)
-    drag = float(c.damping_driven_Nms_rad) + float(f.damping_Nms_rad)
-    omega0 = float(f.reference_speed_rpm) * 2 * math.pi / 60
-
-    def rhs(w):
-        x = w / omega0
-        load = 0.0 if x < float(f.cut_in_ratio) else max(float(f.load_scale_Nm) * math.exp(x / float(f.load_rate)) - float(f.load_offset_Nm), 0.0)
-        return -(load + drag * w) / inertia
-
-    w, out = w0, []
-    for k in range(1, per * n + 1):
-        k1 = rhs(w)
-        k2 = rhs(w + 0.5 * h * k1)
-        k3 = rhs(w + 0.5 * h * k2)
-        k4 = rhs(w + h * k3)
-        w += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if k % per == 0:
-            out.append(w)
-    return np.array(out)
-
-
 def test_a_whole_coast_matches_an_independent_cool_down():
     """A 2 s coast of run_coast itself (the loop that takes each step's rim coefficients at the
     fan side's current speed), against the explicit solver stepped with coefficients computed
@@ -523,7 +501,8 @@ def test_a_whole_coast_matches_an_independent_cool_down():
     y = cj.DrivelineState(*(jnp.asarray(v) for v in (0.0, 0.0, 628.0, 628.0, 600.0, 600.0, 200.0, 0.0, 0.0, 600.0)))
     state, (_, _, _, _, loss), rows = run_coast(p, cj.State(y, field0), coast_cooling(p, nr, nz), dt * n, coast_plan(dt * n, config), config)
 
-    speeds = _fan_reference_every(p, 600.0, 1e-3, int(round(dt / 1e-3)), n)  # at the end of each coast step, as the coast takes them
+    speeds = _fan_reference(p, 600.0, dt * n, 1e-3, every_s=dt)  # at the end of each coast step, as the coast takes them
+    assert speeds.shape == (n,)
     assert float(rows[-1, 7]) == pytest.approx(speeds[-1], abs=0.01)  # rad/s
     r1, r2 = float(c.radius_inner_m), float(c.radius_outer_m)
     re_out = [s * r2**2 / float(th.air_viscosity_m2_s) for s in (speeds[0], speeds[-1])]
