@@ -18,7 +18,7 @@ import os
 import re
 from pathlib import Path
 
-from .files import atomic_write_text, check_input_file
+from .files import atomic_write_text, check_input_file, read_data_file
 from .input_log import InputFiles
 
 __all__ = ["INPUTS_FILE", "INPUTS_FORMAT", "save_inputs", "changed_input"]
@@ -38,9 +38,9 @@ def save_inputs(folder: str | os.PathLike, files: InputFiles) -> Path:
 def _stored(path: Path) -> InputFiles | str:
     """The files of a folder's ``inputs.json``, or why it cannot be used (one phrase)."""
     try:
-        check_input_file(path, "it", _MAX_BYTES)
-        data = json.loads(path.read_bytes().decode("utf-8"))
-    except (OSError, ValueError, RecursionError) as e:  # ParameterError is a ValueError
+        check_input_file(path, "it", _MAX_BYTES)  # tighter than the checked reader's own size limit
+        data = read_data_file(path, "inputs record", "json", needs=3)
+    except (OSError, ValueError) as e:  # ParameterError is a ValueError
         return f"is unreadable ({str(e).splitlines()[0][:120] if str(e) else type(e).__name__})"
     entries = data.get("files") if isinstance(data, dict) else None
     if not isinstance(data, dict) or data.get("format") != INPUTS_FORMAT or not isinstance(entries, list):
