@@ -5,10 +5,13 @@ fan load scale 100 N·m; two cases, sigmoid at 6000 r/min and linear at 4500 r/m
 relative σ of 0.5 %, then fitted from the defaults by ``fit_targets`` (60 Adam steps, up to
 30 Levenberg–Marquardt iterations). Two sets of targets:
 
-- ``smooth``: engagement time and friction work of each case (both continuous in the
-  parameters): the fit must converge, with χ² ≈ 0 and every parameter within 0.1 σ;
-- ``with_peak_torque``: the same plus the peak torque, a maximum over time steps whose value
-  jumps where the peak crosses a step: the fit may stop short, and must then say so.
+- ``smooth``: engagement time and friction work of each case;
+- ``with_peak_torque``: the same plus the peak torque, a maximum over time steps whose
+  sampled value jumps where lock-up crosses a step; the fit compares it with its continuous
+  form (``peak_torque_continuous_Nm``).
+
+Both must converge, with χ² below 1e-4 and every parameter within 0.1 σ of the truth, and
+say so.
 
     python benchmarks/calibration_convergence.py   # writes benchmarks/results/calibration_convergence.json
 """
@@ -70,10 +73,11 @@ def main():
             "wall_s": round(time.perf_counter() - t0, 1),
         }
         print(f"{name}: chi2 {rep['chi2']:.3g}, {rep['convergence']}; (fitted - true)/std " + ", ".join(f"{p} {z:+.3g}" for p, z in off.items()))
-    out["smooth_ok"] = out["smooth"]["converged"] and out["smooth"]["chi2"] < 1e-4 and all(abs(z) < 0.1 for z in out["smooth"]["error_in_sigma"].values())
-    out["peak_honest"] = out["with_peak_torque"]["converged"] == (out["with_peak_torque"]["chi2"] < 1e-4)
+    for name in SETS:
+        r = out[name]
+        out[f"{name}_ok"] = r["converged"] and r["chi2"] < 1e-4 and all(abs(z) < 0.1 for z in r["error_in_sigma"].values())
     print(f"wrote {write_result('calibration_convergence', out)}")
-    return 0 if out["smooth_ok"] and out["peak_honest"] else 1
+    return 0 if all(out[f"{name}_ok"] for name in SETS) else 1
 
 
 if __name__ == "__main__":

@@ -416,3 +416,42 @@ def test_commands_that_compile_nothing_do_not_offer_no_cache(capsys, command):
     rc = cli.main([command, "--help"])
     assert rc == 0 and "--no-cache" not in capsys.readouterr().out
     assert cli.main(["params", "--no-cache"]) == 0  # still accepted, for scripts that pass it to every command
+
+
+# (command, option, library function, its parameter): the option's default is the parameter's
+SAME_DEFAULTS = [
+    ("sweep", "--chunk", "clutchjax.io.batch:run_batch", "chunk_size"),
+    ("sweep", "--chunk", "clutchjax.studies.posterior:sweep_bands", "chunk"),
+    ("sweep", "--samples", "clutchjax.studies.posterior:sweep_bands", "n_samples"),
+    ("sensitivity", "--samples", "clutchjax.studies.sensitivity:sobol_study", "n"),
+    ("calibrate", "--lr", "clutchjax.studies.calibration:fit_targets", "lr"),
+    ("calibrate", "--lm", "clutchjax.studies.calibration:fit_targets", "lm_iterations"),
+    ("calibrate", "--lr", "clutchjax.studies.calibration:calibrate", "lr"),
+]
+
+
+@pytest.mark.parametrize("command,option,function,parameter", SAME_DEFAULTS, ids=[f"{c} {o} = {f.split(':')[1]}({p})" for c, o, f, p in SAME_DEFAULTS])
+def test_the_command_line_and_the_api_have_the_same_defaults(command, option, function, parameter):
+    """A user who moves from a command to the function it calls keeps its behaviour: the
+    option's default is the function's (run_batch had chunks of 32 and sobol_study N = 64
+    against the commands' 16 and 128)."""
+    import importlib
+    import inspect
+
+    module, name = function.split(":")
+    default = inspect.signature(getattr(importlib.import_module(module), name)).parameters[parameter].default
+    action = next(a for a in _subparsers()[1][command]._actions if option in a.option_strings)
+    assert action.default == default, (command, option, action.default, function, parameter, default)
+
+
+def test_calibrate_steps_default_is_the_api_default():
+    """--steps has two defaults (the paper fit, the targets fit), both stated in its help and
+    both the library's."""
+    import inspect
+
+    from clutchjax.studies import calibration
+
+    help_text = next(a for a in _subparsers()[1]["calibrate"]._actions if "--steps" in a.option_strings).help
+    paper = inspect.signature(calibration.calibrate).parameters["steps"].default
+    targets = inspect.signature(calibration.fit_targets).parameters["steps"].default
+    assert f"default {paper}; {targets} with --targets" in help_text, (help_text, paper, targets)

@@ -254,17 +254,17 @@ def test_synthetic_recovery_coverage(setup):
 
     For Gaussian noise and a model linear in θ over the posterior's width (about 1–5 % of
     each value here), the least-squares estimate is Gaussian about TRUE with exactly the
-    Laplace covariance, so each parameter is inside ±2σ with probability 95.4 %. 20 draws ×
-    3 parameters = 60 pairs; the binomial standard error of the fraction is about 3 %, and
-    the three parameters of one draw are correlated (fewer independent pairs), so we ask for
-    ≥ 85 %: a reported σ too small by a factor ~1.6 (coverage ~79 %) fails it. And χ² at
-    the optimum is χ²-distributed with dof = 10 − 3 = 7 degrees of freedom: its mean over 20
-    draws is 7 ± 0.84 (√(2·7/20)), so a band of [4, 10.5] is ±3.5 standard errors; an
-    optimiser stuck short of the optimum (χ² too large) or σ misused by a factor of 2
-    (χ² ×4 or ÷4) fails it."""
+    Laplace covariance, so each parameter is inside ±2σ with probability 95.4 %. 100 draws ×
+    3 parameters = 300 pairs; the binomial standard error of the fraction is 1.2 % (more, as
+    the three parameters of one draw are correlated), so we ask for 95 % ± 4 %: a reported σ
+    too small by a factor 1.25 (coverage ~89 %) or too large by 1.4 (99.5 %) fails it. And
+    χ² at the optimum is χ²-distributed with dof = 10 − 3 = 7 degrees of freedom: its mean
+    over 100 draws is 7 ± 0.37 (√(2·7/100)), so a band of [5.7, 8.3] is ±3.5 standard
+    errors; an optimiser stuck short of the optimum (χ² too large) or σ misused by a factor
+    of 1.2 (χ² ×1.44 or ÷1.44) fails it. About 6 minutes on 2 cores (seen: 96.0 %, mean χ² 7.18)."""
     s = setup
     rng = np.random.default_rng(20240611)
-    n_draws = 20
+    n_draws = 100
     t0 = time.perf_counter()
     # the linear model's estimate, from our own Jacobian at TRUE: θ_lin = θ + (JᵀJ)⁻¹Jᵀε
     jac = central_differences(lambda t: np.asarray(s.model(jnp.asarray(t))) / s.sigmas, TRUE)
@@ -284,13 +284,11 @@ def test_synthetic_recovery_coverage(setup):
     z = np.array(rel_err)
     print(f"\ncoverage {coverage:.3f} of {z.size} (draw, parameter) pairs within 2σ; mean chi2 {np.mean(chi2):.2f} (dof 7); {elapsed:.0f} s for {n_draws} fits")
     print(f"normalised errors (θ̂ − θ)/σ: mean {z.mean(axis=0)}, std {z.std(axis=0, ddof=1)}; largest |θ̂ − θ_lin|/σ {np.abs(off_linear).max():.3f}")
-    assert coverage >= 0.85, (coverage, z)
-    assert 4.0 <= float(np.mean(chi2)) <= 10.5, chi2
-    # the normalised errors have unit spread (σ neither under- nor over-reported by a large
-    # factor): the sample std of 20 standard normals is 1 ± 0.16, so (0.5, 1.6) is > 3 standard
-    # errors either side (these draws give 0.64 for μ_C; so does the linear estimate below for
-    # the same noise: it is the draws, not the fit)
-    assert np.all((0.5 < z.std(axis=0, ddof=1)) & (z.std(axis=0, ddof=1) < 1.6)), z
+    assert 0.91 <= coverage <= 0.99, (coverage, z)
+    assert 5.7 <= float(np.mean(chi2)) <= 8.3, chi2
+    # the normalised errors have unit spread (σ neither under- nor over-reported): the sample
+    # std of 100 standard normals is 1 ± 0.071, so (0.75, 1.3) is > 3.5 standard errors either side
+    assert np.all((0.75 < z.std(axis=0, ddof=1)) & (z.std(axis=0, ddof=1) < 1.3)), z
     # each fit found the least-squares optimum: it is the linear model's estimate up to the
     # model's curvature over the posterior's width (1–5 % of each value: a few % of σ; seen
     # 0.023 σ), where a fit stopped short would be off by a sizeable fraction of σ
@@ -333,3 +331,74 @@ def test_checkpoint_resume_and_refusal(setup, tmp_path):
     logs = []
     fit_targets(other, s.free, s.base, s.cfg, steps=6, out=tmp_path, restart=True, log=logs.append, **kw)
     assert not any("resuming" in line for line in logs) and sum(line.startswith("step ") for line in logs) == 6
+
+
+PEAK_FREE = ["clutch.mu_static", "clutch.mu_coulomb", "fan.load_scale_Nm"]
+PEAK_TRUE = np.array([0.33, 0.26, 100.0])  # defaults: 0.3, 0.2449, 92.1
+PEAK_METRICS = ("engagement_time_s", "friction_work_J", "peak_torque_Nm")
+
+
+@pytest.mark.slow
+def test_exact_targets_with_the_peak_torque_are_recovered():
+    """The peak torque sits on the last sliding step, so as sampled it jumps by a step's
+    torque rise (0.08 % of it) whenever lock-up crosses a step; the fit compares it with its
+    continuous form, and so reaches the optimum: exact targets (two cases, three free
+    parameters, the engagement time, friction work and peak torque of each, σ 0.5 %) from a
+    non-default set, fitted from the defaults, give χ² < 1e-4 with every parameter within
+    0.1 reported σ, and the fit says it converged (it stopped short with χ² ≈ 0.05 and
+    μ_C 0.16 σ off when the residual used the sampled peak). The Jacobian the Laplace
+    covariance uses is checked, target by target, against central differences of the
+    metrics as ``simulate`` reports them (the peak torque's continuous form among them), and
+    its peak-torque rows' μ_s column against the slope of the sampled peak itself over a
+    range wide enough to average its jumps."""
+    base, cfg = cj.default_params(), SimConfig(snapshot_times_s=())
+    free = free_parameters(PEAK_FREE, base)
+
+    def table(values=None):
+        it = iter(values) if values is not None else None
+        cases = [{"strategy": s, "speed_rpm": v, "targets": {m: {"value": float(next(it)) if it else 1.0, "rel_sigma": 0.005} for m in PEAK_METRICS}} for s, v in (("sigmoid", 6000), ("linear", 4500))]
+        return {"case": cases}
+
+    template, _ = targets_from_dict(table(), base)
+    plans = case_plans(base, template, cfg)
+    model = jax.jit(lambda th: model_values(th, base, free, template, cfg, plans))
+    exact = np.asarray(model(jnp.asarray(PEAK_TRUE)))
+    targets, _ = targets_from_dict(table(exact), base)
+    fit = fit_targets(targets, free, base, cfg, steps=20, lm_iterations=30, log=quiet)
+    assert fit.converged, fit.convergence
+    assert fit.analysis["chi2"] < 1e-4
+    std = np.asarray(fit.analysis["std"])
+    assert np.all(np.abs(np.asarray(fit.posterior.mean) - PEAK_TRUE) < 0.1 * std), (fit.posterior.mean, std)
+
+    # the Jacobian, per target, against the metrics as reported by simulate
+    sigmas = np.array([m.sigma for m in targets.measured])
+    compiled = compile_fit(base, free, targets, cfg)
+    _, jac = (np.asarray(x) for x in compiled[1](jnp.asarray(PEAK_TRUE), jnp.asarray(exact), jnp.asarray(sigmas)))
+
+    def reported(theta, names):
+        p = with_free(base, free, jnp.asarray(theta))
+        out = []
+        for case in targets.cases:
+            m = cj.simulate(case_params(p, case), case.profile, dataclasses.replace(cfg, thermal=False)).metrics
+            out += [float(getattr(m, name)) for name in names]
+        return np.array(out) / sigmas
+
+    names_sampled = ("engagement_time_s", "friction_work_J", "peak_torque_Nm")
+    # the model values are the metrics simulate reports, the peak torque in its continuous form
+    names = ("engagement_time_s", "friction_work_J", "peak_torque_continuous_Nm")
+    np.testing.assert_allclose(reported(PEAK_TRUE, names) * sigmas, exact, rtol=1e-12)
+    fd = central_differences(lambda th: reported(th, names), PEAK_TRUE)
+    scale = np.abs(fd).max(axis=0)
+    # μ_s moves the lock-up across steps faster than the module's parameters do (seen: the
+    # lock-up time's slope differs by 4.7e-4 of the column's scale); a wrong term is O(1)
+    np.testing.assert_allclose(jac / scale, fd / scale, rtol=0, atol=1e-3)
+    # per target as well: the peak torques' rows against their own scale
+    rows = [i for i, m in enumerate(targets.measured) if m.metric == "peak_torque_Nm"]
+    np.testing.assert_allclose(jac[rows], fd[rows], rtol=0, atol=1e-3 * np.abs(fd[rows]).max())
+    # and the sampled peak as reported: its slope in μ_s (the peak is μ_s·P·factor at lock-up)
+    # by a straight line through ±5 % of μ_s, which averages its jumps of one step's rise
+    # (0.8 N·m against the 100 N·m it moves over the range: a slope off by up to ~1 %)
+    mu = PEAK_TRUE[0] * np.linspace(0.95, 1.05, 11)
+    sampled = np.array([reported(np.array([m_, *PEAK_TRUE[1:]]), names_sampled)[rows] for m_ in mu])
+    slopes = np.polyfit(mu, sampled, 1)[0]
+    np.testing.assert_allclose(jac[rows, 0], slopes, rtol=0.03)

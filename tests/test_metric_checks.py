@@ -25,6 +25,7 @@ CHECKS = {
     "initial_torque_Nm": ["test_reference.py::test_initial_torque_closed_form"],
     "peak_torque_Nm": ["test_reference.py::test_peak_torque_is_the_capacity_at_lockup"],
     "peak_torque_time_s": ["test_reference.py::test_peak_torque_is_the_capacity_at_lockup"],
+    "peak_torque_continuous_Nm": ["test_reference.py::test_continuous_peak_torque_is_the_capacity_at_the_lockup_instant", "test_metrics.py::test_the_continuous_peak_torque_does_not_jump_as_lockup_crosses_a_step"],
     "friction_work_J": [_REF],
     "peak_jerk_rad_s3": ["test_reference.py::test_peak_jerk_matches_the_reference", "test_reference.py::test_jerk_magnitude_closed_form"],
     "peak_jerk_time_s": ["test_reference.py::test_peak_jerk_matches_the_reference"],

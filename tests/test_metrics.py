@@ -47,3 +47,39 @@ def test_the_smooth_jerk_peak_of_a_run_is_the_log_sum_exp_of_its_jerk_history():
     assert smooth == pytest.approx(want, rel=1e-12)
     assert float(res.metrics.peak_jerk_rad_s3) == peak
     assert peak <= smooth <= peak + np.log(jerk.size) / beta
+
+
+def test_the_continuous_peak_torque_does_not_jump_as_lockup_crosses_a_step():
+    """μ_C swept finely enough that the lock-up crosses about a dozen time steps: the sampled
+    peak |T_f| (on the last sliding step) jumps by a step's torque rise at each crossing, while
+    peak_torque_continuous_Nm moves smoothly, and stays within that one step's rise of the
+    sampled peak. The step's rise is measured here from a history saved every step, and the
+    continuous form's own slope from a straight-line fit over the sweep: its scatter about
+    that line must be a small fraction of the sampled peak's."""
+    import jax
+
+    import clutchjax as cj
+    from clutchjax.studies.targets import free_parameters, with_free
+
+    p = cj.default_params()
+    cfg = cj.SimConfig(thermal=False, t_end_s=1.2)
+    free = free_parameters(["clutch.mu_coulomb"], p)
+
+    def peaks(mu):
+        m = cj.simulate(with_free(p, free, jnp.reshape(mu, (1,))), "sigmoid", cfg).metrics
+        return m.peak_torque_Nm, m.peak_torque_continuous_Nm, m.engagement_time_s
+
+    mus = np.linspace(0.26, 0.2604, 41)
+    sampled, continuous, t_lock = (np.asarray(x) for x in jax.jit(jax.vmap(peaks))(jnp.asarray(mus)))
+    assert (t_lock.max() - t_lock.min()) / cfg.dt_s > 8  # the lock-up crosses several steps
+    every = cj.simulate(with_free(p, free, jnp.asarray([mus[0]])), "sigmoid", cj.SimConfig(thermal=False, t_end_s=1.2, save_dt_s=cfg.dt_s))
+    torque = np.abs(np.asarray(every.history.friction_torque_Nm))
+    k = int(np.argmax(torque))
+    rise = torque[k] - torque[k - 1]  # the sliding torque's rise over the last sliding step
+    assert rise > 0.3
+    assert np.all(continuous >= sampled) and np.all(continuous - sampled <= 1.5 * rise)
+    line = np.polyval(np.polyfit(mus, continuous, 2), mus)
+    sampled_line = np.polyval(np.polyfit(mus, sampled, 2), mus)
+    scatter, sampled_scatter = np.abs(continuous - line).max(), np.abs(sampled - sampled_line).max()
+    assert sampled_scatter > 0.2 * rise  # the sampled peak does jump (the check can fail)
+    assert scatter < 0.02 * sampled_scatter, (scatter, sampled_scatter)

@@ -412,6 +412,25 @@ def test_peak_torque_is_the_capacity_at_lockup(case, strategy, model):
         assert _value(r.metrics.peak_torque_Nm) <= p.clutch.mu_static * p.clutch.pressure_max_Pa * _factor(p.clutch) * (1 + 1e-12)
 
 
+
+@pytest.mark.parametrize("strategy,model", CASES)
+def test_continuous_peak_torque_is_the_capacity_at_the_lockup_instant(case, strategy, model):
+    """The continuous form of the peak torque carries the sliding torque on to the library's
+    own lock-up instant, so it approaches the reference's capacity μ_s·P(t_lock)·factor from
+    the sampled peak's side: never below the sampled peak, and at each step at least as close
+    to the capacity as the sampled peak; first order in the step, with the sampled peak's bound."""
+    p, ref, coarse, fine = case(strategy, model)
+    capacity = p.clutch.mu_static * ref["lockup_pressure_Pa"] * _factor(p.clutch)
+    errors = []
+    for r, h in ((coarse, H), (fine, H / 2)):
+        sampled, continuous = _value(r.metrics.peak_torque_Nm), _value(r.metrics.peak_torque_continuous_Nm)
+        assert continuous >= sampled
+        assert abs(continuous - capacity) <= abs(sampled - capacity) + 1e-9 * capacity
+        assert abs(continuous - capacity) <= _peak_torque_bound(ref, p.clutch, h)
+        errors.append(abs(continuous - capacity))
+    print(f"{strategy}/{model}: |continuous - capacity| {errors[0]:.4g} at H, {errors[1]:.4g} at H/2 N·m")
+    assert errors[1] <= 0.6 * errors[0] + 1e-9 * capacity
+
 def test_jerk_magnitude_closed_form(case):
     """The sensor's response to the jump Δa of ω̇_c2 at lock-up peaks at |Δa|/(e·τ)
     (docs/MODEL.md §4). The sensor jerk is J = g * (dω̇_c2/dt) with g(t) = t·e^(−t/τ)/τ² ≥ 0,

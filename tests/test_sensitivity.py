@@ -256,6 +256,25 @@ def test_one_reverse_pass_equals_the_per_metric_passes(params):
             assert e == pytest.approx(want, rel=1e-10, abs=1e-12), (name, path)
 
 
+@pytest.mark.slow  # one reverse pass on a small grid (about 40 s on 2 cores)
+def test_the_default_sobol_inputs_hold_each_metrics_largest_elasticities(params):
+    """The default Sobol' inputs hold, for each main metric, the three continuous parameters
+    of largest |elasticity| on the built-in case (r2 and P_max had been left out, though r2
+    has the largest for the jerk and the lock-up time). A small grid, to keep it quick: the
+    driveline metrics do not depend on it, and the peak temperature's third and fourth
+    largest (the heat partition's 0.77, the fan inertia's 0.48) lie far apart."""
+    from clutchjax.model.params import parameter_ranges
+
+    ranges = parameter_ranges()
+    config = cj.SimConfig(snapshot_times_s=(), n_radial=41, n_axial=9)
+    e = cj.elasticities(params, "sigmoid", config, sens.MAIN_METRICS)
+    for metric, by_path in e.items():
+        continuous = {p: abs(v) for p, v in by_path.items() if not ranges.get(p, {}).get("whole", False)}
+        top = sorted(continuous, key=continuous.get, reverse=True)[:3]
+        assert set(top) <= set(sens.DEFAULT_SOBOL_PATHS), (metric, top, {p: round(continuous[p], 3) for p in top})
+    assert {"clutch.radius_outer_m", "clutch.pressure_max_Pa"} <= set(sens.DEFAULT_SOBOL_PATHS)
+
+
 def test_elasticities_refuse_an_unknown_or_unavailable_metric(params):
     with pytest.raises(cj.ParameterError, match="metric 'friction_work' is not one of"):
         cj.studies.sensitivity.elasticities(params, metrics=("friction_work",))

@@ -75,11 +75,14 @@ def speed_range(text):
 
 
 def _with_band(row, key):
-    """A sweep table cell: the value, and ± the sampled (or linearised) posterior std when the row has one."""
+    """A sweep table cell: the value in the metric's own format, and ± the sampled (or
+    linearised) posterior std when the row has one."""
+    from ..sim.metric_table import METRICS
+
     if row[key] is None:
         return "n/a"
     std = row.get(f"{key}_std_sampled", row.get(f"{key}_std_linear"))
-    return format(row[key], ".6g") + ("" if std is None else f" ± {std:.2g}")
+    return METRICS[key].fmt.format(row[key]) + ("" if std is None else f" ± {std:.2g}")
 
 
 def _sweep_posterior(args):
@@ -236,7 +239,12 @@ def _print_table(args, rows, res, speeds, config, out):
         f"clutchjax sweep: {profile_label(args)}, {speeds.size} speeds in {res.run_time_s:.2f} s (+ {res.compile_time_s:.2f} s compile)"
         + (f"; wrote {out}/sweep.csv, sweep.png" if out is not None else "")
     )
+    from ..sim.metric_table import METRICS
+
     keys = ["engagement_time_s", "friction_work_J", "peak_jerk_rad_s3"] + (["peak_temperature_C"] if config.thermal else [])
-    print("  speed_rpm  locked  " + "  ".join(f"{k:>20}" for k in keys))
-    for r in rows:
-        print(f"  {r['speed_rpm']:9.0f}  {'yes' if r['locked'] else 'NO':>6}  " + "  ".join(f"{_with_band(r, k):>20}" for k in keys))
+    header = ["speed [r/min]", "locked"] + [METRICS[k].axis_label for k in keys]
+    cells = [[f"{r['speed_rpm']:.0f}", "yes" if r["locked"] else "NO"] + [_with_band(r, k) for k in keys] for r in rows]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
+    print("  " + "  ".join(h.rjust(w) for h, w in zip(header, widths)))
+    for c in cells:
+        print("  " + "  ".join(v.rjust(w) for v, w in zip(c, widths)))

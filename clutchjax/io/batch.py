@@ -175,7 +175,7 @@ def run_batch(
     profile,
     config: SimConfig,
     samples: dict,
-    chunk_size: int = 32,
+    chunk_size: int = 16,
     *,
     devices=None,
     out: str | os.PathLike | None = None,

@@ -31,6 +31,7 @@ __all__ = [
     "ThermalTally",
     "driveline_tally",
     "update_driveline_tally",
+    "continuous_peak_torque",
     "thermal_tally",
     "update_thermal_tally",
     "update_thermal_tally_rows",
@@ -174,6 +175,9 @@ class DrivelineTally:
             [rad/s³] and when; peak_raw_jerk_rad_s3: largest step-wise second difference.
         engagement_time_s, response_time_s: lock-up and response times [s] (NaN: not yet).
         smooth_jerk: log-sum-exp of |sensor jerk| over all steps.
+        last_torque_Nm, torque_before_Nm: |T_f| of the last two steps [N·m].
+        lockup_torque_Nm: the sliding |T_f| extrapolated linearly from the two steps
+            before the lock-up step to the lock-up instant [N·m] (NaN: not yet locked).
     """
 
     friction_work_J: Any
@@ -186,12 +190,15 @@ class DrivelineTally:
     engagement_time_s: Any
     response_time_s: Any
     smooth_jerk: SmoothMax
+    last_torque_Nm: Any
+    torque_before_Nm: Any
+    lockup_torque_Nm: Any
 
 
 def driveline_tally(dtype) -> DrivelineTally:
     """The tally before the first step: zero works and peaks, no lock-up or response yet."""
     zero, nan = jnp.zeros((), dtype), jnp.asarray(jnp.nan, dtype)
-    return DrivelineTally(zero, zero, zero, zero, Peak(zero, zero), Peak(zero, zero), zero, nan, nan, SmoothMax(zero, zero))
+    return DrivelineTally(zero, zero, zero, zero, Peak(zero, zero), Peak(zero, zero), zero, nan, nan, SmoothMax(zero, zero), zero, zero, nan)
 
 
 def update_driveline_tally(tally: DrivelineTally, out, t, dt, lock_tolerance_rad_s, response_speed_rad_s, jerk_sharpness) -> DrivelineTally:
@@ -207,6 +214,13 @@ def update_driveline_tally(tally: DrivelineTally, out, t, dt, lock_tolerance_rad
     locking = (jnp.abs(slip) >= lock_tolerance_rad_s) & (jnp.abs(slip_end) < lock_tolerance_rad_s)
     frac = jnp.clip(slip / jnp.where(locking, slip - out.slip_sliding_rad_s, 1.0), 0.0, 2.0)
     t_lock = jnp.where(locking, t + dt * frac, tally.engagement_time_s)
+    # The peak torque is reached on the last sliding step, so the sampled peak jumps by one
+    # step's torque rise whenever the lock-up crosses a step. The sliding torque carried on
+    # to the lock-up instant (the same fraction of a step) does not: as the crossing moves
+    # into the next step, frac falls by one while that step becomes a sliding sample.
+    torque = jnp.abs(out.friction_torque_Nm)
+    at_lock = tally.last_torque_Nm + frac * (tally.last_torque_Nm - tally.torque_before_Nm)
+    lock_torque = jnp.where(locking, at_lock, tally.lockup_torque_Nm)
     w_2, w_2_end = out.speed_driven_rad_s, out.speed_driven_end_rad_s
     rising = jnp.isnan(tally.response_time_s) & (w_2 < response_speed_rad_s) & (w_2_end >= response_speed_rad_s)
     t_resp = jnp.where(rising, t + dt * (response_speed_rad_s - w_2) / jnp.where(rising, w_2_end - w_2, 1.0), tally.response_time_s)
@@ -216,13 +230,26 @@ def update_driveline_tally(tally: DrivelineTally, out, t, dt, lock_tolerance_rad
         engine_work_J=tally.engine_work_J + dt * out.engine_power_W,
         damping_loss_J=tally.damping_loss_J + dt * out.damping_power_W,
         load_work_J=tally.load_work_J + dt * out.load_power_W,
-        peak_torque=running_peak(tally.peak_torque, jnp.abs(out.friction_torque_Nm), t_end),
+        peak_torque=running_peak(tally.peak_torque, torque, t_end),
         peak_jerk=running_peak(tally.peak_jerk, abs_jerk, t_end),
         peak_raw_jerk_rad_s3=jnp.maximum(jnp.abs(out.raw_jerk_rad_s3), tally.peak_raw_jerk_rad_s3),
         engagement_time_s=t_lock,
         response_time_s=t_resp,
         smooth_jerk=smooth_max_update(tally.smooth_jerk, abs_jerk, jerk_sharpness),
+        last_torque_Nm=torque,
+        torque_before_Nm=tally.last_torque_Nm,
+        lockup_torque_Nm=lock_torque,
     )
+
+
+def continuous_peak_torque(tally: DrivelineTally):
+    """The peak |T_f| [N·m] in a form continuous in the parameters: the larger of the
+    sampled peak and the sliding torque carried on to the lock-up instant
+    (``lockup_torque_Nm``; the sampled peak alone before any lock-up). It differs from the
+    sampled peak by at most one step's torque rise."""
+    peak = tally.peak_torque.value
+    missing = jnp.isnan(tally.lockup_torque_Nm)
+    return jnp.where(missing, peak, jnp.maximum(peak, jnp.where(missing, peak, tally.lockup_torque_Nm)))
 
 
 @pytree_dataclass

@@ -63,6 +63,7 @@ _SPECS = (
     _d("initial_torque_Nm", "initial clutch torque", "{:.2f}"),
     _d("peak_torque_Nm", "peak transmitted torque", "{:.2f}", "peak torque"),
     _d("peak_torque_time_s", "time of the peak torque", "{:.4f}"),
+    _d("peak_torque_continuous_Nm", "peak torque, continuous form (at the lock-up instant)", "{:.2f}"),
     _d("friction_work_J", "friction work W_f", "{:.1f}", "friction work W_f"),
     _d("peak_jerk_rad_s3", "peak jerk (sensor-filtered)", "{:.4g}", "peak jerk"),
     _d("peak_jerk_time_s", "time of the peak jerk", "{:.4f}"),

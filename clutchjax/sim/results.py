@@ -39,6 +39,11 @@ class Metrics:
             of the input speed [s] (our definition; the paper does not define its 0.314 s).
         initial_torque_Nm: sliding friction torque at t = 0 [N·m].
         peak_torque_Nm, peak_torque_time_s: largest |T_f| and when [N·m, s].
+        peak_torque_continuous_Nm: the peak |T_f| in a form continuous in the parameters
+            [N·m]: where the peak is at lock-up (the paper's profiles), the sliding torque
+            carried on to the lock-up instant, which does not jump as lock-up crosses a time
+            step as the sampled peak does (by one step's torque rise, about 0.8 N·m at
+            1e-4 s on the paper's case); what calibration fits to a measured peak torque.
         friction_work_J: W_f = ∫ T_f·|ω_rel| dt, Eq. 8 [J].
         peak_jerk_rad_s3, peak_jerk_time_s: largest |d²ω_c2/dt²| seen through the speed
             sensor of time constant ``config.jerk_filter_s`` (step-converged) [rad/s³, s].
@@ -66,6 +71,7 @@ class Metrics:
     initial_torque_Nm: Any
     peak_torque_Nm: Any
     peak_torque_time_s: Any
+    peak_torque_continuous_Nm: Any
     friction_work_J: Any
     peak_jerk_rad_s3: Any
     peak_jerk_time_s: Any

@@ -191,7 +191,7 @@ def _descend(fit, value_and_grad, opt, targets, weights, steps, checkpoint_every
 
 def calibrate(
     out=DEFAULT_OUT,
-    steps: int = 300,
+    steps: int = 150,
     lr: float = 0.05,
     checkpoint_every: int = 10,
     restart: bool = False,
@@ -535,7 +535,7 @@ def fit_targets(
     base=None,
     config: SimConfig | None = None,
     *,
-    steps: int = 100,
+    steps: int = 60,
     lr: float = 0.05,
     lm_iterations: int = 30,
     out=None,

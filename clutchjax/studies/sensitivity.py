@@ -75,7 +75,10 @@ MAIN_METRICS = ("friction_work_J", "peak_jerk_rad_s3", "engagement_time_s", "pea
 # Fixed ranges about the built-in set, kept for reference and for studies that want them
 # (``ranges=SOBOL_RANGES``): ±10 % for the calibrated and estimated quantities that matter
 # most, the input speed over the paper's sweep range. The default of a study is
-# :func:`relative_ranges` around the parameter set it is given, over the same paths.
+# :func:`relative_ranges` around the parameter set it is given, over the same paths. They
+# hold, for each of MAIN_METRICS, the three continuous parameters of largest |elasticity|
+# on the built-in case (tests/test_sensitivity.py checks it): r2 (the largest for the jerk
+# and the lock-up time) and P_max among them.
 SOBOL_RANGES = {
     "engine.speed_rpm": (4500.0, 6500.0, "input speed around the paper's 6000 r/min"),
     "clutch.mu_static": (0.2772, 0.3388, "±10 % of the calibrated 0.308"),
@@ -84,6 +87,8 @@ SOBOL_RANGES = {
     "shafts.output_stiffness_Nm_rad": (9639.0, 11781.0, "±10 % of the calibrated 10710 N·m/rad"),
     "thermal.heat_partition": (0.2736, 0.3344, "±10 % of the calibrated 0.304"),
     "thermal.thickness_m": (0.0153, 0.0187, "±10 % of the calibrated 17.0 mm"),
+    "clutch.radius_outer_m": (0.09, 0.11, "±10 % of the estimated 100 mm"),
+    "clutch.pressure_max_Pa": (0.9e6, 1.1e6, "±10 % of the paper's 1 MPa"),
 }
 DEFAULT_SOBOL_PATHS = tuple(SOBOL_RANGES)
 
@@ -568,7 +573,7 @@ def sobol_study(
     params: Params,
     profile="sigmoid",
     config: SimConfig | None = None,
-    n: int = 64,
+    n: int = 128,
     ranges=None,
     metrics=MAIN_METRICS,
     seed: int = 0,

@@ -25,7 +25,9 @@ and optionally the free parameters of the fit, with bounds and Gaussian priors::
 
 A target is any number ``clutchjax simulate --json`` prints under ``metrics``, except the
 flags (``locked``, ``finite``, ``params_valid``), the counts and the grid's own numbers
-(:data:`TARGET_METRICS` lists them with units). A case whose targets are all driveline
+(:data:`TARGET_METRICS` lists them with units). A measured ``peak_torque_Nm`` is compared
+with our ``peak_torque_continuous_Nm`` (:data:`CONTINUOUS_FORMS`: the same peak, carried on to
+the lock-up instant, so that χ² does not jump as lock-up crosses a time step). A case whose targets are all driveline
 metrics runs without the thermal field. σ is a standard uncertainty in the metric's unit
 (``sigma``) or relative to the measured value (``rel_sigma``); exactly one, > 0.
 
@@ -51,6 +53,7 @@ __all__ = [
     "with_free",
     "MAX_CASES",
     "TARGET_METRICS",
+    "CONTINUOUS_FORMS",
     "DRIVELINE_METRICS",
     "THERMAL_METRICS",
     "Case",
@@ -74,6 +77,10 @@ def _measurable(cls) -> tuple:
 
 DRIVELINE_METRICS = _measurable(Metrics)
 THERMAL_METRICS = _measurable(ThermalMetrics)
+# A metric that jumps as an event crosses a time step is fitted through its continuous
+# form (the same quantity to within one step's change), so that chi2 is smooth in the
+# parameters; the lock-up time is continuous as reported.
+CONTINUOUS_FORMS = {"peak_torque_Nm": "peak_torque_continuous_Nm"}
 # name -> unit
 TARGET_METRICS = {name: metric_unit(name) for name in DRIVELINE_METRICS + THERMAL_METRICS}
 
@@ -114,7 +121,7 @@ class Measured:
             return self.measure(params, result)
         if self.metric in THERMAL_METRICS:
             return getattr(result.thermal.metrics, self.metric)
-        return getattr(result.metrics, self.metric)
+        return getattr(result.metrics, CONTINUOUS_FORMS.get(self.metric, self.metric))
 
 
 @dataclasses.dataclass(frozen=True)
