@@ -58,3 +58,30 @@ def _fresh_compilation_caches():
 
     clear_compiled()
     jax.clear_caches()
+
+
+@pytest.fixture(autouse=True)
+def _figures_are_readable(monkeypatch, request):
+    """Every figure a test saves passes tests/figure_checks.py (curves that coincide are said
+    to, no point beyond the axes unmarked); so does every pyplot figure a figure test leaves
+    open. Tests that draw deliberately bad figures mark themselves ``unreadable_figures``."""
+    if request.node.get_closest_marker("unreadable_figures"):
+        yield
+        return
+    from matplotlib.figure import Figure
+
+    from figure_checks import assert_readable
+
+    save = Figure.savefig
+
+    def checked(self, *args, **kw):
+        assert_readable(self)
+        return save(self, *args, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", checked)
+    yield
+    if request.module.__name__.endswith(("test_figures", "test_control_outputs")):
+        import matplotlib.pyplot as plt
+
+        for n in plt.get_fignums():
+            assert_readable(plt.figure(n))

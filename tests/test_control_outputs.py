@@ -169,3 +169,29 @@ def test_histories_figure(tmp_path):
         }
     _png(histories_figure(histories, tmp_path / "plain.png"))
     _png(histories_figure(histories, tmp_path / "reference.png", reference_slip=(t, 300.0 * np.clip(1.0 - (t / 0.35) ** 2, 0.0, None))))
+
+
+def _legend(ax):
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_designs_that_coincide_are_noted_and_drawn_in_distinct_styles(designs):
+    """The robust open-loop profile can be the nominal one to within a hair: its histogram
+    and its curves then hid the nominal's, with no word of it."""
+    designs["open_loop_robust"] = {k: v + (0.001 if k == "engagement_time_s" else 0.0) for k, v in designs["open_loop_nominal"].items()}
+    fig = distributions_figure(designs, None, deadline_s=DEADLINE)
+    lock, temp = fig.axes
+    assert any(t.startswith("open_loop_robust (coincides with open_loop_nominal: quantiles within 0.001 s)") for t in _legend(lock)), _legend(lock)
+    assert any(t.startswith("open_loop_robust (coincides with open_loop_nominal") for t in _legend(temp)), _legend(temp)
+    assert not any("closed_loop_robust (coincides" in t for t in _legend(lock))
+    styles = {p.get_label(): p.get_linestyle() for p in lock.get_lines() if not p.get_label().startswith("_") and "deadline" not in p.get_label()}
+    assert len(set(styles.values())) == 3, styles
+    t = np.linspace(0.0, 0.6, 61)
+    ramp = {"time_s": t, "pressure_Pa": 1e6 * np.minimum(t / np.array([[0.3], [0.35]]), 1.0), "slip_rad_s": 300.0 * np.clip(1 - (t / np.array([[0.3], [0.35]])) ** 2, 0, None)}
+    other = {"time_s": t, "pressure_Pa": 0.8 * ramp["pressure_Pa"], "slip_rad_s": ramp["slip_rad_s"] + 50.0}
+    fig = histories_figure({"open_loop_nominal": ramp, "open_loop_robust": dict(ramp), "closed_loop_robust": other}, None)
+    for ax, unit in zip(fig.axes, ("MPa", "rad/s")):
+        labels = _legend(ax)
+        assert f"open_loop_robust (2 samples) (coincides with open_loop_nominal: max |Δ| 0 {unit})" in labels, labels
+        assert "closed_loop_robust (2 samples)" in labels
+        assert len({ln.get_linestyle() for ln in ax.get_lines() if ln.get_label() != "_nolegend_"}) >= 3

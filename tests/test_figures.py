@@ -52,14 +52,24 @@ def _paper_values(fig, start=""):
 
 def test_field_snapshots_share_one_colour_scale_and_one_colour_bar(sig):
     fig = plots.field_snapshots(sig, None)
-    sets = [c for a in fig.axes for c in a.collections if isinstance(c, ContourSet)]
+    sets = [c for a in fig.axes for c in a.collections if isinstance(c, ContourSet) and c.filled]
     fields = np.asarray(sig.thermal.field_C)
     assert len(sets) == len(fields) == 4
     for cs in sets:
-        assert (cs.norm.vmin, cs.norm.vmax) == (pytest.approx(fields.min()), pytest.approx(fields.max()))
+        # one scale: round levels that just cover the range of all snapshots
+        assert cs.norm.vmin <= fields.min() < cs.norm.vmin + (cs.levels[1] - cs.levels[0])
+        assert cs.norm.vmax - (cs.levels[1] - cs.levels[0]) < fields.max() <= cs.norm.vmax
         np.testing.assert_array_equal(cs.levels, sets[0].levels)
     colour_bars = [a for a in fig.axes if "one scale for all snapshots" in a.get_ylabel()]
     assert len(colour_bars) == 1
+    # its ticks at round values (they had been 41.52, 53.05, ...)
+    ticks = np.asarray(colour_bars[0].get_yticks())
+    step = ticks[1] - ticks[0]
+    assert np.allclose(ticks / step, np.round(ticks / step)) and np.isclose(step / 10 ** np.floor(np.log10(step)), [1, 2, 2.5, 5]).any(), ticks
+    # every snapshot, the first (a sliver of the shared scale) too, shows isotherms of its own range
+    for a, f in zip([a for a in fig.axes if a.get_title().startswith("(")], fields):
+        (lines,) = [c for c in a.collections if isinstance(c, ContourSet) and not c.filled]
+        assert len(lines.levels) >= 3 and f.min() < min(lines.levels) and max(lines.levels) < f.max()
     assert len(fig.axes) == 2 * 3 + 1  # four snapshots on a 2 x 3 grid (two blank), one colour bar
 
 
@@ -325,3 +335,44 @@ def test_sobol_estimates_beyond_the_axis_are_marked_with_their_value():
     assert [t.get_text() for t in panel.get_legend().get_texts()][:2] == ["p1", "p0"]  # the largest totals first
     assert [t.get_text() for t in panel.texts] == [f"{3.56 * (1 + 1 / 64):.2f} ▲"]  # its last estimate, at the top edge
     assert "the 5 largest total indices of 8" in conv._suptitle.get_text()
+
+
+@pytest.mark.unreadable_figures
+def test_the_figure_check_finds_hidden_curves_and_unmarked_points():
+    """tests/figure_checks.py, which every saved figure of the suite passes, on figures made
+    to fail it: a curve drawn on another in the same style, and a point beyond the axes."""
+    from figure_checks import problems
+
+    t = np.linspace(0, 1, 50)
+    fig, ax = plt.subplots()
+    ax.plot(t, t**2, "-", color="C0", label="a")
+    ax.plot(t, t**2 + 1e-4, "-", color="C1", label="b")
+    assert problems(fig) == ["'': 'b' lies on 'a' in the same style, with no note"]
+    ax.get_lines()[1].set_label("b (coincides with a: max |Δ| 1e-4)")
+    assert problems(fig) == []
+    ax.get_lines()[1].set_label("b")
+    ax.get_lines()[1].set_linestyle("--")  # distinct styles: both show
+    assert problems(fig) == []
+    fig, ax = plt.subplots()
+    ax.plot(t, np.where(t > 0.9, 5.0, t), label="c")
+    ax.set_ylim(0, 1)
+    assert problems(fig) and "points of 'c' lie beyond the y-axis" in problems(fig)[0]
+    ax.annotate("5.0 ▲", (0.95, 1.0))
+    assert problems(fig) == []
+    fig, ax = plt.subplots()
+    ax.plot(t, t, label="far")
+    ax.plot(t, t + 0.5, label="apart")
+    assert problems(fig) == []
+
+
+def test_fig10_jerk_panel_shows_the_lockups_apart_without_markers(sig):
+    """Fig. 10(d) had four jerk curves over 0–3 s with markers strewn along zero: a tangle.
+    It now spans the lock-ups (±0.3 s), each marked by a dotted line, with plain curves, and
+    says that the start-up transient is out of view."""
+    fig = plots.strategies_dynamics({c: sig for c in CASES}, None)
+    a = _axes_titled(fig, "(d)")
+    t_lock = float(sig.metrics.engagement_time_s)
+    assert a.get_xlim() == pytest.approx((t_lock - plots.LOCKUP_WINDOW_S, t_lock + plots.LOCKUP_WINDOW_S))
+    assert all(ln.get_marker() in ("None", None, "") for ln in plots._data_lines(a))
+    assert any(abs(ln.get_xdata()[0] - t_lock) < 1e-12 and ln.get_linestyle() == ":" for ln in a.get_lines() if len(ln.get_xdata()) == 2)
+    assert any("start-up transient" in t.get_text() and "out of view" in t.get_text() for t in a.texts)

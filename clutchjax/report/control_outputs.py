@@ -80,6 +80,38 @@ def _colors(names) -> dict:
     return {name: cycle[i % len(cycle)] for i, name in enumerate(names)}
 
 
+_STYLES = ("-", "--", ":", "-.")
+COINCIDE_REL = 0.01  # designs closer than this fraction of the panel's range "coincide"
+
+
+def _styles(names) -> dict:
+    """One line style per design, so that a design drawn under another still shows."""
+    return {name: _STYLES[i % len(_STYLES)] for i, name in enumerate(names)}
+
+
+def _coinciding(arrays: dict, span: float) -> dict:
+    """``{name: (earlier name, max |Δ|)}`` for the designs whose values (arrays of one
+    shape) lie within :data:`COINCIDE_REL` of ``span`` of an earlier design's."""
+    names = list(arrays)
+    found = {}
+    for i in range(1, len(names)):
+        for j in range(i):
+            a, b = arrays[names[i]], arrays[names[j]]
+            if a.shape == b.shape and a.size:
+                d = float(np.nanmax(np.abs(a - b)))
+                if d <= COINCIDE_REL * (span or 1.0):
+                    found[names[i]] = (names[j], d)
+                    break
+    return found
+
+
+def _note(name, notes, unit) -> str:
+    if name not in notes:
+        return ""
+    other, d = notes[name]
+    return f" (coincides with {other}: max |Δ| {d:.2g} {unit})"
+
+
 def _metric_stats(values: np.ndarray) -> dict:
     finite = values[np.isfinite(values)]
     k = finite.size
@@ -273,6 +305,8 @@ def write_monte_carlo(
 
 
 def _save(fig, path) -> Path:
+    if path is None:  # the Figure itself, unsaved (the tests inspect it)
+        return fig
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     return atomic_save_figure(fig, path, dpi=120)
@@ -284,7 +318,7 @@ def distributions_figure(samples: dict, path, deadline_s: float | None = None, t
     (the dot: the median), and the deadline and the limit as dashed vertical lines. Samples
     that never locked are counted in the legend. Writes a PNG atomically; returns its path."""
     plt = _pyplot()
-    colors = _colors(samples)
+    colors, styles = _colors(samples), _styles(samples)
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.4))
     panels = (("engagement_time_s", deadline_s, "deadline"), ("peak_temperature_C", temperature_limit_C, "limit"))
     for ax, (metric, line, line_name) in zip(axes, panels):
@@ -301,7 +335,7 @@ def distributions_figure(samples: dict, path, deadline_s: float | None = None, t
             bins = np.linspace(lo, hi, n_bins + 1)
             for name, v in finite.items():
                 if v.size:
-                    counts, _, _ = ax.hist(v, bins=bins, histtype="step", lw=1.5, color=colors[name])
+                    counts, _, _ = ax.hist(v, bins=bins, histtype="step", lw=1.5, color=colors[name], ls=styles[name])
                     top = max(top, float(counts.max()))
             bar_y = top * 1.08 if top > 0 else 1.0
             step = max(top * 0.07, 0.07)
@@ -309,17 +343,20 @@ def distributions_figure(samples: dict, path, deadline_s: float | None = None, t
                 if v.size:
                     p5, p50, p95 = np.percentile(v, [5, 50, 95])
                     y = bar_y + i * step
-                    ax.plot([p5, p95], [y, y], color=colors[name], lw=2.5, solid_capstyle="butt", marker="|", ms=10)
+                    ax.plot([p5, p95], [y, y], color=colors[name], lw=2.5, ls=styles[name], solid_capstyle="butt", dash_capstyle="butt", marker="|", ms=10)
                     ax.plot([p50], [y], "o", color=colors[name], ms=4)
             ax.set_ylim(0, bar_y + len(finite) * step + step)
         else:
             ax.text(0.5, 0.5, f"no finite {label} values", ha="center", va="center", transform=ax.transAxes, color="0.35")
+        # designs whose sorted samples (their quantiles) lie on another's: said in the legend
+        span = float(pooled.max() - pooled.min()) if pooled.size else 1.0
+        same = _coinciding({name: np.sort(v) for name, v in finite.items()}, span)
         for name, v in data.items():  # legend entries (also for designs with no finite value)
             bad = int(v.size - finite[name].size)
-            note = ""
+            note = _note(name, same, unit).replace("max |Δ|", "quantiles within")
             if bad:
-                note = f" ({bad} never locked)" if metric == "engagement_time_s" else f" ({bad} non-finite)"
-            ax.plot([], [], color=colors[name], lw=1.5, label=f"{name}{note}")
+                note += f" ({bad} never locked)" if metric == "engagement_time_s" else f" ({bad} non-finite)"
+            ax.plot([], [], color=colors[name], lw=1.5, ls=styles[name], label=f"{name}{note}")
         if line is not None:
             ax.axvline(line, ls="--", color="k", lw=1.2, label=f"{line_name} {line:g} {unit}")
         ax.set(xlabel=f"{label} [{unit}]", ylabel="samples [-]", title=f"{label}: histogram, p5–p95 bar (• median)")
@@ -334,17 +371,24 @@ def histories_figure(histories: dict, path, reference_slip=None) -> Path:
     ``reference_slip = (time_s, slip_rad_s)`` is drawn dashed black on the slip panel.
     Writes a PNG atomically; returns its path."""
     plt = _pyplot()
-    colors = _colors(histories)
+    colors, styles = _colors(histories), _styles(histories)
     fig, (ax_p, ax_s) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
-    for name, h in histories.items():
-        t = _a(h["time_s"]).ravel()
-        pressure = np.atleast_2d(_a(h["pressure_Pa"]))
-        slip = np.atleast_2d(_a(h["slip_rad_s"]))
-        for ax, rows, scale in ((ax_p, pressure, 1e-6), (ax_s, slip, 1.0)):
-            if rows.shape[-1] != t.size:
-                raise ValueError(f"{name}: {rows.shape[-1]} values per sample for {t.size} times")
-            for j, row in enumerate(rows):
-                ax.plot(t, row * scale, color=colors[name], lw=0.8, alpha=0.7, label=f"{name} ({len(rows)} samples)" if j == 0 else None)
+    panels = ((ax_p, "pressure_Pa", 1e-6, "MPa"), (ax_s, "slip_rad_s", 1.0, "rad/s"))
+    for ax, key, scale, unit in panels:
+        rows = {}
+        for name, h in histories.items():
+            t = _a(h["time_s"]).ravel()
+            rows[name] = np.atleast_2d(_a(h[key])) * scale
+            if rows[name].shape[-1] != t.size:
+                raise ValueError(f"{name}: {rows[name].shape[-1]} values per sample for {t.size} times")
+        finite = [r[np.isfinite(r)] for r in rows.values() if r.size]
+        span = float(max(r.max() for r in finite) - min(r.min() for r in finite)) if finite and all(r.size for r in finite) else 1.0
+        same = _coinciding(rows, span)
+        for name, h in histories.items():
+            t = _a(h["time_s"]).ravel()
+            for j, row in enumerate(rows[name]):
+                label = f"{name} ({len(rows[name])} samples){_note(name, same, unit)}" if j == 0 else None
+                ax.plot(t, row, color=colors[name], ls=styles[name], lw=1.0 if styles[name] == "-" else 1.3, alpha=0.8, label=label)
     if reference_slip is not None:
         t_ref, slip_ref = reference_slip
         ax_s.plot(_a(t_ref).ravel(), _a(slip_ref).ravel(), "k--", lw=1.5, label="reference slip")

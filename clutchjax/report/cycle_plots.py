@@ -241,7 +241,9 @@ def _overview_speeds(bottom, t, h, t_end: float) -> None:
     twin = _plot_speeds(bottom, t, h)
     bottom.set(xlabel="time in the cycle [s]", ylabel="speed [r/min]", title="(b) speeds and engagement pressure")
     bottom.set_xlim(0.0, t_end)
-    bottom.set_ylim(bottom=0.0)
+    # from 0, unless a speed dips below it (the driven discs ring back through 0 at a release)
+    lowest = min([float(np.nanmin(ln.get_ydata())) for ln in bottom.get_lines() if len(ln.get_ydata())] + [0.0])
+    bottom.set_ylim(bottom=lowest - 0.02 * abs(bottom.get_ylim()[1]) if lowest < 0 else 0.0)
     twin.set_ylabel("pressure [MPa]")
     twin.set_ylim(bottom=0.0)
     handles = bottom.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]

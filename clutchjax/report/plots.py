@@ -27,7 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import Normalize  # noqa: E402
-from matplotlib.ticker import ScalarFormatter  # noqa: E402
+from matplotlib.ticker import MaxNLocator, ScalarFormatter  # noqa: E402
 
 from ..sim.metric_table import metric_unit  # noqa: E402
 from ..io.files import atomic_save_figure  # noqa: E402
@@ -235,9 +235,21 @@ def dynamics(result, path, title="Sigmoid loading, 6000 r/min", reported=None):
     return _save(fig, path)
 
 
+ISOTHERMS = 6  # about this many isotherms per snapshot, on its own range
+
+
+def _nice_levels(lo, hi, n):
+    """About ``n`` round levels covering [lo, hi] (1, 2, 2.5 or 5 × 10ᵏ apart)."""
+    values = MaxNLocator(nbins=n, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi)
+    return values
+
+
 def field_snapshots(result, path, title="Temperature field of the friction disc", levels=30):
     """Paper Fig. 7: the field T(r, z) at the snapshot times, on one colour scale (the
-    range of all snapshots) with one colour bar."""
+    range of all snapshots, in round steps) with one colour bar; on each snapshot, white
+    isotherms at round values of its own range, labelled, so that a snapshot whose range
+    is a sliver of the shared scale (the first, 30–31 °C against 30–116 °C) still shows
+    its field."""
     th = result.thermal
     times, fields = _a(th.snapshot_times_s), _a(th.field_C)
     r, z = _a(th.r_m) * 1e3, _a(th.z_m) * 1e3
@@ -251,18 +263,28 @@ def field_snapshots(result, path, title="Temperature field of the friction disc"
     vmin, vmax = (float(fields.min()), float(fields.max())) if n else (0.0, 1.0)
     if vmax <= vmin:
         vmax = vmin + 1e-6
-    norm = Normalize(vmin=vmin, vmax=vmax)
-    bounds = np.linspace(vmin, vmax, levels + 1)
+    bounds = _nice_levels(vmin, vmax, levels)
+    norm = Normalize(vmin=float(bounds[0]), vmax=float(bounds[-1]))
     cs = None
     for i in range(rows * cols):
         a = ax.ravel()[i]
         if i >= n:
             a.axis("off")
             continue
-        cs = a.contourf(r, z, fields[i].T, levels=bounds, cmap="inferno", norm=norm)
+        f = fields[i].T
+        cs = a.contourf(r, z, f, levels=bounds, cmap="inferno", norm=norm)
+        lo, hi = float(f.min()), float(f.max())
+        if hi - lo > 1e-9 * max(1.0, abs(hi)):
+            own = [v for v in _nice_levels(lo, hi, ISOTHERMS) if lo < v < hi]
+            if own:
+                lines = a.contour(r, z, f, levels=own, colors="white", linewidths=0.6, alpha=0.8)
+                step = own[1] - own[0] if len(own) > 1 else 1.0
+                a.clabel(lines, fontsize=6, fmt="%.0f" if step >= 1 else "%.1f" if step >= 0.1 else "%.2f")
         a.set(xlabel="radius r [mm]", ylabel="axial position z [mm]", title=f"({chr(97 + i)}) t = {times[i]:.2f} s, max {fields[i].max():.1f} °C")
     if cs is not None:
-        fig.colorbar(cs, cax=cax, label=f"T [°C], one scale for all snapshots ({vmin:.1f} to {vmax:.1f} °C)")
+        bar = fig.colorbar(cs, cax=cax, label=f"T [°C], one scale for all snapshots ({vmin:.1f} to {vmax:.1f} °C); white: isotherms of each snapshot's own range")
+        ticks = _nice_levels(float(bounds[0]), float(bounds[-1]), 8)
+        bar.set_ticks([v for v in ticks if bounds[0] - 1e-9 <= v <= bounds[-1] + 1e-9])
     else:
         cax.axis("off")
     fig.suptitle(title)
@@ -371,13 +393,45 @@ def _strategy_panels(results: dict, panels, path, title, reported=None):
                 _paper_point(a, x, value, COLORS.get(name, "k"), exact_time=exact)
             _paper_legend_entries(a)
         if kind == "jerk":
-            _jerk_panel(a, _a(next(iter(results.values())).history.time_s), list(data.values()))
+            before, _ = _jerk_panel(a, _a(next(iter(results.values())).history.time_s), list(data.values()))
+            _around_lockups(a, results, before)
         elif kind == "torque":
             _sci(a)
-        a.legend(fontsize=7, loc="lower right" if kind == "jerk" else "best")
+        if kind == "jerk":  # beside the panel: the markers reach its lower corners
+            a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        else:
+            a.legend(fontsize=7, loc="best")
         a.grid(alpha=0.3)
     fig.suptitle(title)
     return _save(fig, path)
+
+
+LOCKUP_WINDOW_S = 0.3  # the jerk panel of Fig. 10 shows this much either side of the lock-ups
+
+
+def _around_lockups(a, results, startup_peak):
+    """The jerk panel of the strategy figure, narrowed to the lock-ups (each strategy's spike
+    at its own time, apart from the others) without the markers along zero that had made
+    the four curves a tangle; the start-up transient (t < 0.1 s) is left out of view and
+    said so."""
+    locks = [float(r.metrics.engagement_time_s) for r in results.values() if np.isfinite(float(r.metrics.engagement_time_s))]
+    if not locks:
+        return
+    lo, hi = max(min(locks) - LOCKUP_WINDOW_S, 0.0), max(locks) + LOCKUP_WINDOW_S
+    a.set_xlim(lo, hi)
+    for ln in _data_lines(a):
+        ln.set_marker("None")
+        ln.set_linewidth(1.1)
+    for t in a.texts:
+        if t.get_text().startswith("shaded: start-up"):
+            t.set_text(
+                f"{lo:.2f}–{hi:.2f} s, around the lock-ups (dotted); the start-up transient\n"
+                f"(t < {STARTUP_S * 1e3:.0f} ms, max |jerk| {startup_peak:.2g} rad/s³) is out of view"
+            )
+    for name, r in results.items():
+        t_lock = float(r.metrics.engagement_time_s)
+        if np.isfinite(t_lock):
+            a.axvline(t_lock, color=COLORS.get(name, "k"), lw=0.6, ls=":", zorder=0)
 
 
 def _time_of_absmax(field):
@@ -402,7 +456,7 @@ def strategies_dynamics(results: dict, path, title="Loading strategies at 6000 r
         (
             lambda r: r.history.jerk_rad_s3,
             "jerk [rad/s³]",
-            "(d) jerk (1 ms speed sensor)",
+            "(d) jerk (1 ms speed sensor) around the lock-ups",
             "jerk",
             (jk, "peak_jerk_time_s", _time_of_absmax(lambda r: r.history.jerk_rad_s3), 1.0),
         ),
