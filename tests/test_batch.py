@@ -263,3 +263,32 @@ def test_sweep_bad_ranges(capsys, rng, match):
     assert cli.main(["sweep", "--speed-rpm", rng]) == 2
     err = capsys.readouterr().err
     assert match in err and err.count("\n") == 1
+
+
+def _small_result():
+    from clutchjax.io.batch import BatchResult
+
+    return BatchResult({"engine.speed_rpm": np.array([3000.0, 4500.0])}, {"friction_work_J": np.array([1.0, 2.0]), "locked": np.array([True, False])}, {"friction_work_J": "J"}, 0.0, 0.0)
+
+
+def test_to_pandas_gives_one_row_per_sample(monkeypatch):
+    """pandas is not a dependency: a stand-in module receives the rows (the real one, when
+    installed, is checked below), and without pandas the message says what to install."""
+    import sys
+    import types
+
+    fake = types.ModuleType("pandas")
+    fake.DataFrame = lambda rows: ("frame", rows)
+    monkeypatch.setitem(sys.modules, "pandas", fake)
+    res = _small_result()
+    kind, rows = res.to_pandas()
+    assert kind == "frame" and rows == [{"engine.speed_rpm": 3000.0, "friction_work_J": 1.0, "locked": True}, {"engine.speed_rpm": 4500.0, "friction_work_J": 2.0, "locked": False}]
+    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas now raises ImportError
+    with pytest.raises(ImportError, match="needs pandas, which clutchjax does not install: pip install pandas"):
+        res.to_pandas()
+
+
+def test_to_pandas_with_pandas():
+    pd = pytest.importorskip("pandas")
+    frame = _small_result().to_pandas()
+    assert isinstance(frame, pd.DataFrame) and list(frame.columns) == ["engine.speed_rpm", "friction_work_J", "locked"] and frame.shape == (2, 3)

@@ -455,3 +455,29 @@ def test_calibrate_steps_default_is_the_api_default():
     paper = inspect.signature(calibration.calibrate).parameters["steps"].default
     targets = inspect.signature(calibration.fit_targets).parameters["steps"].default
     assert f"default {paper}; {targets} with --targets" in help_text, (help_text, paper, targets)
+
+
+def test_without_out_the_file_commands_use_a_fixed_folder_that_a_rerun_continues(capsys, tmp_path, monkeypatch):
+    """The one output-folder rule (README, "Output folders"): reproduce and sensitivity had
+    written into a new timestamped folder each time, optimize and calibrate into a fixed one."""
+    from clutchjax.cli import reproduce as rep_cli
+    from clutchjax.cli import sensitivity as sens_cli
+    from clutchjax.report import reproduce as rep
+    from clutchjax.studies import calibration, profile_optimization
+
+    monkeypatch.chdir(tmp_path)
+    seen = []
+    monkeypatch.setattr(rep, "reproduce", lambda out, force, params, config: seen.append((out, force)) or {"out": out, "cases": {}, "against_paper": {}})
+    import clutchjax.report.reproduce  # noqa: F401  (the command imports it by name at run time)
+
+    for _ in range(2):
+        cli.main(["reproduce", "--json"])
+    assert seen == [("clutchjax-reproduce", True)] * 2
+    assert rep_cli.DEFAULT_OUT == "clutchjax-reproduce" and sens_cli.DEFAULT_OUT == "clutchjax-sensitivity"
+    assert profile_optimization.DEFAULT_OUT == "clutchjax-optimize" and calibration.DEFAULT_OUT == "clutchjax-calibrate"
+    for command, default in (("reproduce", "./clutchjax-reproduce"), ("sensitivity", "./clutchjax-sensitivity"), ("optimize", "./clutchjax-optimize"), ("calibrate", "./clutchjax-calibrate")):
+        help_text = next(a for a in _subparsers()[1][command]._actions if "--out" in a.option_strings).help
+        assert default in help_text, (command, help_text)
+    for command in ("simulate", "sweep", "cycle"):
+        help_text = next(a for a in _subparsers()[1][command]._actions if "--out" in a.option_strings).help
+        assert "not written" in help_text or "default: not" in help_text, (command, help_text)

@@ -9,6 +9,9 @@ from .parser import JSON_HELP, HelpFormatter, add_run_options
 __all__ = ["add_parser", "run"]
 
 
+DEFAULT_OUT = "clutchjax-reproduce"
+
+
 def add_parser(sub):
     """``reproduce``'s options."""
     r = sub.add_parser(
@@ -18,7 +21,7 @@ def add_parser(sub):
         "reproduce has no --t-end or --speed-rpm).",
         formatter_class=HelpFormatter,
     )
-    r.add_argument("--out", metavar="DIR", default=None, help="output folder (default: a new clutchjax-reproduce-<time> folder)")
+    r.add_argument("--out", metavar="DIR", default=None, help=f"output folder (default ./{DEFAULT_OUT}, rewritten by each run without --out)")
     r.add_argument("--force", action="store_true", help="overwrite: write into an existing --out folder, replacing its files")
     add_run_options(r, speed=False, t_end=None)
     r.add_argument("--json", action="store_true", help=JSON_HELP)
@@ -32,6 +35,8 @@ def run(args):
 
     params = run_params(args)
     config = run_config(args, SimConfig(), params)
+    if args.out is None:  # the one rule (README, "Output folders"): a fixed folder, which a rerun continues
+        args.out, args.force = DEFAULT_OUT, True
     if args.out:  # refused before the compiling line (reproduce checks it again, and creates it)
         from ..io.files import output_folder
 

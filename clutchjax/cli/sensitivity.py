@@ -20,6 +20,9 @@ __all__ = ["add_parser", "run", "SENSITIVITY_GRID"]
 SENSITIVITY_GRID = (401, 61)
 
 
+DEFAULT_OUT = "clutchjax-sensitivity"
+
+
 def add_parser(sub):
     """``sensitivity``'s options."""
     n = sub.add_parser(
@@ -38,7 +41,7 @@ def add_parser(sub):
     )
     g.add_argument("--ranges", metavar="FILE", help="TOML file of the parameters' ranges instead of --spread (default: none)")
     n.add_argument("--json", action="store_true", help=JSON_HELP)
-    add_out_options(n, "a new clutchjax-sensitivity-<time> folder", "output folder: tables, indices, figures and the resumable stored runs")
+    add_out_options(n, f"./{DEFAULT_OUT}, continued by a rerun without --out", "output folder: tables, indices, figures and the resumable stored runs")
     add_process_options(n)
     return n
 
@@ -78,6 +81,9 @@ def run(args):
             ranges = load_ranges(args.ranges, params)
     # every size checked before the elasticities' minutes of work
     sobol_budget(params, config, args.samples, ranges=ranges, runs_option="--samples", chunk_option="the Sobol' chunk (32 runs)")
+    if args.out is None:  # the one rule (README, "Output folders"): a fixed folder, which a rerun continues
+        args.out = DEFAULT_OUT
+        args.resume = args.resume or (not args.force and Path(DEFAULT_OUT).is_dir())
     out = out_folder(args.out, args.force, args.resume, "clutchjax-sensitivity", lead)
     if args.resume and lead and inputs_changed(out, files, "sensitivity"):
         args.force, args.resume = True, False

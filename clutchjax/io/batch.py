@@ -109,7 +109,19 @@ class BatchResult:
     chunks: int = 0  #: compiled calls (or stored chunks reused)
     padding: int = 0  #: padded runs in the last chunk, computed and dropped: chunks × chunk_length − n
 
+    def to_pandas(self):
+        """A :class:`pandas.DataFrame` with one row per sample: the sampled values, then the
+        metrics, columns named as in :meth:`rows` (SI units in the names; ``units`` holds
+        them). pandas is not a dependency of clutchjax: this needs it installed
+        (``pip install pandas``)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("BatchResult.to_pandas needs pandas, which clutchjax does not install: pip install pandas") from None
+        return pd.DataFrame(self.rows())
+
     def rows(self) -> list[dict]:
+        """One dict per sample: the sampled values (by path), then every metric."""
         n = len(next(iter(self.samples.values())))
         out = []
         for i in range(n):
