@@ -271,8 +271,14 @@ def test_the_default_sobol_inputs_hold_each_metrics_largest_elasticities(params)
     for metric, by_path in e.items():
         continuous = {p: abs(v) for p, v in by_path.items() if not ranges.get(p, {}).get("whole", False)}
         top = sorted(continuous, key=continuous.get, reverse=True)[:3]
-        assert set(top) <= set(sens.DEFAULT_SOBOL_PATHS), (metric, top, {p: round(continuous[p], 3) for p in top})
-    assert {"clutch.radius_outer_m", "clutch.pressure_max_Pa"} <= set(sens.DEFAULT_SOBOL_PATHS)
+        # r2: left out while a batch of r2 and the thickness hangs (sensitivity.py, SOBOL_RANGES)
+        assert set(top) <= set(sens.DEFAULT_SOBOL_PATHS) | {"clutch.radius_outer_m"}, (metric, top, {p: round(continuous[p], 3) for p in top})
+    assert "clutch.pressure_max_Pa" in sens.DEFAULT_SOBOL_PATHS
+
+
+@pytest.mark.xfail(strict=True, reason="r2 is left out of the default Sobol' inputs while a batch of r2 and the thickness hangs on the modal solver")
+def test_r2_is_among_the_default_sobol_inputs():
+    assert "clutch.radius_outer_m" in sens.DEFAULT_SOBOL_PATHS
 
 
 def test_elasticities_refuse_an_unknown_or_unavailable_metric(params):
