@@ -249,7 +249,7 @@ def continuous_peak_torque(tally: DrivelineTally):
     sampled peak by at most one step's torque rise."""
     peak = tally.peak_torque.value
     missing = jnp.isnan(tally.lockup_torque_Nm)
-    return jnp.where(missing, peak, jnp.maximum(peak, jnp.where(missing, peak, tally.lockup_torque_Nm)))
+    return jnp.maximum(peak, jnp.where(missing, peak, tally.lockup_torque_Nm))
 
 
 @pytree_dataclass

@@ -105,11 +105,11 @@ def _coinciding(arrays: dict, span: float) -> dict:
     return found
 
 
-def _note(name, notes, unit) -> str:
+def _note(name, notes, unit, within="max |Δ|") -> str:
     if name not in notes:
         return ""
     other, d = notes[name]
-    return f" (coincides with {other}: max |Δ| {d:.2g} {unit})"
+    return f" (coincides with {other}: {within} {d:.2g} {unit})"
 
 
 def _metric_stats(values: np.ndarray) -> dict:
@@ -353,7 +353,7 @@ def distributions_figure(samples: dict, path, deadline_s: float | None = None, t
         same = _coinciding({name: np.sort(v) for name, v in finite.items()}, span)
         for name, v in data.items():  # legend entries (also for designs with no finite value)
             bad = int(v.size - finite[name].size)
-            note = _note(name, same, unit).replace("max |Δ|", "quantiles within")
+            note = _note(name, same, unit, within="quantiles within")
             if bad:
                 note += f" ({bad} never locked)" if metric == "engagement_time_s" else f" ({bad} non-finite)"
             ax.plot([], [], color=colors[name], lw=1.5, ls=styles[name], label=f"{name}{note}")
