@@ -66,6 +66,29 @@ def test_modal_step_is_the_exact_solution_of_the_stencil_operator(params):
     np.testing.assert_allclose(field, 30.0 + np.asarray(x[:n]), rtol=0, atol=1e-9 * float(np.max(np.abs(x[:n]))))
 
 
+@pytest.mark.parametrize("nr,nz", [(7, 6), (5, 9)])
+def test_the_cooling_modes_diagonalise_the_stencil_operator(params, nr, nz):
+    """Every product of a radial mode and an axial mode of ``cooling_operator`` (the axial
+    ones in closed form, the discrete cosine transform) is an eigenvector of the explicit
+    stencil's own operator (read off ``thermal.step``) at the rate λ_i + μ_m, and to_modes
+    inverts from_modes; on an even and an odd number of axial nodes."""
+    p = _sub(params, "thermal", air_conductivity_W_m_K=0.0)
+    grid = th.make_grid(p.clutch, p.thermal, nr, nz)
+    a, _, _ = _stencil_operator(grid, p.clutch.radius_inner_m, p.clutch.radius_outer_m, 0.0, 0.0, 0.0)
+    a = np.asarray(a)
+    cool = th.cooling_operator(p, nr, nz)
+    vectors = np.kron(np.asarray(cool.from_modes_r), np.asarray(cool.from_modes_z))  # column i·nz + m
+    rates = (np.asarray(cool.rate_r_per_s)[:, None] + np.asarray(cool.rate_z_per_s)[None, :]).ravel()
+    scale = np.max(np.abs(a))
+    np.testing.assert_allclose(a @ vectors, -vectors * rates[None, :], rtol=0, atol=1e-11 * scale * np.max(np.abs(vectors)))
+    np.testing.assert_allclose(np.kron(np.asarray(cool.to_modes_r), np.asarray(cool.to_modes_z)) @ vectors, np.eye(nr * nz), rtol=0, atol=1e-12)
+    assert np.all(np.diff(np.asarray(cool.rate_z_per_s)) > 0) and float(cool.rate_z_per_s[0]) == 0.0
+    # the even modes (those th.even_axial_modes keeps) are symmetric about the mid-plane
+    z = np.asarray(cool.from_modes_z)
+    for m in range(nz):
+        np.testing.assert_allclose(z[::-1, m], z[:, m] * (-1) ** m, rtol=0, atol=1e-12 * np.max(np.abs(z)))
+
+
 def test_modal_with_convection_converges_at_first_order_in_the_step(params):
     """The rim sink is held over a step (exponential Euler): with convection the modal step's
     error against the exact solution falls by about 2 when the step halves."""

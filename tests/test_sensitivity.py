@@ -260,7 +260,8 @@ def test_one_reverse_pass_equals_the_per_metric_passes(params):
 def test_the_default_sobol_inputs_hold_each_metrics_largest_elasticities(params):
     """The default Sobol' inputs hold, for each main metric, the three continuous parameters
     of largest |elasticity| on the built-in case (r2 and P_max had been left out, though r2
-    has the largest for the jerk and the lock-up time). A small grid, to keep it quick: the
+    has the largest for the jerk and the lock-up time; r2 while a batch varying it with the
+    thickness hung). A small grid, to keep it quick: the
     driveline metrics do not depend on it, and the peak temperature's third and fourth
     largest (the heat partition's 0.77, the fan inertia's 0.48) lie far apart."""
     from clutchjax.model.params import parameter_ranges
@@ -271,14 +272,34 @@ def test_the_default_sobol_inputs_hold_each_metrics_largest_elasticities(params)
     for metric, by_path in e.items():
         continuous = {p: abs(v) for p, v in by_path.items() if not ranges.get(p, {}).get("whole", False)}
         top = sorted(continuous, key=continuous.get, reverse=True)[:3]
-        # r2: left out while a batch of r2 and the thickness hangs (sensitivity.py, SOBOL_RANGES)
-        assert set(top) <= set(sens.DEFAULT_SOBOL_PATHS) | {"clutch.radius_outer_m"}, (metric, top, {p: round(continuous[p], 3) for p in top})
-    assert "clutch.pressure_max_Pa" in sens.DEFAULT_SOBOL_PATHS
+        assert set(top) <= set(sens.DEFAULT_SOBOL_PATHS), (metric, top, {p: round(continuous[p], 3) for p in top})
+    assert {"clutch.pressure_max_Pa", "clutch.radius_outer_m"} <= set(sens.DEFAULT_SOBOL_PATHS)
 
 
-@pytest.mark.xfail(strict=True, reason="r2 is left out of the default Sobol' inputs while a batch of r2 and the thickness hangs on the modal solver")
-def test_r2_is_among_the_default_sobol_inputs():
-    assert "clutch.radius_outer_m" in sens.DEFAULT_SOBOL_PATHS
+@pytest.mark.slow  # a fresh process: about 20 s on 2 cores
+def test_a_batch_varying_r2_and_the_thickness_together_finishes():
+    """A Sobol' batch varying r2 and the disc thickness together on the modal solver (32 runs
+    in one chunk, 101 × 16) once hung for good: two batched ``eigh`` kernels, the radial and
+    the axial operator's, each waited in one of the two pool threads for work queued on that
+    pool. It runs in a fresh process with a time limit, so that a hang fails instead of
+    stalling the suite; and its first-order indices are finite."""
+    import subprocess
+    import sys
+
+    code = (
+        "import jax, numpy as np; jax.config.update('jax_enable_x64', True)\n"
+        "import clutchjax as cj\n"
+        "from clutchjax.studies import sensitivity as s\n"
+        "p = cj.default_params()\n"
+        "cfg = cj.SimConfig(snapshot_times_s=(), n_radial=101, n_axial=16)\n"
+        "r = s.relative_ranges(p, 0.1, ('clutch.radius_outer_m', 'thermal.thickness_m'))\n"
+        "res = cj.sobol_study(p, 'sigmoid', cfg, n=8, ranges=r, chunk_size=200)\n"
+        "first = np.concatenate([np.ravel(m['first']) for m in res['metrics'].values()])\n"
+        "print('ok', res['runs'], bool(np.all(np.isfinite(first))))\n"
+    )
+    done = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split()[-3:] == ["ok", "32", "True"], done.stdout
 
 
 def test_elasticities_refuse_an_unknown_or_unavailable_metric(params):

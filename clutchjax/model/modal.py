@@ -29,8 +29,9 @@ mid-plane and the rims): each is a matrix product of the mode amplitudes, done f
 of macro steps at once; the whole field only at snapshots and at the end. The heat content
 sits in mode (0, 0) alone, which is always kept, so the heat balance closes to round-off.
 
-Geometry (r1, r2, H_f) and material enter through two symmetric eigen-decompositions
-(``jnp.linalg.eigh``, differentiable), so every parameter may be traced.
+Geometry (r1, r2, H_f) and material enter through the radial chain's symmetric
+eigen-decomposition (``jnp.linalg.eigh``, differentiable) and the axial chain's closed-form
+modes (:func:`clutchjax.model.thermal.cooling_operator`), so every parameter may be traced.
 """
 
 from __future__ import annotations

@@ -457,22 +457,47 @@ def _diagonalise(lap, capacity):
     return jnp.maximum(rates, 0.0), q.T * (1.0 / s)[None, :], s[:, None] * q
 
 
+def _uniform_chain_modes(diffusivity_m2_s, spacing_m, capacity_per_area, n):
+    """The modes of the axial chain in closed form: ``n`` nodes at ``spacing_m`` with half
+    cells at both ends, link conductance λ/Δz and capacity ``capacity_per_area``·Δz_k
+    (Δz/2 at the ends). Its capacity-scaled Laplacian is diagonalised by the discrete cosine
+    transform of type I: mode m is cos(π·m·k/(n − 1)) at node k, at the rate
+    4·a/Δz²·sin²(π·m/(2(n − 1))) (a = λ/ρc), in the order ``eigh`` gives (increasing rate,
+    parity about the mid-plane alternating, m = 0 uniform). Returns (rates, to_modes,
+    from_modes) as :func:`_diagonalise` does, normalised so that to_modes·from_modes = I.
+
+    Closed form rather than a second ``eigh`` because it is exact, and because two batched
+    ``eigh`` calls in one XLA program (a batch that varies both the radii and the thickness)
+    deadlock JAX 0.10's CPU runtime: each kernel waits, in one of the two pool threads, for
+    work it queued on the same pool (benchmarks/batch_hang.py)."""
+    k = np.arange(n)
+    basis = np.cos(np.pi * np.outer(k, k) / (n - 1))  # [node k, mode m]
+    weight = np.where((k == 0) | (k == n - 1), 0.5, 1.0)  # the half cells, in units of Δz
+    norm = np.where((k == 0) | (k == n - 1), 1.0, 0.5) * (n - 1)  # Σ_k weight_k·cos²(π·m·k/(n − 1))
+    dtype = jnp.result_type(diffusivity_m2_s, spacing_m, capacity_per_area)
+    basis, weight, norm = (jnp.asarray(a, dtype) for a in (basis, weight, norm))
+    scale = jnp.sqrt(capacity_per_area * spacing_m * norm)  # [√(J/(K·m²))] per mode
+    rates = 4.0 * diffusivity_m2_s / spacing_m**2 * jnp.asarray(np.sin(0.5 * np.pi * k / (n - 1)) ** 2, dtype)
+    from_modes = basis / scale[None, :]
+    to_modes = (capacity_per_area * spacing_m * weight[:, None] * basis / scale[None, :]).T
+    return rates, to_modes, from_modes
+
+
 def cooling_operator(params, n_radial: int, n_axial: int) -> Cooling:
-    """The conduction operator of the ``n_radial × n_axial`` grid, diagonalised (two
-    symmetric eigen-decompositions, Nr × Nr and Nz × Nz), for :func:`cool`."""
+    """The conduction operator of the ``n_radial × n_axial`` grid, diagonalised (a symmetric
+    eigen-decomposition of the Nr × Nr radial chain; the uniform axial chain in closed
+    form, :func:`_uniform_chain_modes`), for :func:`cool`."""
     c, th = params.clutch, params.thermal
     grid = make_grid(c, th, n_radial, n_axial)
     r1, r2, h = c.radius_inner_m, c.radius_outer_m, th.thickness_m
     dr, dz = (r2 - r1) / (n_radial - 1), h / (n_axial - 1)
     r = grid.r_m
     lo, hi = jnp.maximum(r - 0.5 * dr, r1), jnp.minimum(r + 0.5 * dr, r2)
-    k = jnp.arange(n_axial)
-    hz = jnp.where((k == 0) | (k == n_axial - 1), 0.5 * dz, dz)
     rho_c, lam = th.density_kg_m3 * th.specific_heat_J_kg_K, th.conductivity_W_m_K
     area_r = rho_c * math.pi * (hi**2 - lo**2)  # capacity per unit cell height [J/(K·m)]
     g_r = lam * 2.0 * math.pi * (r[:-1] + 0.5 * dr) / dr  # per unit cell height [W/(K·m)]
     rates_r, to_r, from_r = _diagonalise(_laplacian(g_r, n_radial), area_r)
-    rates_z, to_z, from_z = _diagonalise(_laplacian(jnp.full((n_axial - 1,), lam / dz), n_axial), rho_c * hz)
+    rates_z, to_z, from_z = _uniform_chain_modes(lam / rho_c, dz, rho_c, n_axial)
     # ρc cancels between the two factors only once: the axial factor carries λ/(ρc) through its capacity
     return Cooling(
         rates_r,

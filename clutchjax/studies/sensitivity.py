@@ -77,11 +77,7 @@ MAIN_METRICS = ("friction_work_J", "peak_jerk_rad_s3", "engagement_time_s", "pea
 # most, the input speed over the paper's sweep range. The default of a study is
 # :func:`relative_ranges` around the parameter set it is given, over the same paths. They
 # hold, for each of MAIN_METRICS, the three continuous parameters of largest |elasticity|
-# on the built-in case (tests/test_sensitivity.py checks it), P_max among them, with one
-# exception: r2 (the largest for the jerk and the lock-up time) is left out, because a batch
-# that varies r2 and the thickness together on the modal solver hangs on this machine's JAX
-# (0.10.2: every thread idle in BlockUntilReady; seen on 101 × 16 and 401 × 61, not on
-# 41 × 9 or with the explicit solver); give it in a ranges file to study it.
+# on the built-in case (tests/test_sensitivity.py checks it): r2 and P_max among them.
 SOBOL_RANGES = {
     "engine.speed_rpm": (4500.0, 6500.0, "input speed around the paper's 6000 r/min"),
     "clutch.mu_static": (0.2772, 0.3388, "±10 % of the calibrated 0.308"),
@@ -91,6 +87,7 @@ SOBOL_RANGES = {
     "thermal.heat_partition": (0.2736, 0.3344, "±10 % of the calibrated 0.304"),
     "thermal.thickness_m": (0.0153, 0.0187, "±10 % of the calibrated 17.0 mm"),
     "clutch.pressure_max_Pa": (0.9e6, 1.1e6, "±10 % of the paper's 1 MPa"),
+    "clutch.radius_outer_m": (0.09, 0.11, "±10 % of the estimated 0.10 m"),
 }
 DEFAULT_SOBOL_PATHS = tuple(SOBOL_RANGES)
 
