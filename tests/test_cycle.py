@@ -68,6 +68,13 @@ def test_energy_balance_of_the_whole_cycle(result):
     assert 0 <= e.settling_J < 1e-6 * e.friction_work_J
     # every phase's own books add up to the cycle's
     assert e.friction_work_J == pytest.approx(float(jnp.sum(result.phases.friction_work_J)), rel=1e-14)
+    # a coast's convected heat is split by rim (the pressed phases book only the total)
+    ph = result.phases
+    coast = np.asarray(ph.kind_code) == cj.studies.cycle.KIND_CODES["coast"]
+    inner, outer, total = (np.asarray(getattr(ph, k)) for k in ("convective_loss_inner_J", "convective_loss_outer_J", "convective_loss_J"))
+    assert coast.any() and np.all(np.isnan(inner[~coast])) and np.all(np.isnan(outer[~coast]))
+    np.testing.assert_allclose(inner[coast] + outer[coast], total[coast], rtol=1e-14)
+    assert np.all(outer[coast] > inner[coast]) and np.all(inner[coast] > 0)
 
 
 def test_the_state_is_carried_through_every_phase(result):
@@ -168,7 +175,8 @@ def test_the_large_step_cool_down_agrees_with_the_explicit_solver():
     loss = 0.0
     for _ in range(10):
         modes, q = thermal.cool(cooling, modes, 0.1, h_in, h_out)
-        loss += q
+        assert q.shape == (2,) and bool(jnp.all(q > 0))  # inner and outer rim, both hotter than the air
+        loss += jnp.sum(q)
     cooled = thermal.from_modes(cooling, modes, 30.0)
     assert float(jnp.max(jnp.abs(cooled - reference))) < 0.01  # K
     assert float(jnp.max(field0) - jnp.max(cooled)) > 1.0  # it did cool and spread
@@ -509,23 +517,43 @@ def test_a_whole_coast_matches_an_independent_cool_down():
     assert re_out[0] > 2.4e5 > re_out[-1]  # both branches of Eq. 14 on the outer rim
     assert thermal.stable_step_s(p, nr, nz, 600.0) > dt / 10  # the explicit steps below are stable
 
+    # each rim's convected heat written out here: h·(rim area of each cell: 2π·r·Δz_k, half
+    # cells at the faces)·(T_rim,k − T_air), summed over the explicit steps
+    dz = np.full(nz, float(th.thickness_m) / (nz - 1))
+    dz[[0, -1]] *= 0.5
+    rim_area = 2.0 * np.pi * np.array([r1, r2])[:, None] * dz[None, :]  # (2, Nz) [m²]
+
     def explicit(sub, h_of):  # sub explicit steps per coast step, each rim's h held over the step
-        run = jax.jit(lambda f, hi, ho: jax.lax.fori_loop(0, sub, lambda i, f: thermal.step(grid, f, dt / sub, 0.0, hi, ho, r1, r2, 30.0)[0], f))
-        f = field0
+        def one(carry, _, hi, ho):
+            f, rims = carry
+            h = jnp.stack([hi, ho])
+            rims = rims + dt / sub * h * jnp.sum(rim_area * (jnp.stack([f[0], f[-1]]) - 30.0), axis=1)
+            return (thermal.step(grid, f, dt / sub, 0.0, hi, ho, r1, r2, 30.0)[0], rims), None
+
+        run = jax.jit(lambda c, hi, ho: jax.lax.scan(lambda c, x: one(c, x, hi, ho), c, None, length=sub)[0])
+        carry = (field0, jnp.zeros(2))
         for s in speeds:
-            f = run(f, *h_of(s))
-        return f
+            carry = run(carry, *h_of(s))
+        return carry
 
     def reference(h_of):  # Richardson over the explicit solver's first-order time error
-        return 2 * explicit(20, h_of) - explicit(10, h_of)
+        (f20, q20), (f10, q10) = explicit(20, h_of), explicit(10, h_of)
+        return 2 * f20 - f10, 2 * q20 - q10
 
-    right = reference(lambda s: (_rim_h(th, s, r1), _rim_h(th, s, r2)))
+    right, rims = reference(lambda s: (_rim_h(th, s, r1), _rim_h(th, s, r2)))
     err = float(jnp.max(jnp.abs(state.field_C - right)))
     assert err < 4e-3, err  # K
     drop = thermal.heat_content_J(grid, field0, 30.0) - thermal.heat_content_J(grid, right, 30.0)
     own = thermal.heat_content_J(grid, field0, 30.0) - thermal.heat_content_J(grid, state.field_C, 30.0)
-    assert float(loss) == pytest.approx(float(own), rel=1e-9)  # the coast's books: heat lost = heat convected
-    assert float(loss) == pytest.approx(float(drop), rel=5e-3)
+    assert loss.shape == (2,)
+    assert float(jnp.sum(loss)) == pytest.approx(float(own), rel=1e-9)  # the coast's books: heat lost = heat convected
+    assert float(jnp.sum(loss)) == pytest.approx(float(drop), rel=5e-3)
+    assert float(jnp.sum(rims)) == pytest.approx(float(drop), rel=1e-6)  # the rim sums written out here hold the explicit books
+    # each rim on its own: the outer rim (larger, faster air) carries most of it, and a
+    # swap of the two, or a split in proportion to area, is far outside the tolerance
+    np.testing.assert_allclose(np.asarray(loss), np.asarray(rims), rtol=5e-3)
+    assert float(rims[1]) > 2.0 * float(rims[0]) > 0.0
+    assert abs(float(rims[0]) / float(jnp.sum(rims)) - r1 / (r1 + r2)) > 0.05
     # what the tolerance would see: one rim's coefficient at the other rim's radius, or both at
     # the engine side's speed (628 rad/s, held by the governor)
     wrong = {
@@ -533,5 +561,5 @@ def test_a_whole_coast_matches_an_independent_cool_down():
         "outer at r1": lambda s: (_rim_h(th, s, r1), _rim_h(th, s, r1)),
         "engine side": lambda s: (_rim_h(th, 628.0, r1), _rim_h(th, 628.0, r2)),
     }
-    seen = {k: float(jnp.max(jnp.abs(reference(h_of) - right))) for k, h_of in wrong.items()}
+    seen = {k: float(jnp.max(jnp.abs(reference(h_of)[0] - right))) for k, h_of in wrong.items()}
     assert all(v > 0.1 for v in seen.values()), seen  # 25 times the tolerance

@@ -538,12 +538,12 @@ def cool(cooling: Cooling, modes, dt_s, h_in, h_out, factors=None):
     ``h_out`` [W/(m²·K)]) as a sink held at its start-of-step value over the step
     (exponential Euler: exact for the conduction, first order in the sink's change over the
     step, which is slow). ``factors``: :func:`cooling_factors` of ``dt_s``, if at hand.
-    Returns ``(modes, convective_loss_J)``; the conduction conserves the heat content, so
-    ΣρcV·T falls by exactly the loss."""
+    Returns ``(modes, convective_loss_J)`` with the loss (2,) at the inner and the outer rim
+    [J]; the conduction conserves the heat content, so ΣρcV·T falls by exactly their sum."""
     decay, phi = cooling_factors(cooling, dt_s) if factors is None else factors
     rows = cooling.from_modes_r[jnp.array([0, -1])] @ modes  # the two rim rows' excess, z in modes
     sink = jnp.stack([cooling.rim_rate_in * h_in, cooling.rim_rate_out * h_out])[:, None] * rows  # [K/s]
     modes = decay * modes - phi * (cooling.to_modes_r[:, jnp.array([0, -1])] @ sink)
     sink_field = sink @ cooling.from_modes_z.T  # [K/s] on the rim rows, physical z
-    loss = dt_s * (jnp.sum(cooling.capacity_J_K[0] * sink_field[0]) + jnp.sum(cooling.capacity_J_K[-1] * sink_field[1]))
+    loss = dt_s * jnp.stack([jnp.sum(cooling.capacity_J_K[0] * sink_field[0]), jnp.sum(cooling.capacity_J_K[-1] * sink_field[1])])
     return modes, loss

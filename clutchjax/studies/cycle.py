@@ -123,6 +123,9 @@ class PhaseSummary:
             and the end of the phase [°C]; peak_temperature_C, peak_temperature_time_s: the
             hottest during the phase and when, from the phase start [°C, s].
         heat_in_J, convective_loss_J: heat into the disc and convected from its rims [J].
+        convective_loss_inner_J, convective_loss_outer_J: a coast's convected heat at r1 and
+            at r2 [J] (their sum is convective_loss_J); NaN for the pressed phases, whose
+            runs book only the total.
         wear_depth_max_m: depth the phase wore at the outer radius [m].
         end_fan_speed_rad_s, end_slip_rad_s: ω_v and ω_c1 − ω_c2 at the end [rad/s].
     """
@@ -147,6 +150,8 @@ class PhaseSummary:
     peak_temperature_time_s: Any
     heat_in_J: Any
     convective_loss_J: Any
+    convective_loss_inner_J: Any
+    convective_loss_outer_J: Any
     wear_depth_max_m: Any
     end_fan_speed_rad_s: Any
     end_slip_rad_s: Any
@@ -303,7 +308,9 @@ def _field_numbers(grid, field):
 
 @functools.partial(jax.jit, static_argnames=("plan", "config"))
 def run_coast(params, state: State, cooling, duration_s, plan: _CoastPlan, config: CycleConfig):
-    """One coast of ``duration_s`` [s] from ``state``: returns (state, tallies, rows)."""
+    """One coast of ``duration_s`` [s] from ``state``: returns (state, tallies, rows), the
+    tallies (engine, damping, load, settling) work [J] and the heat convected (2,) at the
+    inner and the outer rim [J]."""
     sim = config.sim
     dtype = state.driveline.speed_engine_rad_s.dtype
     duration_s = jnp.asarray(duration_s, dtype)
@@ -358,7 +365,7 @@ def run_coast(params, state: State, cooling, duration_s, plan: _CoastPlan, confi
         )
         return carry, row
 
-    (y, modes, (engine, damping, load), loss), rows = jax.lax.scan(block, (y, modes, (zero, zero, zero), zero), jnp.arange(plan.blocks, dtype=dtype))
+    (y, modes, (engine, damping, load), loss), rows = jax.lax.scan(block, (y, modes, (zero, zero, zero), jnp.zeros((2,), dtype)), jnp.arange(plan.blocks, dtype=dtype))
     # the twists and the sensor to the final motion (their energy change, millijoules, booked as settled)
     y, released_end = dl.open_clutch(params, y, sim.dt_s)
     settling = released + released_end
@@ -571,6 +578,8 @@ class Cycle:
             peak_temperature_time_s=th.metrics.peak_temperature_time_s if th is not None else nan,
             heat_in_J=th.metrics.heat_in_J if th is not None else jnp.zeros((), dtype),
             convective_loss_J=th.metrics.convective_loss_J if th is not None else jnp.zeros((), dtype),
+            convective_loss_inner_J=nan,
+            convective_loss_outer_J=nan,
             wear_depth_max_m=wear,
             end_fan_speed_rad_s=m.final_fan_speed_rad_s,
             end_slip_rad_s=m.final_slip_rad_s,
@@ -625,7 +634,9 @@ class Cycle:
             peak_temperature_C=jnp.max(start.field_C) if field_on else nan,  # a coast only cools
             peak_temperature_time_s=zero if field_on else nan,
             heat_in_J=zero,
-            convective_loss_J=loss,
+            convective_loss_J=loss[0] + loss[1],
+            convective_loss_inner_J=loss[0] if field_on else nan,
+            convective_loss_outer_J=loss[1] if field_on else nan,
             wear_depth_max_m=zero,
             end_fan_speed_rad_s=y.speed_fan_rad_s,
             end_slip_rad_s=y.speed_driving_rad_s - y.speed_driven_rad_s,
