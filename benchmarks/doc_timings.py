@@ -9,7 +9,7 @@ filled by the cold run), each in a fresh process on this machine.
 Writes ``benchmarks/results/doc_timings.json`` (one entry per command, kept across runs: a
 later run with ``--only`` adds to it, and records the commit each entry was measured on) and
 ``docs/TIMINGS.md``, the table the docs point to. Each command writes into a fresh temporary
-folder; the wall time is that of the whole process (import, checks, compilation, run,
+folder (``--keep DIR`` keeps each warm run's as ``DIR/<name>``); the wall time is that of the whole process (import, checks, compilation, run,
 files). The cold run's cache folder is fresh and empty (``CLUTCHJAX_CACHE_DIR``); the warm
 run reuses it. Run it on a quiet machine: another job on the cores inflates every number.
 """
@@ -67,16 +67,17 @@ def _commit() -> str:
         return "unknown"
 
 
-def _run(argv, cache: Path, timeout_s: float) -> dict:
-    out = Path(tempfile.mkdtemp(prefix="clutchjax-timing-"))
-    shutil.rmtree(out)  # the commands create their own folder
+def _run(argv, cache: Path, timeout_s: float, keep: Path | None = None) -> dict:
+    out = Path(tempfile.mkdtemp(prefix="clutchjax-timing-")) if keep is None else keep
+    shutil.rmtree(out, ignore_errors=True)  # the commands create their own folder
     env = {**os.environ, "CLUTCHJAX_CACHE_DIR": str(cache)}
     env.pop("CLUTCHJAX_NO_CACHE", None)
     args = [sys.executable, "-m", "clutchjax"] + [a.replace("{out}", str(out)) for a in argv]
     t0 = time.perf_counter()
     p = subprocess.run(args, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout_s)
     wall = time.perf_counter() - t0
-    shutil.rmtree(out, ignore_errors=True)
+    if keep is None:
+        shutil.rmtree(out, ignore_errors=True)
     if p.returncode != 0:
         raise RuntimeError(f"clutchjax {' '.join(argv)} exited {p.returncode}: {p.stderr.strip()[-400:]}")
     return {"wall_s": round(wall, 1)}
@@ -121,6 +122,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="comma-separated command names (default: all)")
     ap.add_argument("--skip", default="", help="comma-separated command names to leave out")
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds per run (default 3600)")
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep each warm run's output folder as DIR/<name> (replaced if there)")
     args = ap.parse_args(argv)
     names = list(COMMANDS) if args.only is None else [n.strip() for n in args.only.split(",") if n.strip()]
     skip = {n.strip() for n in args.skip.split(",") if n.strip()}
@@ -138,7 +140,7 @@ def main(argv=None) -> int:
         cache = Path(tempfile.mkdtemp(prefix="clutchjax-timing-cache-"))
         try:
             cold = _run(argv_, cache, args.timeout)
-            warm = _run(argv_, cache, args.timeout)
+            warm = _run(argv_, cache, args.timeout, None if args.keep is None else args.keep / name)
         finally:
             shutil.rmtree(cache, ignore_errors=True)
         results[name] = {"argv": argv_, "cold_s": cold["wall_s"], "warm_s": warm["wall_s"], "commit": commit, "date": time.strftime("%Y-%m-%d")}

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..io.files import atomic_save_figure, atomic_write_text, json_ready
 from ..sim.metric_table import metric_label, metric_unit
+from .coincidence import COINCIDE_REL, coinciding
 
 __all__ = [
     "MC_METRICS",
@@ -81,28 +82,11 @@ def _colors(names) -> dict:
 
 
 _STYLES = ("-", "--", ":", "-.")
-COINCIDE_REL = 0.01  # designs closer than this fraction of the panel's range "coincide"
 
 
 def _styles(names) -> dict:
     """One line style per design, so that a design drawn under another still shows."""
     return {name: _STYLES[i % len(_STYLES)] for i, name in enumerate(names)}
-
-
-def _coinciding(arrays: dict, span: float) -> dict:
-    """``{name: (earlier name, max |Δ|)}`` for the designs whose values (arrays of one
-    shape) lie within :data:`COINCIDE_REL` of ``span`` of an earlier design's."""
-    names = list(arrays)
-    found = {}
-    for i in range(1, len(names)):
-        for j in range(i):
-            a, b = arrays[names[i]], arrays[names[j]]
-            if a.shape == b.shape and a.size:
-                d = float(np.nanmax(np.abs(a - b)))
-                if d <= COINCIDE_REL * (span or 1.0):
-                    found[names[i]] = (names[j], d)
-                    break
-    return found
 
 
 def _note(name, notes, unit, within="max |Δ|") -> str:
@@ -350,7 +334,7 @@ def distributions_figure(samples: dict, path, deadline_s: float | None = None, t
             ax.text(0.5, 0.5, f"no finite {label} values", ha="center", va="center", transform=ax.transAxes, color="0.35")
         # designs whose sorted samples (their quantiles) lie on another's: said in the legend
         span = float(pooled.max() - pooled.min()) if pooled.size else 1.0
-        same = _coinciding({name: np.sort(v) for name, v in finite.items()}, span)
+        same = coinciding({name: np.sort(v) for name, v in finite.items()}, COINCIDE_REL * (span or 1.0))
         for name, v in data.items():  # legend entries (also for designs with no finite value)
             bad = int(v.size - finite[name].size)
             note = _note(name, same, unit, within="quantiles within")
@@ -383,7 +367,7 @@ def histories_figure(histories: dict, path, reference_slip=None) -> Path:
                 raise ValueError(f"{name}: {rows[name].shape[-1]} values per sample for {t.size} times")
         finite = [r[np.isfinite(r)] for r in rows.values() if r.size]
         span = float(max(r.max() for r in finite) - min(r.min() for r in finite)) if finite and all(r.size for r in finite) else 1.0
-        same = _coinciding(rows, span)
+        same = coinciding(rows, COINCIDE_REL * (span or 1.0))
         for name, h in histories.items():
             t = _a(h["time_s"]).ravel()
             for j, row in enumerate(rows[name]):

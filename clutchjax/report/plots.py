@@ -31,6 +31,7 @@ from matplotlib.ticker import MaxNLocator, ScalarFormatter  # noqa: E402
 
 from ..sim.metric_table import metric_unit  # noqa: E402
 from ..io.files import atomic_save_figure  # noqa: E402
+from .coincidence import COINCIDE_REL, coinciding  # noqa: E402
 
 __all__ = ["dynamics", "field_snapshots", "node_histories", "gradients_uniformity", "strategies_dynamics", "strategies_thermal"]
 
@@ -38,7 +39,6 @@ RPM = 30.0 / np.pi
 COLORS = {"linear": "tab:blue", "sigmoid": "tab:orange", "exponential": "tab:green", "quartic": "tab:red"}
 LINESTYLES = ("-", "--", "-.", ":")
 MARKERS = ("o", "s", "^", "v", "D", "P", "X")
-COINCIDE_REL = 0.01  # curves closer than this fraction of the panel's data range "coincide"
 STARTUP_S = 0.1  # the start-up transient of the jerk: shaded, and left out of the y-range
 MIN_REL_SPAN = 0.10  # sweep panels of data of both signs: the y-range spans at least ± this fraction of the mean
 PAPER_GID = "paper"
@@ -67,22 +67,16 @@ def _data_lines(a):
 
 def coincidences(a, rel=COINCIDE_REL) -> dict:
     """``{label: (label it coincides with, max |difference|)}`` for the curves of axes ``a``
-    that lie within ``rel`` of the panel's data range of an earlier curve."""
+    that lie within ``rel`` of the panel's data range of an earlier curve
+    (:func:`clutchjax.report.coincidence.coinciding` on the lines' data)."""
     lines = _data_lines(a)
-    ys = [np.asarray(ln.get_ydata(), float) for ln in lines]
-    xs = [np.asarray(ln.get_xdata(), float) for ln in lines]
-    if not ys:
+    if not lines:
         return {}
-    span = max(float(np.nanmax(y) - np.nanmin(y)) for y in ys) or 1.0
-    found = {}
-    for i in range(1, len(lines)):
-        for j in range(i):
-            yj = ys[j] if xs[j].shape == xs[i].shape and np.array_equal(xs[j], xs[i]) else np.interp(xs[i], xs[j], ys[j])
-            d = float(np.nanmax(np.abs(ys[i] - yj)))
-            if d <= rel * span:
-                found[lines[i].get_label()] = (lines[j].get_label(), d)
-                break
-    return found
+    ys = {i: np.asarray(ln.get_ydata(), float) for i, ln in enumerate(lines)}
+    xs = {i: np.asarray(ln.get_xdata(), float) for i, ln in enumerate(lines)}
+    span = max(float(np.nanmax(y) - np.nanmin(y)) for y in ys.values()) or 1.0
+    found = coinciding(ys, rel * span, xs)
+    return {lines[i].get_label(): (lines[j].get_label(), d) for i, (j, d) in found.items()}
 
 
 def _distinguish(a, unit, keep_colors=False, n_marks=7):
