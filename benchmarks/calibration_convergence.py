@@ -18,7 +18,7 @@ say so.
 When SciPy is installed (it is not a dependency of clutchjax), the same targets are also
 fitted by ``scipy.optimize.least_squares(method="trf")`` with the bounds, on the same
 residuals and Jacobian, against our Levenberg–Marquardt loop with no Adam steps, from the
-defaults and from three random starts inside the bounds: which reaches χ² < 1e-4 more often,
+defaults and from three random starts within ±15 % of them (inside the bounds): which reaches χ² < 1e-4 more often,
 and with how many Jacobians.
 """
 
