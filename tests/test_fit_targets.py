@@ -22,7 +22,7 @@ import pytest
 import clutchjax as cj
 from clutchjax.studies.calibration import case_plans, compile_fit, fit_targets, model_values, with_free
 from clutchjax.model.config import SimConfig
-from clutchjax.studies.calibration import predicted_decrease
+from clutchjax.studies.calibration import CONVERGENCE_CHI2, RESOLUTION_CHI2, levenberg_marquardt, predicted_decrease
 from clutchjax.studies.targets import case_params, free_parameters, targets_from_dict
 
 FREE = ["clutch.mu_coulomb", "clutch.inertia_driven_kg_m2", "fan.load_scale_Nm"]
@@ -122,6 +122,34 @@ def test_predicted_decrease_is_the_linear_least_squares_gain():
     expect = chi2(theta) - chi2(np.r_[theta[0], free_best])
     assert expect < chi2(theta) - chi2(best)
     assert predicted_decrease(a, a @ theta - b, theta, lo_held, hi_held) == pytest.approx(expect, rel=1e-10)
+
+
+@pytest.mark.parametrize("kink,converges", [(0.05, True), (0.5, False)])
+def test_a_fit_stalled_at_a_kink_converges_only_within_the_resolution(kink, converges):
+    """Two residuals that want θ = 0 and θ = 1, the first with a kink of slope ±kink at the
+    optimum θ = 1/2 (as a metric whose slope changes where lock-up crosses a time step): the
+    Gauss-Newton step keeps predicting (kink/2)²/(J·J) ≈ 3e-4 (kink 0.05) that no step
+    realises. Within RESOLUTION_CHI2 that is the model's resolution, and the fit says it
+    converged there; a kink ten times larger (0.019 predicted, about 0.14 σ) is not."""
+    free = [types.SimpleNamespace(lower=-2.0, upper=2.0)]
+
+    k = 0.5 + 1e-4 * np.pi  # the kink, where no step lands exactly
+
+    def jac_fn(theta, values, sigmas):
+        t = float(theta[0])
+        r = np.array([t + kink * abs(t - k), t - 1.0])
+        return r, np.array([[1.0 + kink * (1.0 if t >= k else -1.0)], [1.0]])
+
+    theta, r, jac, history, it, converged, why = levenberg_marquardt(np.array([1.7]), np.zeros(2), np.ones(2), free, jac_fn, 60, quiet)
+    assert theta[0] == pytest.approx(0.5, abs=0.02) and float(r @ r) == pytest.approx(0.5, abs=1e-3)
+    left = predicted_decrease(jac, r, theta, np.array([-2.0]), np.array([2.0]))
+    assert left > CONVERGENCE_CHI2  # the strict test alone would never pass here
+    assert converged is converges, why
+    if converges:
+        assert why.startswith("converged to the model's resolution") and it < 60, why
+        assert left <= RESOLUTION_CHI2
+    else:
+        assert why.startswith("not converged") and left > RESOLUTION_CHI2, why
 
 
 # ------------------------------------------------------------------ slow: the model
@@ -261,7 +289,7 @@ def test_synthetic_recovery_coverage(setup):
     χ² at the optimum is χ²-distributed with dof = 10 − 3 = 7 degrees of freedom: its mean
     over 100 draws is 7 ± 0.37 (√(2·7/100)), so a band of [5.7, 8.3] is ±3.5 standard
     errors; an optimiser stuck short of the optimum (χ² too large) or σ misused by a factor
-    of 1.2 (χ² ×1.44 or ÷1.44) fails it. About 6 minutes on 2 cores (seen: 96.0 %, mean χ² 7.18)."""
+    of 1.2 (χ² ×1.44 or ÷1.44) fails it. Each fit is Levenberg–Marquardt alone, from the defaults."""
     s = setup
     rng = np.random.default_rng(20240611)
     n_draws = 100
@@ -272,7 +300,11 @@ def test_synthetic_recovery_coverage(setup):
     inside, chi2, rel_err, off_linear = [], [], [], []
     for _ in range(n_draws):
         eps = rng.standard_normal(s.v_true.size)
-        fit = fit_targets(s.targets.with_values(s.v_true + s.sigmas * eps), s.free, s.base, s.cfg, steps=3, lm_iterations=30, log=quiet, compiled=s.compiled)
+        # Levenberg-Marquardt from the defaults, no Adam steps: it converges from there
+        # (benchmarks/calibration_convergence.py), and the reverse-mode Adam steps had been
+        # two thirds of each fit's time
+        fit = fit_targets(s.targets.with_values(s.v_true + s.sigmas * eps), s.free, s.base, s.cfg, steps=0, lm_iterations=30, log=quiet, compiled=s.compiled)
+        assert fit.converged, fit.convergence
         est, std = np.asarray(fit.posterior.mean), np.asarray(fit.analysis["std"])
         assert np.all(np.isfinite(std)) and fit.analysis["identifiable"] and not fit.analysis["at_bound"].any()
         inside.append(np.abs(est - TRUE) <= 2 * std)
@@ -291,7 +323,7 @@ def test_synthetic_recovery_coverage(setup):
     assert np.all((0.75 < z.std(axis=0, ddof=1)) & (z.std(axis=0, ddof=1) < 1.3)), z
     # each fit found the least-squares optimum: it is the linear model's estimate up to the
     # model's curvature over the posterior's width (1–5 % of each value: a few % of σ; seen
-    # 0.023 σ), where a fit stopped short would be off by a sizeable fraction of σ
+    # 0.074 σ), where a fit stopped short would be off by a sizeable fraction of σ
     assert np.abs(off_linear).max() < 0.1, off_linear
 
 

@@ -55,7 +55,10 @@ from ..model.driveline import StepWarning, check_step
 
 __all__ = [
     "CONVERGENCE_CHI2",
+    "RESOLUTION_CHI2",
+    "STALL_ITERATIONS",
     "predicted_decrease",
+    "levenberg_marquardt",
     "PAPER_FREE",
     "FIT_CONFIG",
     "START",
@@ -400,7 +403,7 @@ class TargetFit:
     lm_iterations: int
     targets: object
     free: tuple
-    converged: bool = False  #: the fit reached its optimum (:func:`predicted_decrease` below :data:`CONVERGENCE_CHI2`)
+    converged: bool = False  #: the fit reached its optimum (:func:`predicted_decrease` below :data:`CONVERGENCE_CHI2`, or the model's resolution: :data:`RESOLUTION_CHI2`)
     convergence: str = ""  #: why the fit stopped, in one line
 
     def report(self) -> dict:
@@ -446,6 +449,16 @@ class TargetFit:
 
 
 CONVERGENCE_CHI2 = 1e-6  # a fit has converged when no Gauss-Newton step could lower chi2 by more
+# ... or when it has reached the model's own resolution: the metrics are continuous but their
+# slopes change where lock-up crosses a time step, so near the optimum of noisy data the
+# linearised model can keep predicting a small gain that no step realises (seen: 1 of 12 noisy
+# fits of tests/test_fit_targets.py predicting 1e-4 for 28 iterations while chi2 moved by
+# 1e-5). Then the fit has converged if the last STALL_ITERATIONS iterations together lowered
+# chi2 by less than CONVERGENCE_CHI2 (or no step lowers it) and the predicted gain is below
+# RESOLUTION_CHI2: every parameter within about √RESOLUTION_CHI2 = 0.1 of its σ of the
+# linearised optimum, which is what the data can tell.
+RESOLUTION_CHI2 = 1e-2
+STALL_ITERATIONS = 5
 
 
 def predicted_decrease(jac, r, theta, lo, hi) -> float:
@@ -464,15 +477,18 @@ def predicted_decrease(jac, r, theta, lo, hi) -> float:
     return float(np.sum((j @ step) ** 2))
 
 
-def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=CONVERGENCE_CHI2, replans=lambda: 0):
+def levenberg_marquardt(theta, values, sigmas, free, jac_fn, iterations, log, tol=CONVERGENCE_CHI2, replans=lambda: 0):
     """Projected Levenberg–Marquardt from ``theta``, in parameters scaled by their bounds'
     width and kept a hair inside the bounds (not in the sigmoid variables, whose
     derivative vanishes at a bound and would freeze a parameter that starts near one):
     ``(theta, r, J, χ² history, iterations run, converged, why)``, J = ∂r/∂θ at the
     returned point. It stops when the fit has converged: the Gauss–Newton step predicts a
     decrease of χ² below ``tol`` (:func:`predicted_decrease`, in σ units: a test relative to
-    the data's precision, not to χ² itself, which is near 0 for precise data); otherwise
-    when no damped step lowers χ² or after ``iterations``, and says so (``why``).
+    the data's precision, not to χ² itself, which is near 0 for precise data), or it has
+    reached the model's resolution (:data:`RESOLUTION_CHI2`: the predicted decrease below
+    1e-2 while the last :data:`STALL_ITERATIONS` iterations lowered χ² by less than ``tol``,
+    or no step lowers it); otherwise when no damped step lowers χ² or after
+    ``iterations``, and says so (``why``).
     ``replans()`` counts the thermal re-plans: after one, the current point is evaluated again
     on the new plan, so that a step is never accepted for a change of discretisation."""
     lo = np.array([f.lower for f in free])
@@ -484,8 +500,14 @@ def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=CONVERGENCE_CH
     chi2 = float(r @ r)
     lam, history, it = 1e-3, [], 0
     stalled = False
+
+    def at_resolution():  # the last STALL_ITERATIONS accepted steps gained less than tol in all
+        if len(history) <= STALL_ITERATIONS:
+            return False
+        return history[-STALL_ITERATIONS - 1] - history[-1] < tol and predicted_decrease(jac, r, theta, lo, hi) <= RESOLUTION_CHI2
+
     for it in range(1, iterations + 1):
-        if predicted_decrease(jac, r, theta, lo, hi) <= tol:
+        if predicted_decrease(jac, r, theta, lo, hi) <= tol or at_resolution():
             it -= 1
             break
         js = jac * width[None, :]
@@ -513,9 +535,17 @@ def _lm(theta, values, sigmas, free, jac_fn, iterations, log, tol=CONVERGENCE_CH
         history.append(chi2)
         log(f"LM {it:3d}  chi2{'+priors' if len(r) > len(values) else ''} {chi2:.6g}  lambda {lam:.1e}")
     left = predicted_decrease(jac, r, theta, lo, hi)
-    converged = left <= tol
-    if converged:
+    resolved = left <= RESOLUTION_CHI2 and (stalled or at_resolution())
+    converged = left <= tol or resolved
+    if left <= tol:
         why = f"converged: a Gauss-Newton step would lower chi2 by {left:.2g} (tolerance {tol:g}) after {it} Levenberg-Marquardt iterations"
+    elif resolved:
+        moved = "no step lowers chi2 any more" if stalled else f"the last {STALL_ITERATIONS} iterations lowered chi2 by {history[-STALL_ITERATIONS - 1] - history[-1]:.2g} in all"
+        why = (
+            f"converged to the model's resolution after {it} Levenberg-Marquardt iterations: {moved}, and a Gauss-Newton step predicts "
+            f"{left:.2g} (at most {RESOLUTION_CHI2:g}: every parameter within about {math.sqrt(left):.2g} of its sigma of the linearised optimum); "
+            "the metrics' slopes change where lock-up crosses a time step"
+        )
     elif stalled:
         why = (
             f"not converged: no step lowers chi2 any more, though a Gauss-Newton step predicts {left:.3g} "
@@ -585,7 +615,7 @@ def fit_targets(
     name = "chi2+priors" if any(f.prior_mean is not None for f in free) else "chi2"  # what the loss is, as the log says
     adam_steps(fit, step, opt, steps, checkpoint_every, patience, save, log, name=name, spec=".6g", since_best=since_best)
     theta = np.asarray(_theta(fit.best_u, free))
-    theta, r, jac, lm_history, lm_run, converged, why = _lm(theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0))
+    theta, r, jac, lm_history, lm_run, converged, why = levenberg_marquardt(theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0))
     log(f"Levenberg-Marquardt: {why}")
     n_data = len(targets.measured)
     analysis = laplace(jac, r, theta, free, n_data)
