@@ -151,7 +151,8 @@ def _check_against_reference(params, start):
     return m, e1
 
 
-@pytest.mark.parametrize("coupling", ["one-way", pytest.param("two-way", marks=pytest.mark.slow)])  # slow: 45 s on 2 cores
+@pytest.mark.slow  # 32 s (one-way) and 45 s (two-way) on 2 cores; the default suite checks the modal step against the stencil exactly
+@pytest.mark.parametrize("coupling", ["one-way", "two-way"])
 def test_modal_agrees_with_the_converged_explicit_solver(params, coupling):
     """Every thermal metric, the saved lines and snapshots against the explicit solver
     extrapolated to a zero step; the heat balance closes to round-off; with one-way coupling

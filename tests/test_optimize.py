@@ -66,6 +66,7 @@ def test_cli_out_that_is_a_file_is_a_clear_error(capsys, tmp_path):
     assert "is not a folder" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # 21 s: the default suite has no room (docs/TESTING.md)
 def test_reduced_grid_reads_the_default_grid_numbers(params):
     """The optimisation grid (21 × 61, 2 s) against the default one (401 × 61, 3 s) on the
     sigmoid case: the claim in OPT_CONFIG's comment."""

@@ -316,6 +316,7 @@ def test_checkpointed_gradient_equals_the_plain_one(params):
     np.testing.assert_allclose(g1, g0, rtol=1e-10)
 
 
+@pytest.mark.slow  # 28 s: the default suite has no room (docs/TESTING.md)
 def test_gradients_stay_finite_when_the_pressure_starts_at_zero(params):
     """A profile that applies no pressure for a while leaves the disc exactly uniform; the
     uniformity coefficient's sqrt must not turn the gradient into NaN there (found by the

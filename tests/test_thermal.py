@@ -257,6 +257,7 @@ def test_peak_temperature_gradient_matches_finite_differences(params):
     assert g == pytest.approx(fd, rel=1e-4)
 
 
+@pytest.mark.slow  # 25 s; tests/test_batch.py checks batched = looped by default
 def test_vmap_over_speeds_equals_loop_coupled(params):
     cfg = _small()
     plan = thermal_plan(params, cfg)
