@@ -501,13 +501,12 @@ def levenberg_marquardt(theta, values, sigmas, free, jac_fn, iterations, log, to
     lam, history, it = 1e-3, [], 0
     stalled = False
 
-    def at_resolution():  # the last STALL_ITERATIONS accepted steps gained less than tol in all
-        if len(history) <= STALL_ITERATIONS:
-            return False
-        return history[-STALL_ITERATIONS - 1] - history[-1] < tol and predicted_decrease(jac, r, theta, lo, hi) <= RESOLUTION_CHI2
+    def at_resolution(left):  # within RESOLUTION_CHI2, and the last STALL_ITERATIONS accepted steps gained less than tol in all
+        return left <= RESOLUTION_CHI2 and len(history) > STALL_ITERATIONS and history[-STALL_ITERATIONS - 1] - history[-1] < tol
 
     for it in range(1, iterations + 1):
-        if predicted_decrease(jac, r, theta, lo, hi) <= tol or at_resolution():
+        left = predicted_decrease(jac, r, theta, lo, hi)
+        if left <= tol or at_resolution(left):
             it -= 1
             break
         js = jac * width[None, :]
@@ -535,7 +534,7 @@ def levenberg_marquardt(theta, values, sigmas, free, jac_fn, iterations, log, to
         history.append(chi2)
         log(f"LM {it:3d}  chi2{'+priors' if len(r) > len(values) else ''} {chi2:.6g}  lambda {lam:.1e}")
     left = predicted_decrease(jac, r, theta, lo, hi)
-    resolved = left <= RESOLUTION_CHI2 and (stalled or at_resolution())
+    resolved = (stalled and left <= RESOLUTION_CHI2) or at_resolution(left)
     converged = left <= tol or resolved
     if left <= tol:
         why = f"converged: a Gauss-Newton step would lower chi2 by {left:.2g} (tolerance {tol:g}) after {it} Levenberg-Marquardt iterations"
