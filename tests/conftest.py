@@ -10,6 +10,8 @@ import pytest
 
 jax.config.update("jax_enable_x64", True)
 
+TEST_CACHE_DIR_ENV = "CLUTCHJAX_TEST_CACHE_DIR"
+
 
 def pytest_xdist_auto_num_workers(config):
     """``-n auto`` (pyproject's addopts): one worker per core this process may run on, at
@@ -26,10 +28,20 @@ def _session_compilation_cache():
     in-memory caches, below) is compiled once and then loaded. ``CLUTCHJAX_CACHE_DIR`` points
     there too, so the command line run in-process, its subprocesses and the notebooks' kernels
     use it instead of the user's cache folder. ``CLUTCHJAX_NO_CACHE=1 pytest`` runs without
-    any persistent cache."""
+    any persistent cache.
+
+    ``CLUTCHJAX_TEST_CACHE_DIR=DIR pytest`` uses ``DIR`` instead (created, and kept): .ci/run
+    points its default suite, its slow suite and its command-line stages at one fresh folder,
+    so that a program one of them compiled the others load (results are bit-identical, since
+    an entry is keyed on the program it was compiled from)."""
     from clutchjax.io.compile_cache import CACHE_DIR_ENV, enable_compilation_cache
 
-    folder = tempfile.mkdtemp(prefix="clutchjax-test-jax-cache-")
+    shared = os.environ.get(TEST_CACHE_DIR_ENV)
+    if shared:
+        os.makedirs(shared, exist_ok=True)
+        folder = shared
+    else:
+        folder = tempfile.mkdtemp(prefix="clutchjax-test-jax-cache-")
     before = os.environ.get(CACHE_DIR_ENV)
     os.environ[CACHE_DIR_ENV] = folder
     enable_compilation_cache(folder)
@@ -38,7 +50,8 @@ def _session_compilation_cache():
         os.environ.pop(CACHE_DIR_ENV, None)
     else:
         os.environ[CACHE_DIR_ENV] = before
-    shutil.rmtree(folder, ignore_errors=True)
+    if not shared:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

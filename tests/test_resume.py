@@ -94,21 +94,13 @@ def _kill_points(total, max_delay=0.3):
     return first, second, float(rng.uniform(0.0, max_delay))
 
 
-CACHE = {}
-
-
 def _start(argv):
-    # One persistent compilation cache for the runs of a test: the resumed runs compile the
-    # same programs, and the cache makes them start in seconds (results are bit-identical).
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "JAX_COMPILATION_CACHE_DIR": CACHE["dir"], "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
+    # The session's persistent compilation cache (tests/conftest.py) for every run: the resumed
+    # runs compile the same programs as the first, and so do the in-process checkpoint tests of
+    # test_reliability; the cache makes them start in seconds (results are bit-identical).
+    cache = os.environ["CLUTCHJAX_CACHE_DIR"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "JAX_COMPILATION_CACHE_DIR": cache, "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
     return subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-
-
-@pytest.fixture(autouse=True)
-def _compilation_cache(tmp_path):
-    CACHE["dir"] = str(tmp_path / "jax-cache")
-    yield
-    CACHE.clear()
 
 
 def _run(argv, timeout=900):
