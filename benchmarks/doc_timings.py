@@ -5,6 +5,7 @@ filled by the cold run), each in a fresh process on this machine.
     python benchmarks/doc_timings.py                 # every command below
     python benchmarks/doc_timings.py --only sweep,reproduce
     python benchmarks/doc_timings.py --skip calibrate-paper
+    python benchmarks/doc_timings.py --only calibrate-paper --cold-only calibrate-paper
 
 Writes ``benchmarks/results/doc_timings.json`` (one entry per command, kept across runs: a
 later run with ``--only`` adds to it, and records the commit each entry was measured on) and
@@ -122,11 +123,13 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="comma-separated command names (default: all)")
     ap.add_argument("--skip", default="", help="comma-separated command names to leave out")
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds per run (default 3600)")
-    ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep each warm run's output folder as DIR/<name> (replaced if there)")
+    ap.add_argument("--cold-only", default="", help="comma-separated command names to time cold only (their warm column says not measured)")
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep each warm run's output folder (the cold one's with --cold-only) as DIR/<name> (replaced if there)")
     args = ap.parse_args(argv)
     names = list(COMMANDS) if args.only is None else [n.strip() for n in args.only.split(",") if n.strip()]
     skip = {n.strip() for n in args.skip.split(",") if n.strip()}
-    unknown = [n for n in names + sorted(skip) if n not in COMMANDS]
+    cold_only = {n.strip() for n in args.cold_only.split(",") if n.strip()}
+    unknown = [n for n in names + sorted(skip | cold_only) if n not in COMMANDS]
     if unknown:
         print(f"doc_timings: unknown command name(s) {', '.join(unknown)}; known: {', '.join(COMMANDS)}", file=sys.stderr)
         return 2
@@ -139,8 +142,9 @@ def main(argv=None) -> int:
         argv_ = COMMANDS[name][0]
         cache = Path(tempfile.mkdtemp(prefix="clutchjax-timing-cache-"))
         try:
-            cold = _run(argv_, cache, args.timeout)
-            warm = _run(argv_, cache, args.timeout, None if args.keep is None else args.keep / name)
+            kept = None if args.keep is None else args.keep / name
+            cold = _run(argv_, cache, args.timeout, kept if name in cold_only else None)
+            warm = {"wall_s": None} if name in cold_only else _run(argv_, cache, args.timeout, kept)
         finally:
             shutil.rmtree(cache, ignore_errors=True)
         results[name] = {"argv": argv_, "cold_s": cold["wall_s"], "warm_s": warm["wall_s"], "commit": commit, "date": time.strftime("%Y-%m-%d")}
