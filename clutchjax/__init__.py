@@ -284,7 +284,6 @@ if not any(isinstance(f, _MovedFinder) for f in sys.meta_path):
     sys.meta_path.append(_MovedFinder())
 
 
-
 def __getattr__(name):
     if name == "__version__":
         from .io.version import package_version  # the one source of the version (0.0.0+unknown in a tree that is not installed)

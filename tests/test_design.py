@@ -51,6 +51,18 @@ def test_default_geometry_is_the_cycle_bit_for_bit(problem):
     assert float(same.peak_temperature_C) == float(ref.peak_temperature_C)
 
 
+def test_one_program_for_every_count_is_each_counts_own_cycle(problem):
+    """evaluate_any_count runs the starting count's cycle with the count as a number: the
+    same numbers, bit for bit, as the cycle built for that count (and traced, under jit)."""
+    v = {"thickness_m": 0.012, "radius_outer_m": 0.095}
+    own = problem.evaluate(v, 4)
+    shared = problem.evaluate_any_count(v, 4.0)
+    jitted = jax.jit(lambda n: problem.evaluate_any_count(v, n))(jnp.asarray(4.0))
+    for name in ("mass_kg", "inertia_kg_m2", "capacity_Nm", "peak_temperature_C", "engagements_to_wear_limit", "engagement_time_s"):
+        assert np.array_equal(np.asarray(getattr(own, name)), np.asarray(getattr(shared, name))), name
+        np.testing.assert_allclose(np.asarray(getattr(jitted, name)), np.asarray(getattr(own, name)), rtol=1e-10, err_msg=name)
+
+
 def test_pack_numbers_are_the_geometry_modules(problem):
     m = problem.evaluate(None, 4)
     p = geometry.with_geometry(cj.Params(), n_pairs=4.0)

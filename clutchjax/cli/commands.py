@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import calibrate, cycle, doctor, optimize, params, plot, reproduce, sensitivity, simulate, sweep
+from . import calibrate, cycle, design, doctor, optimize, params, plot, reproduce, sensitivity, simulate, sweep
 from .parser import NO_CACHE_HELP, HelpFormatter, Parser
 
 __all__ = ["COMMANDS", "build_parser"]
@@ -21,6 +21,7 @@ COMMANDS = {
     "reproduce": reproduce,
     "calibrate": calibrate,
     "optimize": optimize,
+    "design": design,
     "sweep": sweep,
     "doctor": doctor,
     "sensitivity": sensitivity,

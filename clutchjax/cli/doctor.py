@@ -14,9 +14,7 @@ __all__ = ["add_parser", "run", "SELF_CHECK"]
 
 def add_parser(sub):
     """``doctor`` (no options of its own)."""
-    return sub.add_parser(
-        "doctor", help="print versions, devices and precision, and run a short self-check (for bug reports)", formatter_class=HelpFormatter
-    )
+    return sub.add_parser("doctor", help="print versions, devices and precision, and run a short self-check (for bug reports)", formatter_class=HelpFormatter)
 
 
 # The self-check case: the paper's sigmoid engagement at 6000 r/min, thermal grid 21 x 11,

@@ -24,8 +24,6 @@ def command_name(argv) -> str:
     return next((a for a in argv if not a.startswith("-")), "")
 
 
-
-
 def _prog(argv) -> str:
     """``clutchjax <command>`` for a known command in ``argv``, else ``clutchjax``: the prefix
     of every error line (``clutchjax <command>: error: <message>``)."""

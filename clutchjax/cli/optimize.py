@@ -71,7 +71,11 @@ def add_parser(sub):
     o.add_argument("--optimizer", default=d.optimizer, metavar="{adam,lbfgs}", help=f"optimiser: adam or lbfgs (default {d.optimizer})")
     o.add_argument("--lr", type=float_option, default=None, metavar="RATE", help=f"adam learning rate (default {d.lr}; with --controller {r.lr})")
     o.add_argument(
-        "--temperature-limit", type=float_option, default=d.temperature_limit_C, metavar="CELSIUS", help=f"peak temperature limit [°C] (default {d.temperature_limit_C:g})"
+        "--temperature-limit",
+        type=float_option,
+        default=d.temperature_limit_C,
+        metavar="CELSIUS",
+        help=f"peak temperature limit [°C] (default {d.temperature_limit_C:g})",
     )
     o.add_argument("--torque-cap", type=float_option, default=d.torque_cap_Nm, metavar="NM", help="peak friction torque cap [N·m] (default: none)")
     o.add_argument("--rate-limit", type=float_option, default=d.rate_limit_Pa_s, metavar="PA_S", help="actuator limit on dP/dt [Pa/s] (default: none)")
@@ -129,7 +133,9 @@ def _add_control_options(o):
         metavar="N",
         help=f"held-out clutches of the Monte Carlo (default {r.mc_samples})",
     )
-    g.add_argument("--seed", type=count_option("--seed", 0), default=r.seed, metavar="S", help=f"random seed of the training and held-out draws (default {r.seed})")
+    g.add_argument(
+        "--seed", type=count_option("--seed", 0), default=r.seed, metavar="S", help=f"random seed of the training and held-out draws (default {r.seed})"
+    )
     g.add_argument("--statistic", choices=STATISTICS, default=r.statistic, help=f"statistic of W_f and jerk over the batch (default {r.statistic})")
     g.add_argument("--kappa", type=float_option, default=r.kappa, metavar="K", help=f"kappa of mean-std, in [0, 10] (default {r.kappa:g})")
     g.add_argument("--cvar-level", type=float_option, default=r.cvar_level, metavar="ALPHA", help=f"level alpha of cvar, in (0, 1) (default {r.cvar_level:g})")
@@ -286,7 +292,16 @@ def _run_control(args):
     what = "; ".join(uncertainty.describe(params)) if args.robust else "the nominal clutch"
     print_note(f"clutchjax optimize --controller {args.controller}{' --robust' if args.robust else ''}: {what}")  # shown once the samples pass their checks
     summary = study(
-        params, uncertainty, settings, args.controller, args.robust, written, args.restart, plots=lead and not args.no_plots, full_grid=args.full_grid, log=print_progress
+        params,
+        uncertainty,
+        settings,
+        args.controller,
+        args.robust,
+        written,
+        args.restart,
+        plots=lead and not args.no_plots,
+        full_grid=args.full_grid,
+        log=print_progress,
     )
     if args.json:
         print_json({k: v for k, v in summary.items() if k != "markdown"} | {"out": str(out)})

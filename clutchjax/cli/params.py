@@ -11,9 +11,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub):
     """``params``' options."""
     p = sub.add_parser("params", help="print the default parameters (TOML, or JSON with --format json)", formatter_class=HelpFormatter)
-    p.add_argument(
-        "--format", choices=("toml", "json"), default="toml", help="output format: toml (with each value's unit and source) or json (default toml)"
-    )
+    p.add_argument("--format", choices=("toml", "json"), default="toml", help="output format: toml (with each value's unit and source) or json (default toml)")
     p.add_argument("--params", metavar="FILE", help="print this parameter file merged over the defaults instead (default: the built-in set)")
     return p
 

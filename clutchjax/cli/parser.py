@@ -183,9 +183,7 @@ def add_run_options(p, *, speed=True, t_end="3", grid="401 x 61", grid_note="", 
     p.add_argument("--engine", choices=ENGINE_MODELS, default=None, help=f"engine model: {' or '.join(ENGINE_MODELS)} (default: the parameter set's, governed)")
     p.add_argument("--dt", type=step_option, default=None, metavar="SECONDS", help=_DT_HELP)
     if t_end is not None:
-        p.add_argument(
-            "--t-end", type=positive_float("--t-end"), default=None, metavar="SECONDS", help=f"simulated duration of each run [s] (default {t_end})"
-        )
+        p.add_argument("--t-end", type=positive_float("--t-end"), default=None, metavar="SECONDS", help=f"simulated duration of each run [s] (default {t_end})")
     p.add_argument(
         "--thermal-solver",
         choices=("modal", "explicit"),

@@ -43,10 +43,18 @@ def add_process_options(p) -> None:
     )
     g.add_argument("--coordinator", metavar="HOST:PORT", default=None, help="the address at which process 0 serves the others (default: one process)")
     g.add_argument(
-        "--num-processes", type=count_option("--num-processes", hi=MAX_PROCESSES), default=None, metavar="N", help=f"how many processes take part, at most {MAX_PROCESSES} (default: one)"
+        "--num-processes",
+        type=count_option("--num-processes", hi=MAX_PROCESSES),
+        default=None,
+        metavar="N",
+        help=f"how many processes take part, at most {MAX_PROCESSES} (default: one)",
     )
     g.add_argument(
-        "--process-id", type=count_option("--process-id", lo=0, hi=MAX_PROCESSES - 1), default=None, metavar="I", help="this process's number, 0 to N - 1 (default: 0)"
+        "--process-id",
+        type=count_option("--process-id", lo=0, hi=MAX_PROCESSES - 1),
+        default=None,
+        metavar="I",
+        help="this process's number, 0 to N - 1 (default: 0)",
     )
 
 
@@ -78,7 +86,10 @@ def start_processes(args) -> int:
 
     from ..model.params import ParameterError
 
-    given = {name: getattr(args, dest, None) for name, dest in (("--coordinator", "coordinator"), ("--num-processes", "num_processes"), ("--process-id", "process_id"))}
+    given = {
+        name: getattr(args, dest, None)
+        for name, dest in (("--coordinator", "coordinator"), ("--num-processes", "num_processes"), ("--process-id", "process_id"))
+    }
     missing = [name for name, value in given.items() if value is None]
     if len(missing) == 3:
         if launcher_tasks() == 1:

@@ -28,7 +28,11 @@ def add_parser(sub):
     )
     s.add_argument("--out", metavar="DIR", default=None, help="write the run (histories, metrics, inputs) into the folder DIR (default: not written)")
     s.add_argument("--mat", action="store_true", help="with --out: also write a MATLAB .mat file")
-    s.add_argument("--lines-csv", action="store_true", help="with --out: also write the thermal lines as CSV (thermal_lines.csv, about 80 MB for the paper case; always in thermal.npz)")
+    s.add_argument(
+        "--lines-csv",
+        action="store_true",
+        help="with --out: also write the thermal lines as CSV (thermal_lines.csv, about 80 MB for the paper case; always in thermal.npz)",
+    )
     s.add_argument("--force", action="store_true", help="with --out: overwrite an existing, non-empty folder")
     s.add_argument("--json", action="store_true", help=JSON_HELP)
     return s
@@ -110,9 +114,7 @@ def _print_simulate(args, out, config, plan):
     """The table ``clutchjax simulate`` prints without ``--json``."""
     grid = f", thermal grid {config.n_radial} x {config.n_axial}, thermal dt {plan.dt_s:g} s" if config.thermal else ", no thermal field"
     print(
-        f"clutchjax simulate: {profile_label(args)}, "
-        f"{out['speed_rpm']:g} r/min, engine {out['engine_model']}, "
-        f"dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
+        f"clutchjax simulate: {profile_label(args)}, {out['speed_rpm']:g} r/min, engine {out['engine_model']}, dt {config.dt_s:g} s, {config.t_end_s:g} s{grid}"
     )
     print(f"  {'locked':<44} {'yes' if out['locked'] else 'NO'}")
     for key, label, unit, fmt in _table_rows(_TABLE + (_THERMAL_TABLE if config.thermal else ())):

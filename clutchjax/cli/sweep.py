@@ -6,7 +6,21 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .common import clear_outputs, input_files, inputs_changed, json_value, keep_inputs, max_speed_rpm, out_folder, print_json, print_progress, profile_label, run_config, run_params, run_profile
+from .common import (
+    clear_outputs,
+    input_files,
+    inputs_changed,
+    json_value,
+    keep_inputs,
+    max_speed_rpm,
+    out_folder,
+    print_json,
+    print_progress,
+    profile_label,
+    run_config,
+    run_params,
+    run_profile,
+)
 from .parser import DEFAULT_STRATEGY, HelpFormatter, add_out_options, add_profile_options, add_run_options, count_option
 from .processes import add_process_options, start_processes
 

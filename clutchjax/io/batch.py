@@ -55,7 +55,6 @@ from ..model.thermal import ThermalPlan, thermal_plan
 __all__ = ["run_batch", "sharded_map", "BatchResult", "set_leaf", "get_leaf", "metric_unit", "METRIC_NAMES"]
 
 
-
 def _split(path: str):
     parts = path.split(".") if isinstance(path, str) else []
     if len(parts) != 2:

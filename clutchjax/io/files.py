@@ -517,7 +517,14 @@ def _not_regular(path) -> str | None:
 
 
 def _kind_of(mode: int) -> str:
-    for test, name in ((stat.S_ISDIR, "a folder"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"), (stat.S_ISLNK, "a symbolic link")):
+    for test, name in (
+        (stat.S_ISDIR, "a folder"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISSOCK, "a socket"),
+        (stat.S_ISLNK, "a symbolic link"),
+    ):
         if test(mode):
             return name
     return "not a regular file"
@@ -680,7 +687,6 @@ def profile_to_dict(profile, pressure_max_Pa=None, note: str = "", samples: int 
     ``samples`` times for readers that do not use clutchjax (``pressure_max_Pa`` given)."""
     import numpy as np
 
-
     found = [(fam, names) for fam, (cls_name, names) in _PROFILE_FIELDS.items() if type(profile) is getattr(pressure, cls_name)]
     if not found:
         raise ParameterError(f"cannot write a profile of type {type(profile).__name__} to a file")
@@ -712,7 +718,6 @@ def profile_from_dict(data: dict, source: str = "profile"):
     """The profile a :func:`profile_to_dict` dictionary describes (validated; extra keys
     such as ``samples`` and ``note`` are ignored)."""
     import numpy as np
-
 
     if not isinstance(data, dict):
         raise ParameterError(f"{source}: a profile file must hold a JSON object, got {type(data).__name__}")

@@ -121,7 +121,9 @@ class SimConfig:
             value = _plain(self.thermal_modes)
             whole = is_real_number(value) and (isinstance(value, int) or (math.isfinite(value) and float(value).is_integer()))
             if not whole or not 1 <= value <= self.n_radial:
-                raise ParameterError(f"config.thermal_modes = {short_repr(value)} must be None or an integer in [1, {self.n_radial}] (radial modes, at most n_radial)")
+                raise ParameterError(
+                    f"config.thermal_modes = {short_repr(value)} must be None or an integer in [1, {self.n_radial}] (radial modes, at most n_radial)"
+                )
             object.__setattr__(self, "thermal_modes", int(value))
         if isinstance(self.thermal, np.bool_):
             object.__setattr__(self, "thermal", bool(self.thermal))

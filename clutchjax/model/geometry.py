@@ -170,4 +170,3 @@ def with_geometry(params, *, radius_inner_m=None, radius_outer_m=None, thickness
     d_driving = steel_plates_inertia_kg_m2(moved, plates) - steel_plates_inertia_kg_m2(params, plates)
     new_c = dataclasses.replace(new_c, inertia_driven_kg_m2=c.inertia_driven_kg_m2 + d_driven, inertia_driving_kg_m2=c.inertia_driving_kg_m2 + d_driving)
     return dataclasses.replace(moved, clutch=new_c)
-

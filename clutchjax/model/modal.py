@@ -61,6 +61,7 @@ __all__ = [
     "face_mean_C",
 ]
 
+
 @pytree_dataclass
 class ModalOperator:
     """The disc's operator in its kept modes: K radial × M even axial (static shapes).

@@ -215,7 +215,7 @@ def _unbounded(rng) -> bool:
 
 
 def _valid_text(rng, why="") -> str:
-    """"; valid range [lo, hi] unit (why)", or just the reason for a range without bounds."""
+    """ "; valid range [lo, hi] unit (why)", or just the reason for a range without bounds."""
     if _unbounded(rng):
         return why
     return f"; valid range {range_text(rng)}{_unit_suffix(rng['unit'])}{why}"
@@ -279,12 +279,12 @@ def check_number(label, value, lo, hi, unit, *, lo_open=False, hi_open=False, wh
     return int(value) if whole and is_real_number(value) else value
 
 
-
 def check_scalar(label, value, lo=-math.inf, hi=math.inf, unit="", **kw) -> float:
     """One real number read from a file or given by a caller, checked by :func:`check_number`
     (``scalar=True``; ``kw`` as there), as a Python float. With no bounds given it must be
     finite: what a file reader needs before its own rules."""
     return float(check_number(label, value, lo, hi, unit, scalar=True, **kw))
+
 
 @pytree_dataclass
 class Engine:
@@ -920,7 +920,9 @@ def validate(params: Params) -> Params:
         a, b = np.broadcast_arrays(np.asarray(r1, float), np.asarray(r2, float))
         i = int(np.argmax(np.ravel(b <= a)))
         where = f" (batch member {i})" if a.ndim else ""
-        raise ParameterError(f"clutch.radius_outer_m = {np.ravel(b)[i]:g} must be greater than clutch.radius_inner_m = {np.ravel(a)[i]:g}{where} (valid: r2 > r1)")
+        raise ParameterError(
+            f"clutch.radius_outer_m = {np.ravel(b)[i]:g} must be greater than clutch.radius_inner_m = {np.ravel(a)[i]:g}{where} (valid: r2 > r1)"
+        )
     th = params.thermal
     temps, factors = _concrete(th.fade_temperatures_C), _concrete(th.fade_factors)
     if temps is not None and factors is not None and temps.shape[-1] != factors.shape[-1]:

@@ -404,7 +404,9 @@ def _check_family(obj, field):
         rate = _plain(obj.rate_limit_Pa_s)
         object.__setattr__(obj, "rate_limit_Pa_s", rate)
         if rate is not None and not (is_real_number(rate) and math.isfinite(rate) and 0 < rate <= 1e11):
-            raise ParameterError(f"{name}.rate_limit_Pa_s = {short_repr(rate)} must be a finite number > 0 Pa/s (or None: no limit); valid range (0, 1e+11] Pa/s")
+            raise ParameterError(
+                f"{name}.rate_limit_Pa_s = {short_repr(rate)} must be a finite number > 0 Pa/s (or None: no limit); valid range (0, 1e+11] Pa/s"
+            )
 
 
 @pytree_dataclass(static=("rate_limit_Pa_s",))

@@ -60,7 +60,6 @@ def params_in_range_by_field(params: Params) -> dict:
     strictly increasing; a choice field (a static string) is checked in Python. Comparisons
     run in the values' dtype (in float32 a bound is rounded to float32 first)."""
     if not isinstance(params, Params):
-
         raise ParameterError(f"params must be a clutchjax.Params, got {type(params).__name__}")
     out = {}
     increasing = _increasing()

@@ -185,6 +185,5 @@ def write_cycle_outputs(result: CycleResult, schedule, params, out, figures: boo
     written.append(atomic_write_text(out / "history.csv", buf.getvalue()))
     written.append(atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n"))
     if figures:
-
         written += write_cycle_figures(result, out, float(params.clutch.wear_limit_m))
     return written

@@ -276,7 +276,9 @@ def field_snapshots(result, path, title="Temperature field of the friction disc"
                 a.clabel(lines, fontsize=6, fmt="%.0f" if step >= 1 else "%.1f" if step >= 0.1 else "%.2f")
         a.set(xlabel="radius r [mm]", ylabel="axial position z [mm]", title=f"({chr(97 + i)}) t = {times[i]:.2f} s, max {fields[i].max():.1f} °C")
     if cs is not None:
-        bar = fig.colorbar(cs, cax=cax, label=f"T [°C], one scale for all snapshots ({vmin:.1f} to {vmax:.1f} °C); white: isotherms of each snapshot's own range")
+        bar = fig.colorbar(
+            cs, cax=cax, label=f"T [°C], one scale for all snapshots ({vmin:.1f} to {vmax:.1f} °C); white: isotherms of each snapshot's own range"
+        )
         ticks = _nice_levels(float(bounds[0]), float(bounds[-1]), 8)
         bar.set_ticks([v for v in ticks if bounds[0] - 1e-9 <= v <= bounds[-1] + 1e-9])
     else:
@@ -601,7 +603,9 @@ def _relative_band(a, speed, value, band, label):
     axis about 0: on the metric's own axis, from 0, a band of ±2 % is a line's width."""
     with np.errstate(divide="ignore", invalid="ignore"):
         if "p5" in band:
-            a.fill_between(speed, 100 * (np.asarray(band["p5"]) / value - 1), 100 * (np.asarray(band["p95"]) / value - 1), alpha=0.25, label="5–95 % of posterior draws")
+            a.fill_between(
+                speed, 100 * (np.asarray(band["p5"]) / value - 1), 100 * (np.asarray(band["p95"]) / value - 1), alpha=0.25, label="5–95 % of posterior draws"
+            )
         lin = 100 * 1.645 * np.asarray(band["std_linear"]) / np.abs(value)
     a.plot(speed, -lin, "k:", lw=1, label="± 1.645 σ linearised")
     a.plot(speed, lin, "k:", lw=1)

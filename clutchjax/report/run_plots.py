@@ -49,7 +49,15 @@ VARIABLE_LABELS = {
 # The quantity a panel of one unit shows, for its axis.
 _QUANTITY = {"rad/s": "speed", "N·m": "torque", "Pa": "pressure", "°C": "temperature", "rad/s³": "jerk", "J": "energy", "-": "uniformity coefficient"}
 # Units a panel may be shown in instead of the stored SI unit: name -> (stored unit, factor).
-DISPLAY_UNITS = {"rad/s": ("rad/s", 1.0), "rpm": ("rad/s", 30.0 / 3.141592653589793), "Pa": ("Pa", 1.0), "MPa": ("Pa", 1e-6), "bar": ("Pa", 1e-5), "J": ("J", 1.0), "kJ": ("J", 1e-3)}
+DISPLAY_UNITS = {
+    "rad/s": ("rad/s", 1.0),
+    "rpm": ("rad/s", 30.0 / 3.141592653589793),
+    "Pa": ("Pa", 1.0),
+    "MPa": ("Pa", 1e-6),
+    "bar": ("Pa", 1e-5),
+    "J": ("J", 1.0),
+    "kJ": ("J", 1e-3),
+}
 _DEFAULT_DISPLAY = ("MPa",)  # a pressure of 1e6 Pa reads as MPa, not as ×10⁶ Pa
 _SHOWN = {"rpm": "r/min"}
 
@@ -64,6 +72,7 @@ def _display_units(units) -> dict:
         stored, factor = DISPLAY_UNITS[name]
         chosen[stored] = (_SHOWN.get(name, name), factor)
     return chosen
+
 
 # one per run, in order; past the fourth run they repeat with markers
 LINE_STYLES = ("-", "--", ":", "-.")
@@ -141,7 +150,15 @@ def plot_variables(run_dirs, names, path, *, labels=None, units=None) -> Path:
                 if n in LINE_VARIABLES:
                     y = y.max(axis=1)
                 marker = _MARKERS[(i // len(LINE_STYLES)) % len(_MARKERS)]
-                ax.plot(run.time_s, y * factor, LINE_STYLES[i % len(LINE_STYLES)], color=colour, marker=marker, markevery=0.1, label=f"{label}: {VARIABLE_LABELS.get(n, n)}")
+                ax.plot(
+                    run.time_s,
+                    y * factor,
+                    LINE_STYLES[i % len(LINE_STYLES)],
+                    color=colour,
+                    marker=marker,
+                    markevery=0.1,
+                    label=f"{label}: {VARIABLE_LABELS.get(n, n)}",
+                )
         _mark_coinciding(ax, shown_unit)
         quantity = VARIABLE_LABELS.get(group[0], group[0]) if len(group) == 1 else _QUANTITY.get(unit, "value")
         ax.set_ylabel(f"{quantity} [{shown_unit}]")

@@ -35,8 +35,15 @@ def _mark_clipped(a, values, positions, color, vertical=False):
             edge = _YLIM[1] if v > _YLIM[1] else _YLIM[0]
             text = f"{v:.2f} {'▲' if vertical else '▶'}" if v > 0 else f"{'▼' if vertical else '◀'} {v:.2f}"
             xy = (p, edge) if vertical else (edge, p)
-            a.annotate(text, xy, ha="right" if v > 0 and not vertical else "left" if not vertical else "center",
-                       va="center" if not vertical else ("top" if v > 0 else "bottom"), fontsize=7, color=color, fontweight="bold")
+            a.annotate(
+                text,
+                xy,
+                ha="right" if v > 0 and not vertical else "left" if not vertical else "center",
+                va="center" if not vertical else ("top" if v > 0 else "bottom"),
+                fontsize=7,
+                color=color,
+                fontweight="bold",
+            )
 
 
 def elasticity_bars(table: dict, path, title="Elasticities ∂ln(metric)/∂ln(parameter)", top=12) -> Path:

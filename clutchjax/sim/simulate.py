@@ -670,7 +670,9 @@ def _modal_saved(model: Model, ttally, features, face_heat_W, mids, b):
     net = (2.0 * model.plan.dt_s * face_heat_W - features[3]).sum(axis=1)
     content = ttally0.heat_in_J - ttally0.convective_loss_J + jnp.cumsum(net)
     mean = model.start_mean_C + content / jnp.sum(model.grid.capacity_J_K)
-    lines = ThermalHistory(jnp.max(rows, axis=-1), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial), radial, axial, jnp.min(rows, axis=-1), mean)
+    lines = ThermalHistory(
+        jnp.max(rows, axis=-1), line_delta(axial), line_delta(radial), uniformity(radial), uniformity(axial), radial, axial, jnp.min(rows, axis=-1), mean
+    )
     block_end = (b + 1) * (n_block * dt)
     peak = ttally.peak_temperature
     best = jnp.argmax(lines.peak_temperature_C)
@@ -862,7 +864,9 @@ def rollout_unchecked(params, profile, start, config, plan, remat=False, operato
         snaps0 = snaps0.at[0].set(start.field_C)
     snap_fields0 = snaps0
     if model.is_modal:  # the snapshots' modal states (their fields are made after the run)
-        snaps0 = jax.tree_util.tree_map(lambda x: jnp.zeros((len(snap_times),) + x.shape, x.dtype), modal.initial_modes(model.modal, start.field_C, params.thermal.ambient_temperature_C))
+        snaps0 = jax.tree_util.tree_map(
+            lambda x: jnp.zeros((len(snap_times),) + x.shape, x.dtype), modal.initial_modes(model.modal, start.field_C, params.thermal.ambient_temperature_C)
+        )
     xs = (jnp.arange(n_blocks, dtype=dtype), jnp.asarray(slots))
     scan = functools.partial(_checkpointed_scan, n=n_blocks) if remat else jax.lax.scan
     row0, lines0 = observe(model, carry0, jnp.zeros((), dtype))
@@ -999,7 +1003,9 @@ class Simulation:
 
     def _lower(self, arguments):
         params, profile, start = arguments
-        return rollout_unchecked.lower(params, profile, start, config=self.config, plan=_static_plan(self.config, self.plan), remat=self.remat, operator=self._operator_for(params))
+        return rollout_unchecked.lower(
+            params, profile, start, config=self.config, plan=_static_plan(self.config, self.plan), remat=self.remat, operator=self._operator_for(params)
+        )
 
     def compile(self, profile="sigmoid", params: Params | None = None, initial_state: State | None = None):
         """Compile ahead of time for arguments shaped like these; returns

@@ -403,7 +403,9 @@ class TargetFit:
     lm_iterations: int
     targets: object
     free: tuple
-    converged: bool = False  #: the fit reached its optimum (:func:`predicted_decrease` below :data:`CONVERGENCE_CHI2`, or the model's resolution: :data:`RESOLUTION_CHI2`)
+    converged: bool = (
+        False  #: the fit reached its optimum (:func:`predicted_decrease` below :data:`CONVERGENCE_CHI2`, or the model's resolution: :data:`RESOLUTION_CHI2`)
+    )
     convergence: str = ""  #: why the fit stopped, in one line
 
     def report(self) -> dict:
@@ -539,7 +541,11 @@ def levenberg_marquardt(theta, values, sigmas, free, jac_fn, iterations, log, to
     if left <= tol:
         why = f"converged: a Gauss-Newton step would lower chi2 by {left:.2g} (tolerance {tol:g}) after {it} Levenberg-Marquardt iterations"
     elif resolved:
-        moved = "no step lowers chi2 any more" if stalled else f"the last {STALL_ITERATIONS} iterations lowered chi2 by {history[-STALL_ITERATIONS - 1] - history[-1]:.2g} in all"
+        moved = (
+            "no step lowers chi2 any more"
+            if stalled
+            else f"the last {STALL_ITERATIONS} iterations lowered chi2 by {history[-STALL_ITERATIONS - 1] - history[-1]:.2g} in all"
+        )
         why = (
             f"converged to the model's resolution after {it} Levenberg-Marquardt iterations: {moved}, and a Gauss-Newton step predicts "
             f"{left:.2g} (at most {RESOLUTION_CHI2:g}: every parameter within about {math.sqrt(left):.2g} of its sigma of the linearised optimum); "
@@ -614,7 +620,9 @@ def fit_targets(
     name = "chi2+priors" if any(f.prior_mean is not None for f in free) else "chi2"  # what the loss is, as the log says
     adam_steps(fit, step, opt, steps, checkpoint_every, patience, save, log, name=name, spec=".6g", since_best=since_best)
     theta = np.asarray(_theta(fit.best_u, free))
-    theta, r, jac, lm_history, lm_run, converged, why = levenberg_marquardt(theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0))
+    theta, r, jac, lm_history, lm_run, converged, why = levenberg_marquardt(
+        theta, values, sigmas, free, jac_fn, lm_iterations, log, replans=lambda: getattr(compiled, "replans", 0)
+    )
     log(f"Levenberg-Marquardt: {why}")
     n_data = len(targets.measured)
     analysis = laplace(jac, r, theta, free, n_data)
@@ -631,7 +639,11 @@ def fit_targets(
 def _profile_identity(profile):
     """What identifies a profile pytree in a checkpoint: its type and tree structure (the
     family and any static fields) with its numbers."""
-    return {"type": f"{type(profile).__module__}.{type(profile).__qualname__}", "structure": str(jax.tree_util.tree_structure(profile)), "leaves": [np.asarray(x) for x in jax.tree_util.tree_leaves(profile)]}
+    return {
+        "type": f"{type(profile).__module__}.{type(profile).__qualname__}",
+        "structure": str(jax.tree_util.tree_structure(profile)),
+        "leaves": [np.asarray(x) for x in jax.tree_util.tree_leaves(profile)],
+    }
 
 
 def targets_identity(free, lr, base, config, targets, values, sigmas) -> str:
@@ -661,7 +673,9 @@ def _targets_checkpoint(fit, out, restart, log, free, lr, base, config, targets,
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(out)
     ident = targets_identity(free, lr, base, config, targets, values, sigmas)
-    ckpt = Checkpoint(out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)")
+    ckpt = Checkpoint(
+        out / CHECKPOINT_FILE, TARGETS_CHECKPOINT_KIND, ident, foreign="belongs to another calibration (other targets, free parameters, settings)"
+    )
     data = resume_fit(fit, ckpt, restart, log, "chi2", ".6g")
     return ckpt, 0 if data is None else int(data["since_best"])
 
@@ -740,7 +754,6 @@ class CompiledFit:
         """Rebuild the plans when one is unstable at ``theta`` (SI values of the free
         parameters); True when it did."""
         import warnings
-
 
         params = with_free(self.base, self.free, [float(t) for t in np.asarray(theta)])
         # The driveline step, chosen for the starting set, must still resolve the shaft

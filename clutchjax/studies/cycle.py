@@ -365,7 +365,9 @@ def run_coast(params, state: State, cooling, duration_s, plan: _CoastPlan, confi
         )
         return carry, row
 
-    (y, modes, (engine, damping, load), loss), rows = jax.lax.scan(block, (y, modes, (zero, zero, zero), jnp.zeros((2,), dtype)), jnp.arange(plan.blocks, dtype=dtype))
+    (y, modes, (engine, damping, load), loss), rows = jax.lax.scan(
+        block, (y, modes, (zero, zero, zero), jnp.zeros((2,), dtype)), jnp.arange(plan.blocks, dtype=dtype)
+    )
     # the twists and the sensor to the final motion (their energy change, millijoules, booked as settled)
     y, released_end = dl.open_clutch(params, y, sim.dt_s)
     settling = released + released_end

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 
 from ..model import geometry
@@ -36,9 +37,11 @@ from .cycle import Cycle, CycleConfig
 from .requirements import DESIGN_VARIABLES, Requirements
 from .schedule import Schedule, example_schedule, load_schedule
 
-__all__ = ["DesignMetrics", "DesignProblem", "MARGINS"]
+__all__ = ["DesignMetrics", "DesignProblem", "MARGINS", "LIMITS"]
 
 MARGINS = ("lockup", "temperature", "wear_life", "holding")
+# the requirement each margin compares with, in the order of MARGINS
+LIMITS = ("lockup_deadline_s", "temperature_limit_C", "wear_life_engagements", "holding_margin")
 
 
 @pytree_dataclass
@@ -108,6 +111,7 @@ class DesignProblem:
             schedule = example_schedule() if requirements.schedule_file is None else load_schedule(requirements.schedule_file)
         self.schedule = schedule
         self._cycles: dict[int, Cycle] = {}
+        self._scattered: dict = {}
         self._engages = [i for i, p in enumerate(self.schedule.phases) if p.kind == "engage"]
         if not self._engages:
             raise ParameterError(f"{self.schedule.source}: the schedule has no engage phase; a design needs at least one engagement to size the clutch for")
@@ -149,6 +153,35 @@ class DesignProblem:
         result = self.cycle(n)(params=p)
         return self.metrics_of(p, result)
 
+    def evaluate_any_count(self, values: dict | None, n_pairs, params: Params | None = None) -> DesignMetrics:
+        """:meth:`evaluate` with ``n_pairs`` a number that may be traced: one program for every
+        count. The count only sets parameters (the torque's factor, the pack's parts and the
+        inertias), never a step, a grid or a shape, so the cycle built for the starting set's
+        count runs every count the requirements allow (each was validated on construction);
+        ``tests/test_design.py`` checks it against :meth:`evaluate` bit for bit."""
+        base = self.params if params is None else params
+        p = geometry.with_geometry(base, n_pairs=n_pairs, plates=self.plates, **dict(values or {}))
+        result = self.cycle(self.params.clutch.n_pairs)(params=p)
+        return self.metrics_of(p, result)
+
+    def scattered_margins(self, values: dict, n_pairs, batched: Params, paths: tuple, limits: dict | None = None) -> dict:
+        """Each requirement's margin for every clutch of ``batched`` (a batch from
+        :func:`~clutchjax.studies.uncertainty.sample_params`, its uncertain ``paths`` carrying
+        the batch axis), in one ``vmap``, compiled once per problem and ``paths``."""
+        key = tuple(paths)
+        if key not in self._scattered:
+
+            def one(v, n, q, lim):
+                return self.margins(self.evaluate_any_count(v, n, params=q), lim)
+
+            def axis(key_path, _):
+                return 0 if ".".join(str(getattr(k, "name", k)) for k in key_path) in paths else None
+
+            axes = jax.tree_util.tree_map_with_path(axis, batched)
+            self._scattered[key] = jax.jit(jax.vmap(one, in_axes=(None, None, axes, None)))
+        lim = self.limits() if limits is None else limits
+        return self._scattered[key](dict(values), jnp.asarray(float(n_pairs)), batched, {k: jnp.asarray(float(v)) for k, v in lim.items()})
+
     def metrics_of(self, p: Params, result) -> DesignMetrics:
         """The :class:`DesignMetrics` of a design's parameters ``p`` and its cycle ``result``."""
         ph = result.phases
@@ -173,16 +206,24 @@ class DesignProblem:
         """The requirements' objective: the pack's mass [kg] or inertia [kg·m²]."""
         return m.mass_kg if self.requirements.objective == "mass" else m.inertia_kg_m2
 
-    def margins(self, m: DesignMetrics) -> dict:
-        """Each requirement's relative margin (module docstring): ``{name: value}`` for the
-        names in :data:`MARGINS`; > 0 where met, < 0 where violated."""
+    def limits(self) -> dict:
+        """The requirements' numbers the margins compare with: ``{name: value}`` for the names
+        in :data:`LIMITS` (a search passes its own, traced, to :meth:`margins`)."""
         r = self.requirements
+        return {k: float(getattr(r, k)) for k in LIMITS}
+
+    def margins(self, m: DesignMetrics, limits: dict | None = None) -> dict:
+        """Each requirement's relative margin (module docstring): ``{name: value}`` for the
+        names in :data:`MARGINS`; > 0 where met, < 0 where violated. ``limits`` (default
+        :meth:`limits`) may replace the requirements' numbers, traced or not."""
+        r = self.limits() if limits is None else limits
+        deadline = r["lockup_deadline_s"]
         slowest = jnp.max(m.engagement_time_s, axis=-1)
-        lockup = (r.lockup_deadline_s - slowest) / r.lockup_deadline_s
+        lockup = (deadline - slowest) / deadline
         lockup = jnp.where(jnp.all(m.locked > 0, axis=-1), lockup, jnp.minimum(lockup, 0.0))
         return {
             "lockup": lockup,
-            "temperature": (r.temperature_limit_C - m.peak_temperature_C) / (r.temperature_limit_C - m.initial_temperature_C),
-            "wear_life": jnp.log(m.engagements_to_wear_limit / r.wear_life_engagements),
-            "holding": m.capacity_Nm / (r.holding_margin * m.fan_load_Nm) - 1.0,
+            "temperature": (r["temperature_limit_C"] - m.peak_temperature_C) / (r["temperature_limit_C"] - m.initial_temperature_C),
+            "wear_life": jnp.log(m.engagements_to_wear_limit / r["wear_life_engagements"]),
+            "holding": m.capacity_Nm / (r["holding_margin"] * m.fan_load_Nm) - 1.0,
         }

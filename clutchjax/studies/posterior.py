@@ -422,7 +422,6 @@ def sweep_bands(
     import jax
     import jax.numpy as jnp
 
-
     speeds = np.asarray(speeds_rpm, dtype=float)
     keys = tuple(k for k in (keys or SWEEP_BAND_KEYS) if config.thermal or k not in THERMAL_METRICS)
     if "engine.speed_rpm" in posterior.paths:

@@ -120,7 +120,7 @@ def _table(data: dict, key: str, source: str, required: bool) -> dict | None:
 
 def _path(value, key: str, source: str, base_dir: Path | None) -> str | None:
     if not isinstance(value, str) or not value.strip():
-        raise ParameterError(f"{source}: {key} = {short_repr(value)} must be \"{BUILT_IN}\" or a file path (text)")
+        raise ParameterError(f'{source}: {key} = {short_repr(value)} must be "{BUILT_IN}" or a file path (text)')
     if value == BUILT_IN:
         return None
     p = Path(value).expanduser()
@@ -137,7 +137,9 @@ def _bound(name: str, value, source: str) -> tuple[float, float]:
     unit = "" if meta["unit"] in ("", "-") else f" {meta['unit']}"
     if not isinstance(value, list) or len(value) != 2:
         raise ParameterError(f"{where} = {short_repr(value)} must be [low, high]{unit}")
-    lo, hi = (check_scalar(f"{where}[{i}]", v, meta["lo"], meta["hi"], meta["unit"], lo_open=meta["lo_open"], hi_open=meta["hi_open"]) for i, v in enumerate(value))
+    lo, hi = (
+        check_scalar(f"{where}[{i}]", v, meta["lo"], meta["hi"], meta["unit"], lo_open=meta["lo_open"], hi_open=meta["hi_open"]) for i, v in enumerate(value)
+    )
     if not lo < hi:
         raise ParameterError(f"{where} = [{lo:g}, {hi:g}]: low must be less than high (to hold it fixed, leave it out of [bounds])")
     return lo, hi
@@ -198,7 +200,9 @@ def requirements_from_dict(data: dict, source: str = "requirements", base_dir: P
     if scatter is not None:
         _check_keys(scatter, {"uncertainty", "quantile", "samples"}, f"{source}: [scatter]")
         uncertainty_file = _path(scatter.get("uncertainty", BUILT_IN), "scatter.uncertainty", source, base_dir) or BUILT_IN
-        quantile = check_scalar(f"{source}: scatter.quantile", scatter.get("quantile", 0.95), 0.5, 1.0, "", hi_open=True, why="the requirements hold for at least half the clutches")
+        quantile = check_scalar(
+            f"{source}: scatter.quantile", scatter.get("quantile", 0.95), 0.5, 1.0, "", hi_open=True, why="the requirements hold for at least half the clutches"
+        )
         samples = int(check_scalar(f"{source}: scatter.samples", scatter.get("samples", 16), 2, MAX_SAMPLES, "", whole=True))
     return Requirements(
         lockup_deadline_s=values["lockup_deadline_s"],

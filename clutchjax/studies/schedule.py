@@ -320,7 +320,9 @@ def _engage_profile(label: str, entry: dict, base_dir: Path | None, cache: dict)
         return pressure.strategy(name), name
     given = entry["profile"]
     if not isinstance(given, str) or not given.strip():
-        raise ParameterError(f"{label}: profile = {short_repr(given)} must be the path of a profile file (a non-empty string, relative to the schedule's folder)")
+        raise ParameterError(
+            f"{label}: profile = {short_repr(given)} must be the path of a profile file (a non-empty string, relative to the schedule's folder)"
+        )
     path = Path(base_dir) / given if base_dir is not None else Path(given)
     key = os.path.abspath(path)
     if key not in cache:
