@@ -26,7 +26,7 @@ import clutchjax as cj
 ROOT = Path(__file__).resolve().parents[1]
 
 OPTIMISE = textwrap.dedent("""
-    import json, signal, sys
+    import json, signal, sys, time
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
@@ -34,7 +34,7 @@ OPTIMISE = textwrap.dedent("""
     tiny = cj.SimConfig(n_radial=5, n_axial=11, t_end_s=1.0, save_dt_s=1e-2, snapshot_times_s=())
     settings = P.Settings(knots=4, steps=int(sys.argv[2]), lr=0.002, checkpoint_every=1)
     try:
-        best, _, hist = P.optimise(cj.default_params(), settings, sys.argv[1], log=lambda m: print(m, file=sys.stderr, flush=True), config=tiny)
+        best, _, hist = P.optimise(cj.default_params(), settings, sys.argv[1], log=lambda m: (print(m, file=sys.stderr, flush=True), time.sleep(0.4)), config=tiny)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
@@ -43,7 +43,7 @@ OPTIMISE = textwrap.dedent("""
 """)
 
 CALIBRATE = textwrap.dedent("""
-    import json, signal, sys
+    import json, signal, sys, time
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
@@ -51,7 +51,7 @@ CALIBRATE = textwrap.dedent("""
     cfg = cj.SimConfig(dt_s=2e-4, save_dt_s=2e-3, n_radial=11, n_axial=5, snapshot_times_s=())  # 37 steps per shaft period
     try:
         r = cal.calibrate(sys.argv[1], steps=int(sys.argv[2]), lr=0.05, checkpoint_every=1, config=cfg, write_report=False,
-                          log=lambda m: print(m, file=sys.stderr, flush=True), patience=100, cases=("sigmoid",))
+                          log=lambda m: (print(m, file=sys.stderr, flush=True), time.sleep(0.4)), patience=100, cases=("sigmoid",))
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
@@ -61,7 +61,7 @@ CALIBRATE = textwrap.dedent("""
 
 
 SENSITIVITY = textwrap.dedent("""
-    import json, signal, sys
+    import json, signal, sys, time
     import jax
     jax.config.update("jax_enable_x64", True)
     import clutchjax as cj
@@ -70,7 +70,7 @@ SENSITIVITY = textwrap.dedent("""
     ranges = {"engine.speed_rpm": (4500.0, 6500.0, ""), "clutch.mu_static": (0.28, 0.34, ""), "fan.inertia_kg_m2": (0.55, 0.67, "")}
     try:
         study = sobol_study(cj.default_params(), "sigmoid", config, n=16, ranges=ranges, metrics=("friction_work_J", "engagement_time_s"),
-                            chunk_size=4, out=sys.argv[1], progress=lambda m: print(m, file=sys.stderr, flush=True))
+                            chunk_size=4, out=sys.argv[1], progress=lambda m: (print(m, file=sys.stderr, flush=True), time.sleep(0.05)))
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)
@@ -79,6 +79,9 @@ SENSITIVITY = textwrap.dedent("""
 """)
 
 
+# Each script sleeps a little after every progress line (0.4 s a step, 0.05 s a chunk): with
+# the session's compilation cache warm, a step takes milliseconds, and a run could finish
+# between reaching its kill point and the signal (both runs ending with status 0).
 # Kill points are drawn at random (seeded, so that a failure can be rerun): after how many
 # stored results the first and second kill come, and a delay after that, so that a kill
 # can land while a file is being written.
