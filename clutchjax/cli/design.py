@@ -115,6 +115,8 @@ def run(args):
         f"peak {summary['peak_temperature_C']:.1f} °C, {summary['engagements_to_wear_limit']:.0f} engagements to the wear limit, "
         f"slowest lock-up {max(summary['engagement_time_s']):.3f} s\n"
         "  margins: " + ", ".join(f"{k} {summary['margins'][k]:+.3f}" for k in MARGINS) + "\n"
-        f"wrote {out}/ ({summary['params_file'].rsplit('/', 1)[-1]}, design_schedule.toml, front.csv, summary.md, summary.json, cycle/)"
+        f"wrote {out}/ ("
+        + ("design_params.toml, " if summary["params_file"] else "no parameter file: the design is outside the valid ranges, ")
+        + "design_schedule.toml, front.csv, summary.md, summary.json, cycle/)"
     )
     return 0

@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..io.files import atomic_save_figure, atomic_write_text, save_params  # noqa: E402
+from ..model.params import ParameterError  # noqa: E402
 from ..studies.cycle import Cycle  # noqa: E402
 from ..studies.design import MARGINS  # noqa: E402
 from ..studies.schedule import schedule_to_toml  # noqa: E402
@@ -190,8 +191,9 @@ def _markdown(s: dict) -> str:
         "# clutchjax design",
         "",
         f"**{'Verified' if s['verified'] else 'NOT verified'}**: every requirement re-simulated on the full grid {q}; "
-        f"the binding requirement is **{s['binding']}** (margin {s['margins'][s['binding']]:+.3f}). "
-        f"The design is {s['lighter_than_start_pct']:.1f} % lighter than the starting clutch.",
+        f"the binding requirement is **{s['binding']}**"
+        + (f" (margin {s['margins'][s['binding']]:+.3f}). " if s["binding"] in s["margins"] else ". ")
+        + f"The design is {s['lighter_than_start_pct']:.1f} % lighter than the starting clutch.",
         "",
         "| | unit | design | starting clutch |",
         "|---|---|---|---|",
@@ -212,7 +214,14 @@ def write_design_outputs(outcome, problem, out, summary: dict | None = None, fig
     out = Path(out)
     s = summary_dict(outcome, problem, out) if summary is None else summary
     params = problem.params_for(outcome.chosen.values, outcome.chosen.n_pairs)
-    written = [save_params(params, out / PARAMS_FILE), atomic_write_text(out / SCHEDULE_FILE, schedule_to_toml(problem.schedule))]
+    written = [atomic_write_text(out / SCHEDULE_FILE, schedule_to_toml(problem.schedule))]
+    try:
+        written.append(save_params(params, out / PARAMS_FILE))
+    except ParameterError:  # a design outside the valid ranges (reported as binding): no file to load
+        (out / PARAMS_FILE).unlink(missing_ok=True)
+        s["params_file"] = None
+        written.append(atomic_write_text(out / "summary.json", json.dumps(s, indent=2, default=_json_default) + "\n"))
+        return written
     written.append(atomic_write_text(out / FRONT_FILE, _csv(s["front"])))
     if figures:
         written.append(plot_front(s["front"], problem.requirements.wear_life_engagements, out / "front.png", problem.requirements.objective))

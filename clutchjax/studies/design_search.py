@@ -39,9 +39,9 @@ import numpy as np
 
 from ..io.checkpoint import Checkpoint, run_identity
 from ..model.config import SimConfig
-from ..model.params import ParameterError, Params, check_number
+from ..model.params import ParameterError, Params, check_number, parameter_ranges
 from .adam_fit import AdamFit, adam_steps, resume as resume_fit
-from .cycle import CycleConfig
+from .cycle import Cycle, CycleConfig
 from .design import LIMITS, MARGINS, DesignProblem
 from .optim import cosine_adam
 from .requirements import DESIGN_VARIABLES, Requirements
@@ -65,6 +65,7 @@ SURROGATE = CycleConfig(sim=SimConfig(snapshot_times_s=(), n_radial=21, n_axial=
 CHECKPOINT_KIND = "design-checkpoint"
 # the radii's variable names, for the annulus coupling
 _R1, _R2 = "radius_inner_m", "radius_outer_m"
+INERTIA_SLACK = 0.02  # how far above its valid range's lower end a search keeps each inertia
 # the front's wear lives, as factors of the chosen design's
 FRONT_FACTORS = (1.6, 2.5, 4.0, 6.4, 10.0)
 
@@ -173,6 +174,17 @@ def start_values(problem: DesignProblem) -> dict:
     return {v: float(np.clip(float(now[v]), lo[i], hi[i])) for i, v in enumerate(names)}
 
 
+def inertia_margins(problem: DesignProblem, values: dict, n_pairs) -> tuple:
+    """I/I_min − 1 of the driven and the driving side's inertia of a design, with I_min the
+    lower end of the parameter's valid range (0.02 kg·m²: lighter sides push the shaft
+    modes past the default driveline step): a search keeps both ≥ :data:`INERTIA_SLACK`."""
+    from ..model.geometry import with_geometry
+
+    p = with_geometry(problem.params, n_pairs=n_pairs, plates=problem.plates, **values)
+    lo_2, lo_1 = (parameter_ranges()[f"clutch.{k}"]["lo"] for k in ("inertia_driven_kg_m2", "inertia_driving_kg_m2"))
+    return p.clutch.inertia_driven_kg_m2 / lo_2 - 1.0, p.clutch.inertia_driving_kg_m2 / lo_1 - 1.0
+
+
 def own_values(problem: DesignProblem) -> dict:
     """The starting set's own value of every bounded variable (inside its bounds or not)."""
     p = problem.params
@@ -259,11 +271,14 @@ class Searcher:
             problem, w = self.problem, self.settings.penalty_weight
 
             def loss(u, s, limits, f0, n):
-                m = problem.evaluate_any_count(self.values(u), n)
+                values = self.values(u)
+                m = problem.evaluate_any_count(values, n)
                 g = problem.margins(m, limits)
                 gv = jnp.stack([g[k] for k in MARGINS])
                 obj = problem.objective(m)
-                return obj / f0 + w * jnp.sum(jnp.maximum(s - gv, 0.0) ** 2), (gv, obj)
+                inside = jnp.stack(inertia_margins(problem, values, n))
+                penalty = jnp.sum(jnp.maximum(s - gv, 0.0) ** 2) + jnp.sum(jnp.maximum(INERTIA_SLACK - inside, 0.0) ** 2)
+                return obj / f0 + w * penalty, (gv, obj)
 
             def value_and_jac(u, s, limits, f0, n):
                 # forward mode: at most four directions through the cycle (XLA shares the primal)
@@ -344,6 +359,11 @@ def verify(problem: DesignProblem, values: dict, n_pairs: int, batched=None, pat
     the nominal clutch, and the scattered clutches ``batched`` (from :func:`scattered`) at the
     requirements' quantile (module docstring)."""
     t0 = time.perf_counter()
+    refused = None
+    try:  # the design's own parameters, validated as every command validates a set (ranges, the step)
+        Cycle(problem.params_for(values, n_pairs), problem.schedule, problem.config)
+    except ParameterError as e:
+        refused = str(e)
     nominal = problem.evaluate(values, n_pairs)
     g_nom = {k: float(v) for k, v in problem.margins(nominal).items()}
     margins, samples = dict(g_nom), 0
@@ -354,12 +374,14 @@ def verify(problem: DesignProblem, values: dict, n_pairs: int, batched=None, pat
         samples = int(np.shape(g[MARGINS[0]])[0])
     metrics = _floats({f.name: np.asarray(getattr(nominal, f.name)) for f in dataclasses.fields(nominal)})
     binding = min(margins, key=margins.get)
-    ok = all(v >= 0.0 for v in margins.values())
+    ok = all(v >= 0.0 for v in margins.values()) and refused is None
+    if refused is not None:
+        binding = f"parameter range ({refused})"
     log(
         f"re-simulated N = {n_pairs} ({', '.join(f'{k} {v:.5g}' for k, v in values.items())}): "
         f"{problem.requirements.objective} {float(problem.objective(nominal)):.4g}, margins "
         + ", ".join(f"{k} {v:+.3f}" for k, v in margins.items())
-        + f" ({'verified' if ok else 'NOT met: ' + binding}; {time.perf_counter() - t0:.0f} s)"
+        + f" ({'verified' if ok else 'NOT verified: ' + binding}; {time.perf_counter() - t0:.0f} s)"
     )
     return Verification(int(n_pairs), dict(values), metrics, margins, g_nom, ok, binding, samples)
 
