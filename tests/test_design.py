@@ -38,6 +38,7 @@ def problem():
     return DesignProblem(requirements_from_dict(REQ), config=CONFIG, schedule=SCHEDULE)
 
 
+@pytest.mark.slow  # 35 s: the default suite was over its 10 minutes
 def test_default_geometry_is_the_cycle_bit_for_bit(problem):
     m = problem.evaluate(None, 2)
     ref = Cycle(cj.Params(), SCHEDULE, CONFIG)()

@@ -653,6 +653,11 @@ CLI = [
     ),
     Range("--seed", 0, math.inf, False, False, _option("sweep", "--seed", "--speed-rpm", "1000:2000:500"), whole=True, error=cli.UsageError, strict=False),
     Range("--lm", 0, math.inf, False, False, _option("calibrate", "--lm"), whole=True, error=cli.UsageError, strict=False),
+    # clutchjax design's sizes
+    Range("--rounds", 1, 10, False, False, _option("design", "--rounds", "--requirements", "r.toml"), whole=True, shows="[1, 10]", error=cli.UsageError, strict=False),
+    Range("--front", 0, 5, False, False, _option("design", "--front", "--requirements", "r.toml"), whole=True, shows="[0, 5]", error=cli.UsageError, strict=False),
+    Range("--steps", 0, 10000, False, False, _option("design", "--steps", "--requirements", "r.toml"), whole=True, shows="[0, 10000]", error=cli.UsageError, strict=False, context="design"),
+    Range("--samples", 2, 4096, False, False, _option("design", "--samples", "--requirements", "r.toml"), whole=True, shows="[2, 4096]", error=cli.UsageError, strict=False, context="design"),
     # several processes (clutchjax/cli/processes.py): the id's bound by the count is tests/test_processes.py's
     Range("--num-processes", 1, 65536, False, False, _option("sweep", "--num-processes", "--speed-rpm", "1000:2000:500"), whole=True, shows="[1, 65536]", error=cli.UsageError, strict=False),
     Range("--process-id", 0, 65535, False, False, _option("sweep", "--process-id", "--speed-rpm", "1000:2000:500"), whole=True, shows="[0, 65535]", error=cli.UsageError, strict=False),

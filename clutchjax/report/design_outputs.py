@@ -19,6 +19,7 @@ from ..io.files import atomic_save_figure, atomic_write_text, save_params  # noq
 from ..model.params import ParameterError  # noqa: E402
 from ..studies.cycle import Cycle  # noqa: E402
 from ..studies.design import MARGINS  # noqa: E402
+from ..studies.design_search import INERTIA_SLACK, inertia_margins  # noqa: E402
 from ..studies.schedule import schedule_to_toml  # noqa: E402
 from .cycle_outputs import write_cycle_outputs  # noqa: E402
 
@@ -69,6 +70,9 @@ def _numbers(problem, v) -> dict:
         "nominal_margins": dict(v.nominal_margins),
         "verified": bool(v.verified),
         "binding": v.binding,
+        # how far each side's inertia is above its valid range's lower end (the search keeps
+        # both >= 0.02): where one sits at 0.02, that range, not a requirement, stopped the search
+        "inertia_range_margins": dict(zip(("driven", "driving"), (float(x) for x in inertia_margins(problem, v.values, float(v.n_pairs))))),
     }
 
 
@@ -201,6 +205,16 @@ def _markdown(s: dict) -> str:
     lines += [f"| {name} | {unit} | {fmt.format(a)} | {fmt.format(b)} |" for name, unit, a, b, fmt in rows]
     lines += ["", f"Margins ({q}; relative, > 0 met):", "", "| requirement | design | starting clutch |", "|---|---|---|"]
     lines += [f"| {k} | {s['margins'][k]:+.4f} | {s['start']['margins'][k]:+.4f} |" for k in MARGINS]
+    r = s["inertia_range_margins"]
+    lines += [
+        "",
+        f"Inertias above the lower end of their valid range (0.02 kg·m²): driven {r['driven']:+.3f}, driving {r['driving']:+.3f} (relative); "
+        + (
+            "the driven side's sits at the search's floor: that range, not a requirement, stopped the search."
+            if r["driven"] < 2 * INERTIA_SLACK
+            else "neither limited the search."
+        ),
+    ]
     lines += ["", f"Front: {len(s['front'])} designs in {FRONT_FILE} and front.png; the run took {s['time_s']:.0f} s.", ""]
     return "\n".join(lines)
 

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..io.checkpoint import Checkpoint, run_identity
 from ..model.config import SimConfig
+from ..model.geometry import with_geometry
 from ..model.params import ParameterError, Params, check_number, parameter_ranges
 from .adam_fit import AdamFit, adam_steps, resume as resume_fit
 from .cycle import Cycle, CycleConfig
@@ -178,8 +179,6 @@ def inertia_margins(problem: DesignProblem, values: dict, n_pairs) -> tuple:
     """I/I_min − 1 of the driven and the driving side's inertia of a design, with I_min the
     lower end of the parameter's valid range (0.02 kg·m²: lighter sides push the shaft
     modes past the default driveline step): a search keeps both ≥ :data:`INERTIA_SLACK`."""
-    from ..model.geometry import with_geometry
-
     p = with_geometry(problem.params, n_pairs=n_pairs, plates=problem.plates, **values)
     lo_2, lo_1 = (parameter_ranges()[f"clutch.{k}"]["lo"] for k in ("inertia_driven_kg_m2", "inertia_driving_kg_m2"))
     return p.clutch.inertia_driven_kg_m2 / lo_2 - 1.0, p.clutch.inertia_driving_kg_m2 / lo_1 - 1.0
