@@ -52,6 +52,7 @@ def test_default_geometry_is_the_cycle_bit_for_bit(problem):
     assert float(same.peak_temperature_C) == float(ref.peak_temperature_C)
 
 
+@pytest.mark.slow  # 48 s in the default suite, its second-longest test
 def test_one_program_for_every_count_is_each_counts_own_cycle(problem):
     """evaluate_any_count runs the starting count's cycle with the count as a number: the
     same numbers, bit for bit, as the cycle built for that count (and traced, under jit)."""
