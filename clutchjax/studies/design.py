@@ -36,6 +36,7 @@ from ..model.pytree import pytree_dataclass
 from .cycle import Cycle, CycleConfig
 from .requirements import DESIGN_VARIABLES, Requirements
 from .schedule import Schedule, example_schedule, load_schedule
+from .uncertainty import batch_axes
 
 __all__ = ["DesignMetrics", "DesignProblem", "MARGINS", "LIMITS"]
 
@@ -116,14 +117,11 @@ class DesignProblem:
         if not self._engages:
             raise ParameterError(f"{self.schedule.source}: the schedule has no engage phase; a design needs at least one engagement to size the clutch for")
         self._durations = jnp.asarray([self.schedule.phases[i].duration_s for i in self._engages])
-        speeds, speed = [], float(self.params.engine.speed_rpm)
-        for i in self._engages:  # as Cycle does: an engagement without a speed keeps the last one
-            speed = speed if self.schedule.phases[i].speed_rpm is None else self.schedule.phases[i].speed_rpm
-            speeds.append(speed)
-        self.top_speed_rpm = max(speeds)
         # built here, from concrete parameters, so that evaluate may run under jit
         for n in sorted({int(self.params.clutch.n_pairs), *(int(n) for n in requirements.n_pairs)}):
             self.cycle(n)
+        # each engagement's speed as the cycle runs it (one without a speed keeps the last one)
+        self.top_speed_rpm = max(self.cycle(self.params.clutch.n_pairs).speeds_rpm[i] for i in self._engages)
 
     def params_for(self, values: dict | None = None, n_pairs: float | None = None) -> Params:
         """The starting set with the design ``values`` (``{variable: value}``, keys of
@@ -174,11 +172,7 @@ class DesignProblem:
             def one(v, n, q, lim):
                 return self.margins(self.evaluate_any_count(v, n, params=q), lim)
 
-            def axis(key_path, _):
-                return 0 if ".".join(str(getattr(k, "name", k)) for k in key_path) in paths else None
-
-            axes = jax.tree_util.tree_map_with_path(axis, batched)
-            self._scattered[key] = jax.jit(jax.vmap(one, in_axes=(None, None, axes, None)))
+            self._scattered[key] = jax.jit(jax.vmap(one, in_axes=(None, None, batch_axes(batched, paths), None)))
         lim = self.limits() if limits is None else limits
         return self._scattered[key](dict(values), jnp.asarray(float(n_pairs)), batched, {k: jnp.asarray(float(v)) for k, v in lim.items()})
 

@@ -169,10 +169,9 @@ def _variables(problem: DesignProblem):
 
 def start_values(problem: DesignProblem) -> dict:
     """The starting set's value of every bounded variable, moved into its bounds."""
-    p = problem.params
-    now = {_R1: p.clutch.radius_inner_m, _R2: p.clutch.radius_outer_m, "thickness_m": p.thermal.thickness_m, "pressure_max_Pa": p.clutch.pressure_max_Pa}
     names, lo, hi = _variables(problem)
-    return {v: float(np.clip(float(now[v]), lo[i], hi[i])) for i, v in enumerate(names)}
+    own = own_values(problem)
+    return {v: float(np.clip(own[v], lo[i], hi[i])) for i, v in enumerate(names)}
 
 
 def inertia_margins(problem: DesignProblem, values: dict, n_pairs) -> tuple:

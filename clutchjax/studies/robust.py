@@ -55,7 +55,7 @@ from ..model.params import ParameterError, Params, get_param, rpm_to_rad_s, set_
 from ..model.pressure import Bernstein, bernstein_basis
 from .optim import check_whole_settings, cosine_adam, dominance_loss, setting_label
 from .adam_fit import AdamFit, adam_steps, resume as resume_fit
-from .uncertainty import check_disjoint, member, sample_params
+from .uncertainty import batch_axes, check_disjoint, member, sample_params
 from ..sim.simulate import Simulation
 
 __all__ = [
@@ -258,17 +258,6 @@ def _quantile(x, q):
     return x[0] if x.shape[0] == 1 else jnp.quantile(x, q)
 
 
-def _axes(batched, paths):
-    """``vmap``'s ``in_axes`` for a batch whose uncertain ``paths`` ("subsystem.field") carry
-    the batch axis (every other leaf shared)."""
-
-    def axis(key_path, _):
-        name = ".".join(str(getattr(k, "name", k)) for k in key_path)
-        return 0 if name in paths else None
-
-    return jax.tree_util.tree_map_with_path(axis, batched)
-
-
 def robust_loss(layout: Layout, sim, settings: RobustSettings, config, refs, paths, against=None):
     """``loss(theta, batched_params) -> (L, stats)`` (module docstring): the batch (its
     uncertain ``paths`` batched) runs as one ``vmap``; ``stats`` holds the per-sample
@@ -285,7 +274,7 @@ def robust_loss(layout: Layout, sim, settings: RobustSettings, config, refs, pat
         return objectives(sim(ctrl, q), q, None, config)
 
     def loss(theta, batched):
-        obj = jax.vmap(per_sample, in_axes=(None, _axes(batched, paths)))(theta, batched)
+        obj = jax.vmap(per_sample, in_axes=(None, batch_axes(batched, paths)))(theta, batched)
         t, w, j, temp = obj.engagement_time_s, obj.friction_work_J, obj.peak_jerk_rad_s3, obj.peak_temperature_C
         spread = jnp.std(t, ddof=1) if t.shape[0] > 1 else 0.0 * t[0]
         late = jnp.maximum(_quantile(t, settings.quantile) - settings.deadline_s, 0.0) / 0.01
@@ -522,7 +511,7 @@ def monte_carlo(
         check_disjoint(np.asarray(train_draws), draws)
     _check_samples(batched, config)
     n = settings.mc_samples
-    axes = _axes(batched, uncertainty.paths)
+    axes = batch_axes(batched, uncertainty.paths)
     row = lambda c, q: _mc_row(sim(c, q))  # noqa: E731
     if jax.process_count() > 1:  # each process runs its devices' shards of every chunk
         run = sharded_map(row, axes)

@@ -58,6 +58,7 @@ import dataclasses
 import os
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from ..model.params import ParameterError, Params, check_scalar, default_params, get_param, is_real_number, parameter_ranges, set_param, validate
@@ -76,6 +77,7 @@ __all__ = [
     "sample_params",
     "check_disjoint",
     "member",
+    "batch_axes",
 ]
 
 UNCERTAINTY_FORMAT = "clutchjax-uncertainty/1"
@@ -465,6 +467,17 @@ def check_disjoint(a: np.ndarray, b: np.ndarray) -> None:
         if i is not None:
             shown = ", ".join(f"{v:g}" for v in row)
             raise ParameterError(f"sample {j} of the second set equals sample {i} of the first ({shown}); held-out samples must not be training samples")
+
+
+def batch_axes(batched: Params, paths) -> Params:
+    """``vmap``'s ``in_axes`` for a batch from :func:`sample_params` whose uncertain ``paths``
+    ("subsystem.field") carry the batch axis (0); every other leaf is shared (None)."""
+
+    def axis(key_path, _):
+        name = ".".join(str(getattr(k, "name", k)) for k in key_path)
+        return 0 if name in paths else None
+
+    return jax.tree_util.tree_map_with_path(axis, batched)
 
 
 def member(batched: Params, i: int) -> Params:
