@@ -134,3 +134,20 @@ def test_bad_arguments_are_refused():
     problem = DesignProblem(req, config=CONFIG, schedule=SCHEDULE)
     with pytest.raises(cj.ParameterError, match="design variable 'radius_m'"):
         problem.params_for({"radius_m": 0.1})
+
+
+@pytest.mark.slow  # one vmapped cycle program (about 60 s)
+def test_scattered_margins_are_each_clutchs_own(problem):
+    """The margins of a batch of scattered clutches in one vmap equal each clutch's margins
+    evaluated alone (member by member), and the clutches do scatter."""
+    from clutchjax.studies.uncertainty import default_uncertainty, member, sample_params
+
+    unc = default_uncertainty()
+    batched, _ = sample_params(unc, problem.params, 3, seed=7, stream="test")
+    v = {"thickness_m": 0.012, "radius_outer_m": 0.095}
+    together = problem.scattered_margins(v, 2, batched, unc.paths)
+    for i in range(3):
+        alone = problem.margins(problem.evaluate(v, 2, params=member(batched, i)))
+        for k in MARGINS:
+            assert float(together[k][i]) == pytest.approx(float(alone[k]), rel=1e-9, abs=1e-12), (i, k)
+    assert len({round(float(x), 9) for x in together["lockup"]}) == 3
